@@ -1,0 +1,5 @@
+import sys
+
+from afmconfocal.cli import main
+
+sys.exit(main())

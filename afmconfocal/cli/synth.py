@@ -1,0 +1,32 @@
+"""``afmconfocal synth``: write the deterministic synthetic sample data."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from afmconfocal.synth import GENERATOR_MODULES, run_generators
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "synth",
+        help="write synthetic instrument files with ground truth (the sample_data/ generators)",
+        description="Write deterministic synthetic instrument files, each with a ground-truth "
+        "JSON beside it. Generators: " + ", ".join(sorted(GENERATOR_MODULES)) + ".",
+    )
+    p.add_argument("--out", type=Path, default=Path("sample_data"), help="output folder")
+    p.add_argument(
+        "--only",
+        action="append",
+        choices=sorted(GENERATOR_MODULES),
+        help="run only this generator (repeatable); default: all",
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    for path in run_generators(args.out, args.only, args.seed):
+        print(path)
+    return 0

@@ -1,0 +1,41 @@
+"""Deterministic synthetic data generators with ground truth beside the data.
+
+Each generator module registers a function ``generate(out_dir, seed) -> list[Path]``
+in :data:`GENERATORS` under a short name; ``afmconfocal synth`` runs them.
+Everything in ``sample_data/`` is produced by these generators.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+
+__all__ = ["GENERATOR_MODULES", "generator", "run_generators"]
+
+#: Generator modules of this package, imported on demand by :func:`generator`.
+GENERATOR_MODULES: dict[str, str] = {
+    "jpk": "afmconfocal.synth.jpk_files",
+}
+
+
+def generator(name: str) -> Callable[[Path, int], list[Path]]:
+    """Return the ``generate(out_dir, seed)`` function registered under ``name``."""
+    try:
+        module = importlib.import_module(GENERATOR_MODULES[name])
+    except KeyError:
+        raise KeyError(
+            f"unknown generator {name!r}; known: {', '.join(sorted(GENERATOR_MODULES))}"
+        ) from None
+    return module.generate
+
+
+
+def run_generators(out_dir: Path, names: list[str] | None = None, seed: int = 0) -> list[Path]:
+    """Run the named generators (all when ``names`` is None) into ``out_dir``."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    for name in names or sorted(GENERATOR_MODULES):
+        written.extend(generator(name)(out_dir, seed))
+    return written
