@@ -1,0 +1,7 @@
+"""``python -m fem``: the fem command line."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

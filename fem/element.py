@@ -1,0 +1,92 @@
+"""Bilinear quadrilateral (Q1) with 2 x 2 Gauss quadrature, total Lagrangian geometry.
+
+Flattened 2 x 2 tensors use the index ``2 i + J`` (``F11, F12, F21, F22``).
+Element DOFs are node-major: ``[u1x, u1y, u2x, u2y, ...]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["GAUSS_2X2", "QuadGeometry", "element_dofs", "quad_geometry", "shape_gradients"]
+
+_g = 1.0 / np.sqrt(3.0)
+#: Gauss points (4, 2) in the reference square [-1, 1]^2 and unit weights.
+GAUSS_2X2 = np.array([[-_g, -_g], [_g, -_g], [_g, _g], [-_g, _g]])
+_XI = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+
+
+def shape_gradients(xi: np.ndarray) -> np.ndarray:
+    """Derivatives dN_a/dxi_k of the Q1 shape functions, shape (n_points, 4, 2)."""
+    xi = np.atleast_2d(xi)
+    d = np.empty((len(xi), 4, 2))
+    d[:, :, 0] = 0.25 * _XI[:, 0] * (1 + xi[:, None, 1] * _XI[:, 1])
+    d[:, :, 1] = 0.25 * _XI[:, 1] * (1 + xi[:, None, 0] * _XI[:, 0])
+    return d
+
+
+def element_dofs(cells: np.ndarray) -> np.ndarray:
+    """Global DOF indices per element, shape (n_cells, 8), node-major."""
+    return np.stack([2 * cells, 2 * cells + 1], axis=-1).reshape(len(cells), -1)
+
+
+@dataclass(frozen=True)
+class QuadGeometry:
+    """Precomputed reference-configuration quantities of all elements.
+
+    Attributes
+    ----------
+    dNdX : (n_cells, 4, 4, 2) ndarray
+        Shape-function gradients at the Gauss points (cell, gauss, node, dim), 1/m.
+    dV : (n_cells, 4) ndarray
+        Gauss weight times Jacobian determinant (reference area per point, m^2 per m).
+    G : (n_cells, 4, 4, 8) ndarray
+        Deformation-gradient operator: ``F - I = G @ u_e`` (flattened F).
+    volume : (n_cells,) ndarray
+        Reference element areas (m^2 per unit thickness).
+    dofs : (n_cells, 8) ndarray
+        Element DOF indices.
+    """
+
+    dNdX: np.ndarray
+    dV: np.ndarray
+    G: np.ndarray
+    volume: np.ndarray
+    dofs: np.ndarray
+
+
+def quad_geometry(points: np.ndarray, cells: np.ndarray) -> QuadGeometry:
+    """Precompute Gauss-point gradients, weights and the F operator for Q1 cells.
+
+    Parameters
+    ----------
+    points : (n_nodes, 2) ndarray
+        Reference coordinates in m.
+    cells : (n_cells, 4) ndarray
+        Counter-clockwise node indices.
+
+    Returns
+    -------
+    QuadGeometry
+    """
+    dNdxi = shape_gradients(GAUSS_2X2)  # (g, a, k)
+    Xe = points[cells]  # (e, a, I)
+    Jac = np.einsum("eaI,gak->egIk", Xe, dNdxi)
+    det = Jac[..., 0, 0] * Jac[..., 1, 1] - Jac[..., 0, 1] * Jac[..., 1, 0]
+    if np.any(det <= 0):
+        raise ValueError("mesh has inverted or degenerate cells")
+    inv = np.empty_like(Jac)
+    inv[..., 0, 0] = Jac[..., 1, 1] / det
+    inv[..., 1, 1] = Jac[..., 0, 0] / det
+    inv[..., 0, 1] = -Jac[..., 0, 1] / det
+    inv[..., 1, 0] = -Jac[..., 1, 0] / det
+    dNdX = np.einsum("gak,egkJ->egaJ", dNdxi, inv)
+    dV = det  # unit Gauss weights
+    ne = len(cells)
+    G = np.zeros((ne, 4, 4, 8))
+    for i in range(2):
+        for J in range(2):
+            G[:, :, 2 * i + J, i::2] = dNdX[:, :, :, J]
+    return QuadGeometry(dNdX=dNdX, dV=dV, G=G, volume=dV.sum(axis=1), dofs=element_dofs(cells))

@@ -1,0 +1,166 @@
+"""Scene files (TOML, SI units) and the model they describe.
+
+A scene lists the tables below; missing optional keys take the defaults shown::
+
+    [geometry]  radius, substrate_width, substrate_thickness
+    [material]  shear_modulus, bulk_ratio = 5000 (kappa / mu)
+    [loading]   depth, approach_speed, hold, slide_speed, slide_distance, initial_gap = 0
+    [mesh]      surface_element, growth = 1.15, max_element = thickness / 12,
+                fine_margin = 4e-6, fine_depth = depth + 1e-6
+    [boundary]  bottom = "fixed" | "roller" ; sides = "roller" | "fixed" | "free"
+    [contact]   penalty = 100 (eps_n in units of mu / h_min), curvature = "converged"
+    [solver]    initial_increment, max_increment, min_increment (s), rtol,
+                max_iterations, linear_solver = "auto" | "superlu" | "pardiso"
+    [output]    snapshot_interval = 1e-6 (m of probe travel)
+
+Later issues add tables (e.g. ``[cohesive]``, ``[viscoelastic]``); each maps to one item.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from .contact import RigidCircleContact
+from .mesh import Mesh, substrate_mesh
+from .path import ProbePath, indent_hold_slide
+from .solid import NearlyIncompressibleSolid
+from .solver import Model, SolverOptions
+
+__all__ = ["Scene", "build", "fixed_dofs", "load_scene"]
+
+_REQUIRED = {
+    "geometry": ("radius", "substrate_width", "substrate_thickness"),
+    "material": ("shear_modulus",),
+    "loading": ("depth", "approach_speed", "hold", "slide_speed", "slide_distance"),
+    "mesh": ("surface_element",),
+}
+
+
+@dataclass
+class Scene:
+    """Parsed scene: one dict per TOML table (SI units)."""
+
+    geometry: dict
+    material: dict
+    loading: dict
+    mesh: dict
+    boundary: dict
+    contact: dict
+    solver: dict
+    output: dict
+    source: str = ""
+
+    @classmethod
+    def from_dict(cls, d: dict, source: str = "") -> Scene:
+        """Validate a scene mapping (raises ``ValueError`` on missing or unknown keys)."""
+        for table, keys in _REQUIRED.items():
+            missing = [k for k in keys if k not in d.get(table, {})]
+            if missing:
+                raise ValueError(f"scene: [{table}] is missing {', '.join(missing)}")
+        names = {f.name for f in fields(cls)} - {"source"}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"scene: unknown tables {sorted(unknown)}")
+        opts = set(SolverOptions.__dataclass_fields__)
+        bad = set(d.get("solver", {})) - opts
+        if bad:
+            raise ValueError(f"scene: unknown [solver] keys {sorted(bad)}")
+        return cls(**{n: dict(d.get(n, {})) for n in names}, source=source)
+
+    @property
+    def radius(self) -> float:
+        return float(self.geometry["radius"])
+
+    @property
+    def shear_modulus(self) -> float:
+        return float(self.material["shear_modulus"])
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read a TOML scene file."""
+    with open(path, "rb") as fh:
+        return Scene.from_dict(tomllib.load(fh), source=str(path))
+
+
+def make_mesh(scene: Scene) -> Mesh:
+    """The graded substrate mesh of a scene."""
+    g, ld, m = scene.geometry, scene.loading, scene.mesh
+    R, d = scene.radius, float(ld["depth"])
+    half = np.sqrt(max(d * (2 * R - d), 0.0))  # geometric contact half-width
+    margin = float(m.get("fine_margin", 4e-6))
+    slide = float(ld.get("slide_distance", 0.0))
+    fine_x = (-half - margin, slide + half + margin)
+    H = float(g["substrate_thickness"])
+    return substrate_mesh(
+        float(g["substrate_width"]), H, float(m["surface_element"]), fine_x,
+        float(m.get("fine_depth", d + 1e-6)), float(m.get("growth", 1.15)),
+        float(m.get("max_element", H / 12)),
+    )
+
+
+def fixed_dofs(mesh: Mesh, boundary: dict) -> np.ndarray:
+    """Constrained DOFs for ``bottom`` (fixed/roller) and ``sides`` (roller/fixed/free)."""
+    bottom = boundary.get("bottom", "fixed")
+    sides = boundary.get("sides", "roller")
+    out = []
+    if bottom == "fixed":
+        out += [2 * mesh.bottom, 2 * mesh.bottom + 1]
+    elif bottom == "roller":
+        out += [2 * mesh.bottom + 1, [2 * mesh.bottom[0]]]
+    else:
+        raise ValueError(f"[boundary] bottom must be 'fixed' or 'roller', not {bottom!r}")
+    side_nodes = np.concatenate([mesh.left, mesh.right])
+    if sides == "roller":
+        out += [2 * side_nodes]
+    elif sides == "fixed":
+        out += [2 * side_nodes, 2 * side_nodes + 1]
+    elif sides != "free":
+        raise ValueError(f"[boundary] sides must be 'roller', 'fixed' or 'free', not {sides!r}")
+    return np.unique(np.concatenate([np.ravel(o) for o in out])).astype(np.int64)
+
+
+def make_path(scene: Scene) -> ProbePath:
+    """Approach, hold and slide of the probe centre."""
+    ld = scene.loading
+    return indent_hold_slide(
+        scene.radius, float(ld["depth"]), float(ld["approach_speed"]), float(ld["hold"]),
+        float(ld["slide_speed"]), float(ld["slide_distance"]), float(ld.get("initial_gap", 0.0)),
+    )
+
+
+def solver_options(scene: Scene) -> SolverOptions:
+    """Solver controls with scene overrides."""
+    return SolverOptions(**scene.solver)
+
+
+@dataclass
+class Built:
+    """Everything a run needs."""
+
+    scene: Scene
+    mesh: Mesh
+    path: ProbePath
+    solid: NearlyIncompressibleSolid
+    probe: RigidCircleContact
+    model: Model
+    options: SolverOptions
+
+
+def build(scene: Scene) -> Built:
+    """Mesh, items (substrate, probe contact) and model of a scene."""
+    mesh = make_mesh(scene)
+    mu = scene.shear_modulus
+    solid = NearlyIncompressibleSolid(mesh, mu, mu * float(scene.material.get("bulk_ratio", 5000)))
+    path = make_path(scene)
+    c = scene.contact
+    penalty = float(c.get("penalty", 100.0)) * mu / mesh.h_min
+    probe = RigidCircleContact(mesh, scene.radius, path, penalty,
+                               curvature=c.get("curvature", "converged"))
+    opts = solver_options(scene)
+    model = Model([solid, probe], mesh.n_dofs, fixed_dofs(mesh, scene.boundary),
+                  linear_solver=opts.linear_solver)
+    return Built(scene, mesh, path, solid, probe, model, opts)

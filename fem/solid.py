@@ -1,0 +1,118 @@
+"""Substrate item: incompressible neo-Hookean solid with Q1/P0 mean dilatation.
+
+Total Lagrangian, plane strain. Per element the potential is
+
+.. math:: \\Pi_e = \\int_{\\Omega_e} \\psi_{iso}(F)\\, dV + V_e\\, U(\\bar J),
+   \\qquad \\bar J = v_e / V_e = \\frac{1}{V_e}\\int_{\\Omega_e} J\\, dV,
+
+which is the Hu-Washizu u-p-J formulation with element-constant pressure and
+dilatation condensed out (Simo-Taylor-Pister 1985; FElupe's
+``SolidBodyNearlyIncompressible``): full 2 x 2 integration, no hourglass modes,
+no volumetric locking. The hydrostatic stress is ``p = U'(J_bar)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .element import QuadGeometry, quad_geometry
+from .items import Evaluation
+from .material import (
+    CofactorDerivative,
+    cofactor,
+    determinant,
+    log_strain_xx,
+    neo_hooke_isochoric,
+    volumetric,
+)
+from .mesh import Mesh
+
+__all__ = ["NearlyIncompressibleSolid"]
+
+
+class NearlyIncompressibleSolid:
+    """Q1/P0 neo-Hookean substrate item.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The substrate mesh.
+    shear_modulus : float
+        mu in Pa.
+    bulk_modulus : float
+        kappa in Pa (incompressibility penalty; kappa/mu = 1e3 ... 1e4 gives
+        volume changes of order p/kappa).
+    """
+
+    def __init__(self, mesh: Mesh, shear_modulus: float, bulk_modulus: float):
+        self.mesh = mesh
+        self.mu = float(shear_modulus)
+        self.kappa = float(bulk_modulus)
+        self.geometry: QuadGeometry = quad_geometry(mesh.points, mesh.cells)
+        self.n_dofs = mesh.n_dofs
+
+    # -- item interface -------------------------------------------------------------
+    def pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """Element-block DOF pairs (n_cells * 64 each)."""
+        d = self.geometry.dofs
+        rows = np.repeat(d[:, :, None], 8, axis=2)
+        cols = np.repeat(d[:, None, :], 8, axis=1)
+        return rows.ravel(), cols.ravel()
+
+    def update(self, time: float) -> None:
+        """No prescribed loading (elastic, history-free)."""
+
+    def commit(self, u: np.ndarray) -> None:
+        """No history."""
+
+    def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
+        """Flattened F at all Gauss points, shape (n_cells, 4, 4)."""
+        ue = u[self.geometry.dofs]
+        F = np.matmul(self.geometry.G, ue[:, None, :, None])[..., 0]
+        F[..., 0] += 1.0
+        F[..., 3] += 1.0
+        return F
+
+    def admissible(self, u: np.ndarray) -> bool:
+        """det F > 0 at every Gauss point."""
+        return bool(np.all(determinant(self.deformation_gradient(u)) > 0))
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
+        """Energy, residual and tangent of the substrate, vectorised over all cells."""
+        geo = self.geometry
+        F = self.deformation_gradient(u)
+        J = determinant(F)
+        if np.any(J <= 0) or not np.all(np.isfinite(J)):
+            raise FloatingPointError("det F <= 0 in the substrate")
+        psi, P, A = neo_hooke_isochoric(F, self.mu, tangent=matrix)
+        dV = geo.dV
+        Jbar = (J * dV).sum(axis=1) / geo.volume
+        U, p, dp = volumetric(Jbar, self.kappa)
+        cof = cofactor(F)
+        GT = np.swapaxes(geo.G, -1, -2)  # (e, g, 8, 4)
+        b = np.einsum("egia,ega->ei", GT, cof * dV[..., None])  # dv/du
+        fe = np.einsum("egia,ega->ei", GT, P * dV[..., None]) + p[:, None] * b
+        energy = float((psi * dV).sum() + (U * geo.volume).sum())
+        vector = np.bincount(geo.dofs.ravel(), fe.ravel(), minlength=self.n_dofs)
+        if not matrix:
+            return Evaluation(energy, vector)
+        A = A + p[:, None, None, None] * CofactorDerivative
+        AG = np.matmul(A * dV[..., None, None], geo.G)  # (e, g, 4, 8)
+        Ke = np.matmul(GT, AG).sum(axis=1)
+        Ke += (dp / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]
+        return Evaluation(energy, vector, Ke.ravel())
+
+    # -- results ---------------------------------------------------------------------
+    def fields(self, u: np.ndarray) -> dict[str, np.ndarray]:
+        """Cell fields: ``log_strain_xx`` (Gauss mean), ``pressure`` (-p, Pa), ``Jbar``."""
+        F = self.deformation_gradient(u)
+        dV = self.geometry.dV
+        J = determinant(F)
+        Jbar = (J * dV).sum(axis=1) / self.geometry.volume
+        le = (log_strain_xx(F) * dV).sum(axis=1) / self.geometry.volume
+        return {
+            "log_strain_xx": le,
+            "pressure": -self.kappa * (Jbar - 1.0),
+            "Jbar": Jbar,
+            "J_min": J.min(axis=1),
+        }

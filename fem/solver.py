@@ -1,0 +1,272 @@
+"""Newton-Raphson with line search and automatic incrementation along a probe path.
+
+The model is a list of items (see :mod:`fem.items`) on one displacement vector with
+homogeneous Dirichlet constraints. Each increment: predictor (linear extrapolation),
+Newton iterations with a backtracking line search on the incremental potential (falls
+back to the residual norm), a det F > 0 guard on every trial state, cutback on failure
+and growth after easy increments. A run never returns NaN: it either reaches the end
+or stops with a message and the last converged state.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .assembly import SparsePattern
+from .items import Item
+from .linsolve import LinearSolver
+from .path import ProbePath
+
+__all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run"]
+
+
+@dataclass
+class SolverOptions:
+    """Increment and Newton controls (times in s).
+
+    ``rtol`` bounds ``|r_free| <= rtol * max(|reactions|, force_floor)``.
+    """
+
+    initial_increment: float = 0.05
+    max_increment: float = 0.25
+    min_increment: float = 1e-6
+    rtol: float = 1e-6
+    force_floor: float = 1e-12
+    max_iterations: int = 12
+    easy_iterations: int = 4
+    growth: float = 1.5
+    cutback: float = 0.25
+    line_search: bool = True
+    max_backtracks: int = 10
+    predictor: bool = True
+    linear_solver: str = "auto"
+
+
+@dataclass
+class Timings:
+    """Accumulated wall times in s."""
+
+    assembly: float = 0.0
+    factorisation: float = 0.0
+    solve: float = 0.0
+    line_search: float = 0.0
+
+
+class Model:
+    """Items on a common displacement vector with fixed (zero) DOFs.
+
+    Parameters
+    ----------
+    items : sequence of Item
+        The scene's physical effects.
+    n_dofs : int
+        Number of DOFs.
+    fixed : ndarray of int
+        Constrained DOF indices (zero displacement).
+    linear_solver : str
+        Back end for :class:`~fem.linsolve.LinearSolver`.
+    """
+
+    def __init__(self, items: Sequence[Item], n_dofs: int, fixed: np.ndarray,
+                 linear_solver: str = "auto"):
+        self.items = list(items)
+        self.n_dofs = n_dofs
+        free = np.ones(n_dofs, dtype=bool)
+        free[np.asarray(fixed, dtype=np.int64)] = False
+        self.free = free
+        self.pattern = SparsePattern(n_dofs, free, [it.pattern() for it in self.items])
+        self.linear = LinearSolver(linear_solver)
+        self.timings = Timings()
+
+    def update(self, t: float) -> None:
+        for it in self.items:
+            it.update(t)
+
+    def commit(self, u: np.ndarray) -> None:
+        for it in self.items:
+            it.commit(u)
+
+    def admissible(self, u: np.ndarray) -> bool:
+        return np.all(np.isfinite(u)) and all(it.admissible(u) for it in self.items)
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True):
+        """Total energy, residual and (reduced CSR) tangent."""
+        t0 = time.perf_counter()
+        evs = [it.evaluate(u, matrix=matrix) for it in self.items]
+        energy = sum(e.energy for e in evs)
+        r = np.sum([e.vector for e in evs], axis=0)
+        K = self.pattern.matrix([e.matrix for e in evs]) if matrix else None
+        self.timings.assembly += time.perf_counter() - t0
+        return energy, r, K
+
+    def solve(self, K, b: np.ndarray) -> np.ndarray:
+        f0, s0 = self.linear.factor_time, self.linear.solve_time
+        x = self.linear.solve(K, b)
+        self.timings.factorisation += self.linear.factor_time - f0
+        self.timings.solve += self.linear.solve_time - s0
+        return x
+
+
+@dataclass
+class NewtonResult:
+    """Outcome of one increment's Newton iterations."""
+
+    u: np.ndarray
+    success: bool
+    iterations: int
+    norms: list = field(default_factory=list)
+    message: str = ""
+
+
+def _tolerance(model: Model, r: np.ndarray, opts: SolverOptions) -> float:
+    reaction = np.linalg.norm(r[~model.free])
+    return opts.rtol * max(reaction, opts.force_floor)
+
+
+def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
+    """Newton-Raphson with backtracking line search from the trial state ``u0``."""
+    u = u0.copy()
+    free = model.free
+    norms: list[float] = []
+    try:
+        energy, r, K = model.evaluate(u, matrix=True)
+    except FloatingPointError as exc:
+        return NewtonResult(u0, False, 0, norms, str(exc))
+    for it in range(opts.max_iterations + 1):
+        rf = r[free]
+        norm = float(np.linalg.norm(rf))
+        norms.append(norm)
+        if not np.isfinite(norm):
+            return NewtonResult(u, False, it, norms, "non-finite residual")
+        if norm <= _tolerance(model, r, opts):
+            return NewtonResult(u, True, it, norms, "converged")
+        if it == opts.max_iterations:
+            break
+        du = np.zeros_like(u)
+        du[free] = model.solve(K, -rf)
+        if not np.all(np.isfinite(du)):
+            return NewtonResult(u, False, it, norms, "linear solve failed")
+        t0 = time.perf_counter()
+        slope = float(rf @ du[free])
+        alpha, accepted = 1.0, False
+        for _ in range(opts.max_backtracks + 1):
+            ut = u + alpha * du
+            if model.admissible(ut):
+                try:
+                    e_t, r_t, _ = model.evaluate(ut, matrix=False)
+                except FloatingPointError:
+                    e_t = np.inf
+                if np.isfinite(e_t):
+                    armijo = slope < 0 and e_t <= energy + 1e-4 * alpha * slope
+                    decrease = np.linalg.norm(r_t[free]) < (1 - 1e-4 * alpha) * norm
+                    if not opts.line_search or armijo or decrease:
+                        accepted = True
+                        break
+            alpha *= 0.5
+        model.timings.line_search += time.perf_counter() - t0
+        if not accepted:
+            return NewtonResult(u, False, it + 1, norms, "line search failed")
+        u = ut
+        energy, r, K = model.evaluate(u, matrix=True)
+    return NewtonResult(u, False, opts.max_iterations, norms, "too many iterations")
+
+
+@dataclass
+class RunResult:
+    """Outcome of a whole run along the probe path."""
+
+    u: np.ndarray
+    time: float
+    success: bool
+    message: str
+    increments: int
+    newton_iterations: int
+    cutbacks: int
+    wall_time: float
+
+
+def run(
+    model: Model,
+    path: ProbePath,
+    opts: SolverOptions,
+    on_converged: Callable[[float, np.ndarray, int], None] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Follow ``path`` with automatic incrementation.
+
+    Parameters
+    ----------
+    model : Model
+        Items and constraints.
+    path : ProbePath
+        Probe path (its breakpoints are always hit exactly).
+    opts : SolverOptions
+        Increment and Newton controls.
+    on_converged : callable, optional
+        ``on_converged(t, u, iterations)`` after each converged increment.
+    progress : callable, optional
+        ``progress(t)`` after each converged increment.
+
+    Returns
+    -------
+    RunResult
+        With the last converged state when the run stopped early.
+    """
+    t_wall = time.perf_counter()
+    u = np.zeros(model.n_dofs)
+    u_prev, dt_prev, prev_phase = None, None, None
+    t, dt = 0.0, opts.initial_increment
+    breaks = path.breakpoints()
+    model.update(t)
+    model.commit(u)
+    n_inc = n_it = n_cut = 0
+    success, message = True, "completed"
+    try:
+        while t < path.t_end - 1e-12 * path.t_end:
+            nxt = breaks[breaks > t + 1e-12 * path.t_end]
+            t_break = nxt[0] if len(nxt) else path.t_end
+            phase = path.phase_at(0.5 * (t + t_break))
+            step = min(dt, opts.max_increment, t_break - t)
+            if phase.start == phase.end:
+                step = t_break - t  # nothing moves (elastic hold): one increment
+            if t_break - (t + step) < 1e-3 * step:
+                step = t_break - t
+            t_new = t + step
+            model.update(t_new)
+            trial = u
+            if opts.predictor and u_prev is not None and phase is prev_phase:
+                cand = u + (u - u_prev) * (step / dt_prev)
+                if model.admissible(cand):
+                    trial = cand
+            res = newton(model, trial, opts)
+            n_it += res.iterations
+            if not res.success:
+                n_cut += 1
+                dt = step * opts.cutback
+                model.update(t)
+                if dt < opts.min_increment:
+                    success = False
+                    message = (f"stopped at t = {t:.6g} s: increment {dt:.3g} s below the "
+                               f"minimum {opts.min_increment:.3g} s ({res.message})")
+                    break
+                continue
+            u_prev, dt_prev, prev_phase = u, step, phase
+            u, t = res.u, t_new
+            model.commit(u)
+            n_inc += 1
+            if res.iterations <= opts.easy_iterations:
+                dt = max(dt, step) * opts.growth if step >= 0.999 * dt else dt
+            dt = min(dt, opts.max_increment)
+            if on_converged is not None:
+                on_converged(t, u, res.iterations)
+            if progress is not None:
+                progress(t)
+    except KeyboardInterrupt:
+        success, message = False, f"interrupted at t = {t:.6g} s"
+    return RunResult(u=u, time=t, success=success, message=message, increments=n_inc,
+                     newton_iterations=n_it, cutbacks=n_cut,
+                     wall_time=time.perf_counter() - t_wall)
