@@ -7,6 +7,8 @@ batch can report it and go on with the other files.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = [
@@ -19,6 +21,7 @@ __all__ = [
     "EmptySegmentError",
     "UnknownSlotError",
     "TruncatedDataWarning",
+    "malformed",
 ]
 
 
@@ -104,3 +107,24 @@ class UnknownSlotError(LoaderError, KeyError):
 
 class TruncatedDataWarning(UserWarning):
     """Issued instead of :class:`TruncatedDataError` when truncated data is allowed."""
+
+
+#: Exceptions that malformed header values or data raise inside parsing code.
+_PARSE_ERRORS = (ValueError, TypeError, KeyError, IndexError, OverflowError, ZeroDivisionError,
+                 MemoryError, UnicodeError, AttributeError)
+
+
+@contextmanager
+def malformed(path: str | Path | None, *, channel: str | None = None,
+              segment: int | None = None) -> Iterator[None]:
+    """Turn a stray parsing exception into a :class:`CorruptFileError` naming the file.
+
+    :class:`LoaderError` passes through unchanged.
+    """
+    try:
+        yield
+    except LoaderError:
+        raise
+    except _PARSE_ERRORS as exc:
+        raise CorruptFileError(f"malformed header or data ({type(exc).__name__}: {exc})",
+                               path=path, channel=channel, segment=segment) from None

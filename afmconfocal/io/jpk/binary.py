@@ -22,6 +22,7 @@ from afmconfocal.io.errors import (
     TruncatedDataError,
     TruncatedDataWarning,
     UnknownSlotError,
+    malformed,
 )
 from afmconfocal.io.jpk.archive import JPKArchive
 from afmconfocal.io.jpk.conversion import ConversionSet, Encoding, parse_channel
@@ -32,6 +33,8 @@ __all__ = ["read_jpk_binary", "grid_index_from_position_index", "calibration_hin
 
 _FSH = "force-segment-header."
 DEFLECTION = "vDeflection"
+#: Upper bound on the points of one segment (a larger count means a damaged header).
+MAX_POINTS = 2**31
 
 
 def calibration_hint(missing: tuple[str, ...]) -> str:
@@ -168,10 +171,12 @@ class _JPKChannels:
         return got
 
     def slots(self, name: str) -> tuple[str, ...]:
-        return self._parse(name)[1].names()
+        with malformed(self._archive.path, channel=name, segment=self._seg):
+            return self._parse(name)[1].names()
 
     def default_slot(self, name: str) -> str:
-        conv = self._parse(name)[1]
+        with malformed(self._archive.path, channel=name, segment=self._seg):
+            conv = self._parse(name)[1]
         if name == DEFLECTION:
             return "force"
         return conv.default if conv.is_defined(conv.default) else conv.base
@@ -192,6 +197,9 @@ class _JPKChannels:
         if n_ch is not None:
             n = int(n_ch)
         path = self._archive.path
+        if n < 0 or n > MAX_POINTS:
+            raise CorruptFileError(f"implausible point count {n}", path=path, channel=name,
+                                   segment=self._seg)
         if enc.raster is not None:
             start, step = enc.raster
             base = start + np.arange(n) * step
@@ -225,6 +233,10 @@ class _JPKChannels:
         return base
 
     def values(self, name: str, slot: str) -> np.ndarray:
+        with malformed(self._archive.path, channel=name, segment=self._seg):
+            return self._values(name, slot)
+
+    def _values(self, name: str, slot: str) -> np.ndarray:
         enc, conv = self._parse(name)
         if slot not in conv.names() and slot != conv.base:
             if name == DEFLECTION and slot in ("distance", "force"):
@@ -313,6 +325,10 @@ class _CurveBuilder:
         self.start_time = parse_timestamp(h.get(f"{t}.start-time"))
 
     def __call__(self, i: int) -> Curve:
+        with malformed(self.a.path):
+            return self._build(i)
+
+    def _build(self, i: int) -> Curve:
         a = self.a
         folder = a.index_folders[i]
         prefix = a.prefix(folder)

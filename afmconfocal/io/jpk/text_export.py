@@ -29,6 +29,7 @@ from afmconfocal.io.errors import (
     MissingCalibrationError,
     MissingChannelError,
     UnknownSlotError,
+    malformed,
 )
 from afmconfocal.io.jpk.binary import calibration_hint, parse_timestamp
 from afmconfocal.io.properties import to_number
@@ -192,6 +193,10 @@ class _TextChannels:
         return to_v, up
 
     def values(self, name: str, slot: str) -> np.ndarray:
+        with malformed(self._path, channel=name, segment=self._seg):
+            return self._values_of(name, slot)
+
+    def _values_of(self, name: str, slot: str) -> np.ndarray:
         col = self._col(name)
         own = self._slots.get(name, "")
         if slot in (own, "default"):
@@ -277,6 +282,10 @@ def read_jpk_text(path: str | Path, *, spring_constant: float | None = None,
     keys = list(curves_blocks)
 
     def build(i: int) -> Curve:
+        with malformed(path):
+            return _build(i)
+
+    def _build(i: int) -> Curve:
         segments = []
         k_first = s_first = None
         for j, b in enumerate(curves_blocks[keys[i]]):
