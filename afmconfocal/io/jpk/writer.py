@@ -23,7 +23,7 @@ import tempfile
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -290,7 +290,7 @@ def write_jpk_force(path: str | Path, curve: WriterCurve, *,
     Path
         The written file.
     """
-    start = start or datetime(2026, 1, 1, tzinfo=timezone.utc)
+    start = start or datetime(2026, 1, 1, tzinfo=UTC)
     series = "force-scan-series"
     shared: dict[str, object] = {}
     header = _series_header(curve, series, start, True)
@@ -310,7 +310,7 @@ def write_jpk_force_map(path: str | Path, curves: Sequence[WriterCurve], *,
 
     ``curves[i].position_index`` is the stored position index; positions in m.
     """
-    start = start or datetime(2026, 1, 1, tzinfo=timezone.utc)
+    start = start or datetime(2026, 1, 1, tzinfo=UTC)
     m = "force-scan-map"
     g = f"{m}.position-pattern."
     header: dict[str, object] = {
