@@ -233,7 +233,7 @@ def read_rheology(
 
     start = next(
         (i for i in range(len(rows)) if numeric(i)
-         and all(numeric(j) for j in range(i + 1, min(i + 2, len(rows))) if rows[j])),
+         and all(all(_is_num(c) for c in rows[j]) for j in range(i + 1, min(i + 2, len(rows))))),
         None,
     )
     if start is None:
