@@ -9,18 +9,21 @@ parsed when a curve is built.
 
 from __future__ import annotations
 
+import struct
 import zipfile
 import zlib
 from pathlib import Path
 
 from afmconfocal.io.errors import CorruptFileError, UnknownFormatError
+from afmconfocal.io.jpk.zipdir import FastZip
 from afmconfocal.io.properties import parse_properties
 
 __all__ = ["JPKArchive", "FORMAT_BY_TYPE", "ZIP_ERRORS"]
 
 #: Errors the zip and decompression layers raise on damaged input.
 ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedError,
-              ValueError, RuntimeError, IndexError, KeyError, UnicodeDecodeError)
+              ValueError, RuntimeError, IndexError, KeyError, UnicodeDecodeError, struct.error,
+              OverflowError, MemoryError)
 
 #: Registry format name for each top-level ``type`` of a JPK header.
 FORMAT_BY_TYPE = {
@@ -54,7 +57,10 @@ class JPKArchive:
     def __init__(self, path: str | Path) -> None:
         self.path = str(path)
         try:
-            self._zip = zipfile.ZipFile(self.path)
+            try:
+                self._zip: FastZip | zipfile.ZipFile = FastZip(self.path)
+            except zipfile.BadZipFile:  # unusual structure: the standard library decides
+                self._zip = zipfile.ZipFile(self.path)
             names = self._zip.namelist()
         except ZIP_ERRORS as exc:
             raise CorruptFileError(f"not a readable zip archive ({exc})", path=self.path) from None

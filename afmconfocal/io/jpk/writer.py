@@ -92,8 +92,9 @@ _SEG_TYPES = {"extend": "z-extend-force", "retract": "z-retract-height",
               "pause": "constant-height-pause"}
 
 
-def _encoder(volts: np.ndarray) -> tuple[np.ndarray, float, float]:
-    lo, hi = float(np.min(volts)), float(np.max(volts))
+def _encoder(volts: np.ndarray, lo: float, hi: float) -> tuple[np.ndarray, float, float]:
+    """Quantise ``volts`` to int32 over the channel's range [lo, hi] (one encoder per
+    channel and file, as the instrument's ADC scaling)."""
     off = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo)
     mult = half / _INT_MAX if half > 0 else 1e-9
@@ -155,9 +156,25 @@ def _slots(name: str, curve: WriterCurve, hc: _HeightCal) -> list[tuple]:
     raise ValueError(f"cannot write channel {name!r}; writable: {', '.join(CHANNEL_UNITS)}")
 
 
+def _ranges(curves: Sequence[WriterCurve], hc: _HeightCal) -> dict[tuple, tuple[float, float]]:
+    """Volt range of each (channel, k, s) over all curves: one encoder per channel."""
+    out: dict[tuple, tuple[float, float]] = {}
+    for curve in curves:
+        for seg in curve.segments:
+            for c, values in seg.channels.items():
+                if len(values) == 0:
+                    continue
+                v = _to_volts(c, values, curve, hc)
+                key = (c, curve.spring_constant, curve.sensitivity)
+                lo, hi = out.get(key, (np.inf, -np.inf))
+                out[key] = (min(lo, float(np.min(v))), max(hi, float(np.max(v))))
+    return out
+
+
 def _curve_entries(curve: WriterCurve, prefix: str, shared: dict[str, object],
                    lcd_index: dict[tuple, int], start: datetime, series_type: str,
-                   hc: _HeightCal) -> list[tuple[str, bytes]]:
+                   hc: _HeightCal, ranges: dict[tuple, tuple[float, float]]
+                   ) -> list[tuple[str, bytes]]:
     entries: list[tuple[str, bytes]] = []
     t0 = start
     for s, seg in enumerate(curve.segments):
@@ -196,8 +213,9 @@ def _curve_entries(curve: WriterCurve, prefix: str, shared: dict[str, object],
             "channels.list": " ".join(names + ["time"]),
         }
         for c in names:
-            raw, mult, off = _encoder(_to_volts(c, seg.channels[c], curve, hc))
-            key = (c, mult, off, curve.spring_constant, curve.sensitivity)
+            key = (c, curve.spring_constant, curve.sensitivity)
+            raw, mult, off = _encoder(_to_volts(c, seg.channels[c], curve, hc),
+                                      *ranges.get(key, (0.0, 0.0)))
             i = lcd_index.get(key)
             if i is None:
                 i = lcd_index[key] = len(lcd_index)
@@ -295,7 +313,8 @@ def write_jpk_force(path: str | Path, curve: WriterCurve, *,
     shared: dict[str, object] = {}
     header = _series_header(curve, series, start, True)
     header.update(_description(series, instrument, software))
-    entries = _curve_entries(curve, "", shared, {}, start, series, _HeightCal())
+    hc = _HeightCal()
+    entries = _curve_entries(curve, "", shared, {}, start, series, hc, _ranges([curve], hc))
     out = [("header.properties", format_properties(header)),
            ("shared-data/header.properties", format_properties(shared))] + entries
     return _write_zip(Path(path), out)
@@ -330,13 +349,14 @@ def write_jpk_force_map(path: str | Path, curves: Sequence[WriterCurve], *,
     lcd_index: dict[tuple, int] = {}
     entries: list[tuple[str, bytes]] = []
     hc = _HeightCal()
+    ranges = _ranges(curves, hc)
     for i, curve in enumerate(curves):
         prefix = f"index/{i}/"
         entries.append((prefix + "header.properties",
                         format_properties(_series_header(curve, "force-scan-series", start,
                                                          False))))
         entries.extend(_curve_entries(curve, prefix, shared, lcd_index, start,
-                                      "force-scan-series", hc))
+                                      "force-scan-series", hc, ranges))
     out = [("header.properties", format_properties(header)),
            ("shared-data/header.properties", format_properties(shared))] + entries
     return _write_zip(Path(path), out)
