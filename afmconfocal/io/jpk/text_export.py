@@ -15,13 +15,12 @@ from nominal to calibrated through ``heightMultiplier`` and ``heightOffset``.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 
+from afmconfocal.atomic import write_text
 from afmconfocal.io.errors import (
     CorruptFileError,
     EmptySegmentError,
@@ -402,14 +401,4 @@ def write_jpk_text(path: str | Path, curves: Sequence[Curve], *,
             out += [" ".join(f"{v:.17g}" for v in row) for row in table]
             out.append("")
     text = "\r\n".join(out) + "\r\n"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="latin-1", newline="") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return write_text(path, text, encoding="latin-1", newline="")

@@ -18,8 +18,6 @@ Values are given in the channels' default slots (N, V, m) and quantised to
 
 from __future__ import annotations
 
-import os
-import tempfile
 import zipfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -28,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from afmconfocal.atomic import write_with
 from afmconfocal.io.properties import format_properties
 
 __all__ = ["WriterSegment", "WriterCurve", "write_jpk_force", "write_jpk_force_map",
@@ -262,29 +261,22 @@ def _description(series_type: str, instrument: str, software: str) -> dict[str, 
 
 
 def _write_zip(path: Path, entries: list[tuple[str, bytes]]) -> Path:
-    """Write the archive atomically (temporary file, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
+    """Write the archive atomically, with the folder entries JPK writes."""
+
+    def write(tmp: Path) -> None:
         stamp = (2026, 1, 1, 0, 0, 0)
         folders: set[str] = set()
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_STORED) as zf:
             for name, data in entries:
                 parts = name.split("/")[:-1]
-                for j in range(1, len(parts) + 1):  # folder entries, as JPK writes them
+                for j in range(1, len(parts) + 1):
                     folder = "/".join(parts[:j]) + "/"
                     if folder not in folders:
                         folders.add(folder)
                         zf.writestr(zipfile.ZipInfo(folder, date_time=stamp), b"")
                 zf.writestr(zipfile.ZipInfo(name, date_time=stamp), data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+
+    return write_with(path, write)
 
 
 def write_jpk_force(path: str | Path, curve: WriterCurve, *,
@@ -360,3 +352,4 @@ def write_jpk_force_map(path: str | Path, curves: Sequence[WriterCurve], *,
     out = [("header.properties", format_properties(header)),
            ("shared-data/header.properties", format_properties(shared))] + entries
     return _write_zip(Path(path), out)
+
