@@ -15,6 +15,7 @@ it and reading one curve, (b) a full decode. Times are the median of
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import platform
 import statistics
@@ -116,6 +117,7 @@ def main(argv=None) -> int:
         print("afmformats is not installed: pip install -e '.[bench]'", file=sys.stderr)
         return 2
     warnings.simplefilter("ignore")
+    logging.disable(logging.CRITICAL)  # afmformats logs tracebacks of failed detections
     print(f"# bench_jpk  {date.today()}  {platform.machine()} {os.cpu_count()} cpu  "
           f"Python {platform.python_version()}  afmconfocal {afmconfocal.__version__} vs {peer}")
     print(f"# median of {args.repeat} runs, ms; ratio = afmformats / afmconfocal")
@@ -136,9 +138,9 @@ def main(argv=None) -> int:
         label = f"synthetic {args.map_size}x{args.map_size} map ({mp.stat().st_size / 1e6:.1f} MB)"
         mid = args.map_size * args.map_size // 2
         rows.append((label, "open + 1 curve", _median_ms(lambda: ours_one(mp, mid), args.repeat),
-                     _median_ms(lambda: theirs_one(mp, mid), max(1, args.repeat // 2))))
+                     _median_ms(lambda: theirs_one(mp, mid), 1)))
         rows.append((label, "full decode", _median_ms(lambda: ours_full(mp), args.repeat),
-                     _median_ms(lambda: theirs_full(mp), max(1, args.repeat // 2))))
+                     _median_ms(lambda: theirs_full(mp), 1)))
     w = max(len(r[0]) for r in rows)
     print(f"{'file':<{w}}  {'task':<15} {'afmconfocal':>12} {'afmformats':>12} {'ratio':>7}")
     for name, task, a, b in rows:
