@@ -59,7 +59,9 @@ __all__ = [
 SCHEMA = "afmconfocal.prony/1"
 
 
-def _finite(v: float) -> float | None:
+def _finite(v: float) -> float | int | None:
+    if isinstance(v, int):
+        return v
     return float(v) if math.isfinite(v) else None
 
 

@@ -50,7 +50,7 @@ class PronyFit:
     n_residuals: int
     n_parameters: int
     tau_bounds_s: tuple[float, float]
-    scan: tuple[dict[str, float], ...]
+    scan: tuple[dict[str, float | int], ...]
     param_names: tuple[str, ...]
     cov_log: FloatArray
     warnings: tuple[str, ...] = ()
@@ -214,7 +214,7 @@ def _fit(data, *, modes, criterion, noise_rel, weights, plateau, tau_bounds_s, m
                                 "usable values")
         targets = range(min(1, n_fixed), n_fixed + 1)
     rng = np.random.default_rng(seed)
-    scan: list[dict[str, float]] = []
+    scan: list[dict[str, float | int]] = []
     sols: dict[int, Solution] = {}
     prev: Solution | None = None
     best_n, stall, best_score = None, 0, np.inf
@@ -226,7 +226,7 @@ def _fit(data, *, modes, criterion, noise_rel, weights, plateau, tau_bounds_s, m
         sols[n] = sol
         aic, bic = _criteria(sol.rss, p.m, sol.k)
         rms = _rms(p, sol)
-        scan.append({"n_modes": float(n), "n_active": float(sol.tau.size), "rss": sol.rss,
+        scan.append({"n_modes": n, "n_active": int(sol.tau.size), "rss": sol.rss,
                      "aic": aic, "bic": bic, **{f"rms_rel_{k}": v for k, v in rms.items()}})
         if modes != "auto":
             continue

@@ -71,7 +71,8 @@ def plot_prony(
         ax_r.axvspan(w.max(), wf[-1], color="0.9")
     ax_w.set(xscale="log", yscale="log", ylabel="modulus (Pa)", title="G'(ω), G''(ω), 95 % band")
     ax_w.legend(fontsize=8)
-    ax_r.set(xscale="log", xlabel="ω (rad/s)", ylabel="residual (%)")
+    ax_r.set(xscale="log", xlabel="ω (rad/s)" if freq or data is None else "t (s) (G(t) data)",
+             ylabel="residual (%)")
     tf = 1.0 / wf[::-1]
     v, b0, b1 = band(series, cov_log, "relaxation", tf)
     ax_t.fill_between(tf, b0, b1, color="C2", alpha=0.2, lw=0, label="95 % band")
@@ -79,7 +80,8 @@ def plot_prony(
     if data is not None and "t_s" in data:
         t, g = np.asarray(data["t_s"], float), np.asarray(data["G_Pa"], float)
         ax_t.plot(t, g, "o", color="C2", mfc="none", label="G(t) data")
-        ax_rt.plot(t, 100 * (series.relaxation(t) / g - 1), "o", color="C2", mfc="none")
+        ax_r.axhline(0, color="k", lw=0.5)
+        ax_r.plot(t, 100 * (series.relaxation(t) / g - 1), "o", color="C2", mfc="none")
     ax_t.axhline(series.G_inf_Pa, color="0.5", ls="--", lw=0.8, label="G∞")
     ax_t.set(xscale="log", yscale="log", ylabel="G(t) (Pa)", title="relaxation modulus")
     ax_t.legend(fontsize=8)
