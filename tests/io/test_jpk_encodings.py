@@ -31,7 +31,7 @@ def _inline_file(tmp_path, data_type, encoder, dtype, encoded):
            if encoded else (rng.standard_normal(N) * 0.3).astype(dtype))
     mult, off = 3.0e-4, -0.5
     props = [
-        "force-segment-header.num-points=%d" % N, "force-segment-header.duration=0.5",
+        f"force-segment-header.num-points={N}", "force-segment-header.duration=0.5",
         "force-segment-header.settings.style=extend",
         "channels.list=vDeflection time",
         "channel.vDeflection.data.file.name=channels/vDeflection.dat",
@@ -50,7 +50,7 @@ def _inline_file(tmp_path, data_type, encoder, dtype, encoded):
         "channel.vDeflection.conversion-set.conversion.force.scaling.offset=0.0",
         "channel.vDeflection.conversion-set.conversion.force.scaling.unit.unit=N",
         "channel.time.data.type=raster-data", "channel.time.data.start=0.005",
-        "channel.time.data.step=0.01", "channel.time.data.num-points=%d" % N,
+        "channel.time.data.step=0.01", f"channel.time.data.num-points={N}",
     ]
     if encoded:
         props += [f"channel.vDeflection.data.encoder.type={encoder}",
