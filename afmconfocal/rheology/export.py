@@ -83,6 +83,7 @@ def fit_to_dict(fit: PronyFit) -> dict[str, Any]:
         "sum_g": float(s.g_rel.sum()),
         "G0_95_Pa": [lo, hi],
     }
+    out["rms_rel_storage"] = out["rms_rel_loss"] = None  # stay null for G(t) data
     for k, v in fit.rms_rel.items():
         out[f"rms_rel_{k}"] = _finite(v)
     x = fit.data.omega_rad_s if isinstance(fit.data, FrequencySweep) else fit.data.t_s

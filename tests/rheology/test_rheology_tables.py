@@ -73,6 +73,13 @@ def test_relaxation_table(tmp_path):
     np.testing.assert_allclose(d.G_Pa, [1e4, 8e3, 5e3])
 
 
+def test_pyvisco_time_domain_layout(tmp_path):
+    text = "t, E_relax\ns, MPa\n0.01, 10\n0.1, 8\n1, 5\n"
+    d = read_rheology(write(tmp_path, "pv_time.csv", text))
+    assert isinstance(d, RelaxationData) and d.modulus == "E"
+    np.testing.assert_allclose(d.G_Pa, [1e7, 8e6, 5e6])
+
+
 @pytest.mark.parametrize(
     ("text", "needle"),
     [
