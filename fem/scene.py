@@ -163,4 +163,5 @@ def build(scene: Scene) -> Built:
     opts = solver_options(scene)
     model = Model([solid, probe], mesh.n_dofs, fixed_dofs(mesh, scene.boundary),
                   linear_solver=opts.linear_solver)
+    model.length_scale = mesh.h_min
     return Built(scene, mesh, path, solid, probe, model, opts)

@@ -28,7 +28,9 @@ __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run
 class SolverOptions:
     """Increment and Newton controls (times in s).
 
-    ``rtol`` bounds ``|r_free| <= rtol * max(|reactions|, force_floor)``.
+    An increment has converged when ``|r_free| <= rtol * max(|reactions|, force_floor)``
+    (N/m) or when the last Newton correction is below ``utol * length_scale`` (m, the
+    model's smallest element; this ends iterations stalled at round-off).
     """
 
     initial_increment: float = 0.05
@@ -36,6 +38,7 @@ class SolverOptions:
     min_increment: float = 1e-6
     rtol: float = 1e-6
     force_floor: float = 1e-12
+    utol: float = 1e-10
     max_iterations: int = 12
     easy_iterations: int = 4
     growth: float = 1.5
@@ -81,6 +84,7 @@ class Model:
         self.pattern = SparsePattern(n_dofs, free, [it.pattern() for it in self.items])
         self.linear = LinearSolver(linear_solver)
         self.timings = Timings()
+        self.length_scale = 1.0
 
     def update(self, t: float) -> None:
         for it in self.items:
@@ -132,6 +136,7 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
     u = u0.copy()
     free = model.free
     norms: list[float] = []
+    du_max = np.inf
     try:
         energy, r, K = model.evaluate(u, matrix=True)
     except FloatingPointError as exc:
@@ -144,12 +149,15 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
             return NewtonResult(u, False, it, norms, "non-finite residual")
         if norm <= _tolerance(model, r, opts):
             return NewtonResult(u, True, it, norms, "converged")
+        if du_max <= opts.utol * model.length_scale:
+            return NewtonResult(u, True, it, norms, "converged (correction below utol)")
         if it == opts.max_iterations:
             break
         du = np.zeros_like(u)
         du[free] = model.solve(K, -rf)
         if not np.all(np.isfinite(du)):
             return NewtonResult(u, False, it, norms, "linear solve failed")
+        du_max = float(np.abs(du).max())
         t0 = time.perf_counter()
         slope = float(rf @ du[free])
         alpha, accepted = 1.0, False
