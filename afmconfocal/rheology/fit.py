@@ -94,6 +94,10 @@ def build_problem(
         y, sig, dropped = data.G_Pa, data.sigma_Pa, ()
         rows = np.ones(x.size, bool)
         lo, hi = x.min() / 5.0, 50.0 * x.max()
+    finite = np.all(np.isfinite(y)) and np.all(np.isfinite(x))
+    if not finite or np.any(x <= 0) or np.any(y[:x.size] <= 0):
+        raise PronyFitError(f"{data.source or 'data'}: frequencies/times and G' or G(t) must be "
+                            "finite and positive")
     if weights == "sigma":
         if sig is None:
             raise PronyFitError(f"{data.source}: weights='sigma' but the table has no σ columns")
@@ -183,18 +187,23 @@ def fit_prony(
                     max_modes=max_modes, merge_ratio=merge_ratio, floor_Pa=floor_Pa, seed=seed)
 
 
-def _fit(data, *, modes, criterion, noise_rel, weights, plateau, tau_bounds_s, max_modes,
-         merge_ratio, floor_Pa, seed) -> PronyFit:  # noqa: ANN001 - see fit_prony
+def _fit(
+    data: FrequencySweep | RelaxationData, *, modes: int | str, criterion: str,
+    noise_rel: float | None, weights: str, plateau: bool,
+    tau_bounds_s: tuple[float, float] | None, max_modes: int | None, merge_ratio: float,
+    floor_Pa: float, seed: int,
+) -> PronyFit:
+    """:func:`fit_prony` without the BLAS-thread limit (same arguments)."""
     from afmconfocal.rheology.diagnostics import covariance, fit_warnings
 
     t0 = time.perf_counter()
-    p, dropped = build_problem(data, weights=weights, plateau=plateau,
-                               tau_bounds_s=tau_bounds_s, floor_Pa=floor_Pa)
     n_points = data.n
     if n_points < 3:
         raise PronyFitError(
             f"{data.source or 'data'}: {n_points} point(s); a Prony fit needs at least 3"
         )
+    p, dropped = build_problem(data, weights=weights, plateau=plateau,
+                               tau_bounds_s=tau_bounds_s, floor_Pa=floor_Pa)
     if criterion not in ("bic", "aic", "noise"):
         raise PronyFitError(f"criterion must be bic, aic or noise, not {criterion!r}")
     if criterion == "noise" and not noise_rel:

@@ -105,3 +105,11 @@ def test_liquid_like_data_gives_zero_plateau():
 def test_too_many_fixed_modes_is_an_error(sylgard_csv):
     with pytest.raises(PronyFitError, match="modes=40"):
         fit_prony(read_rheology(sylgard_csv), modes=40)
+
+
+def test_invalid_arrays_are_rejected():
+    w = np.logspace(-1, 1, 5)
+    with pytest.raises(PronyFitError, match="finite and positive"):
+        fit_prony(FrequencySweep(w, -np.ones(5), np.ones(5), source="neg"))
+    with pytest.raises(PronyFitError, match="finite and positive"):
+        fit_prony(FrequencySweep(w, np.full(5, np.nan), np.ones(5), source="nan"))
