@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
-SHARED = Path(__file__).resolve().parents[2].parent / "shared"
+# ../shared relative to the repository root (AFMCONFOCAL_SHARED overrides, as in tests/conftest.py)
+SHARED = Path(os.environ.get("AFMCONFOCAL_SHARED",
+                             Path(__file__).resolve().parents[2].parent / "shared"))
 RHEOLOGY = SHARED / "data" / "rheology"
 
 
@@ -14,7 +17,7 @@ def shared_file(name: str) -> Path:
     """Path of a shared rheology file, or skip the test with the reason."""
     path = RHEOLOGY / name
     if not path.is_file():
-        pytest.skip(f"shared test data not found: {path} (checkout of ../shared absent)")
+        pytest.skip(f"shared test data not found: {path} (set AFMCONFOCAL_SHARED)")
     return path
 
 
