@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 import platform
 import sys
 import tempfile
@@ -37,7 +38,7 @@ from afmconfocal.rheology import SYLGARD60, PronySeries, fit_prony, read_rheolog
 from afmconfocal.rheology._threads import single_blas_thread  # noqa: E402
 from afmconfocal.rheology.prony import design_matrix  # noqa: E402
 
-DATA = ROOT.parent / "shared" / "data" / "rheology"
+DATA = Path(os.environ.get("AFMCONFOCAL_SHARED", ROOT.parent / "shared")) / "data" / "rheology"
 T_EVAL = np.logspace(-2, 2, 81)
 
 
