@@ -22,9 +22,11 @@ from afmconfocal.io.errors import (
 )
 from afmconfocal.io.records import Curve, CurveList, CurveMetadata, Segment, SegmentSettings
 from afmconfocal.io.registry import FORMATS, detect_format
+from afmconfocal.io.stack import load_stack
 
 __all__ = [
     "load",
+    "load_stack",
     "detect_format",
     "FORMATS",
     "Curve",

@@ -22,6 +22,8 @@ __all__ = [
     "UnknownSlotError",
     "TruncatedDataWarning",
     "malformed",
+    "EmptyStackError",
+    "MissingPixelSizeError",
 ]
 
 
@@ -128,3 +130,20 @@ def malformed(path: str | Path | None, *, channel: str | None = None,
     except _PARSE_ERRORS as exc:
         raise CorruptFileError(f"malformed header or data ({type(exc).__name__}: {exc})",
                                path=path, channel=channel, segment=segment) from None
+
+
+class EmptyStackError(LoaderError):
+    """A confocal stack holds no frames (or frames with no pixels)."""
+
+
+class MissingPixelSizeError(LoaderError):
+    """A confocal stack lacks a physical pixel size (x or z) and none was supplied.
+
+    ``missing`` lists the names (``"pixel_size_x_m"``, ``"pixel_size_z_m"``); pass them
+    to :func:`afmconfocal.io.load_stack` as keywords (or ``--pixel-size-x`` /
+    ``--pixel-size-z`` on the command line).
+    """
+
+    def __init__(self, message: str, *, missing: tuple[str, ...] = (), **kw) -> None:
+        self.missing = tuple(missing)
+        super().__init__(message, **kw)
