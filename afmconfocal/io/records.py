@@ -61,6 +61,12 @@ class SegmentSettings:
         Setpoint in N (``setpoint_V · sensitivity · spring constant``) when calibrated.
     timestamp : datetime or None
         Start time of the segment.
+    baseline_V : float or None
+        vDeflection baseline measured before the segment, V.
+    x_start, x_end : float or None
+        Planned lateral stage move, m (afmconfocal's ``x-start``/``x-end`` keys).
+    lateral_speed : float or None
+        ``|x_end - x_start| / planned_duration``, m/s.
     """
 
     kind: str
@@ -76,6 +82,10 @@ class SegmentSettings:
     setpoint_V: float | None = None
     setpoint_N: float | None = None
     timestamp: datetime | None = None
+    baseline_V: float | None = None
+    x_start: float | None = None
+    x_end: float | None = None
+    lateral_speed: float | None = None
 
 
 @dataclass(frozen=True)

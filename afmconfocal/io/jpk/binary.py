@@ -290,7 +290,12 @@ def _settings(props: dict[str, str], cal: _Calibration) -> SegmentSettings:
     sp_n = (sp * cal.sensitivity * cal.spring_constant
             if sp is not None and cal.sensitivity is not None and cal.spring_constant is not None
             else None)
+    x0 = to_number(g(_FSH + "settings.segment-settings.x-start"))
+    x1 = to_number(g(_FSH + "settings.segment-settings.x-end"))
+    lateral = abs(x1 - x0) / planned if x0 is not None and x1 is not None and planned else None
     return SegmentSettings(
+        baseline_V=to_number(g(_FSH + "baseline.baseline")), x_start=x0, x_end=x1,
+        lateral_speed=lateral,
         kind=kind, style=style, segment_type=seg_type, num_points=int(n or 0),
         planned_num_points=None if planned_n is None else int(planned_n), duration=duration,
         planned_duration=planned, z_start=z0, z_end=z1, speed=speed, setpoint_V=sp,

@@ -9,6 +9,7 @@ encoder (raw → V) and a conversion set on top, through shared-data
 * ``height``: volts → nominal (``-nominal_gain``·V + ``nominal_offset``) →
   calibrated (× ``height_calibration``),
 * ``measuredHeight``: volts → nominal,
+* ``stageX``: lateral stage position, volts → nominal (× 10 µm/V),
 * ``time``: ``raster-data`` at bin centres (no data file).
 
 Values are given in the channels' default slots (N, V, m) and quantised to
@@ -33,7 +34,11 @@ __all__ = ["WriterSegment", "WriterCurve", "write_jpk_force", "write_jpk_force_m
            "CHANNEL_UNITS"]
 
 #: Unit of each writable channel, in the slot the writer takes it.
-CHANNEL_UNITS = {"vDeflection": "N", "hDeflection": "V", "height": "m", "measuredHeight": "m"}
+CHANNEL_UNITS = {"vDeflection": "N", "hDeflection": "V", "height": "m", "measuredHeight": "m",
+                 "stageX": "m"}
+
+#: Gain of the lateral stage position sensor written as ``stageX`` (m/V).
+STAGE_GAIN = 1.0e-5
 
 _INT_MAX = 2**31 - 2
 
@@ -57,6 +62,11 @@ class WriterSegment:
         Planned setpoint, V of vDeflection.
     segment_type : str, optional
         ``z-extend-force``, ``constant-height-pause``…; derived from ``kind`` when None.
+    baseline_V : float, optional
+        vDeflection baseline measured before the segment, V.
+    x_start, x_end : float, optional
+        Planned lateral stage move of the segment, m (written as the afmconfocal keys
+        ``settings.segment-settings.x-start`` / ``x-end``).
     """
 
     kind: str
@@ -66,6 +76,9 @@ class WriterSegment:
     z_end: float | None = None
     setpoint_V: float = 0.0
     segment_type: str | None = None
+    baseline_V: float | None = None
+    x_start: float | None = None
+    x_end: float | None = None
 
 
 @dataclass
@@ -138,6 +151,8 @@ def _to_volts(name: str, values: np.ndarray, curve: WriterCurve, hc: _HeightCal)
         return (v / hc.calibrated - hc.nominal_offset) / hc.nominal_gain
     if name == "measuredHeight":
         return (v - hc.nominal_offset) / hc.nominal_gain
+    if name == "stageX":
+        return v / STAGE_GAIN
     return v
 
 
@@ -150,6 +165,8 @@ def _slots(name: str, curve: WriterCurve, hc: _HeightCal) -> list[tuple]:
                 ("calibrated", "nominal", hc.calibrated, 0.0, "m")]
     if name == "measuredHeight":
         return [("nominal", "volts", hc.nominal_gain, hc.nominal_offset, "m")]
+    if name == "stageX":
+        return [("nominal", "volts", STAGE_GAIN, 0.0, "m")]
     if name == "hDeflection":
         return []
     raise ValueError(f"cannot write channel {name!r}; writable: {', '.join(CHANNEL_UNITS)}")
@@ -177,7 +194,7 @@ def _curve_entries(curve: WriterCurve, prefix: str, shared: dict[str, object],
     entries: list[tuple[str, bytes]] = []
     t0 = start
     for s, seg in enumerate(curve.segments):
-        names = [c for c in ("height", "vDeflection", "hDeflection", "measuredHeight")
+        names = [c for c in ("height", "vDeflection", "hDeflection", "measuredHeight", "stageX")
                  if c in seg.channels] + [c for c in seg.channels if c not in CHANNEL_UNITS]
         n = len(next(iter(seg.channels.values()))) if seg.channels else 0
         for c in names:
@@ -211,6 +228,12 @@ def _curve_entries(curve: WriterCurve, prefix: str, shared: dict[str, object],
             fsh + "position-index": int(curve.position_index),
             "channels.list": " ".join(names + ["time"]),
         }
+        if seg.baseline_V is not None:
+            props[fsh + "baseline.baseline"] = float(seg.baseline_V)
+            props[fsh + "baseline.measured"] = True
+        if seg.x_start is not None and seg.x_end is not None:
+            props[fsh + "settings.segment-settings.x-start"] = float(seg.x_start)
+            props[fsh + "settings.segment-settings.x-end"] = float(seg.x_end)
         for c in names:
             key = (c, curve.spring_constant, curve.sensitivity)
             raw, mult, off = _encoder(_to_volts(c, seg.channels[c], curve, hc),
