@@ -15,6 +15,7 @@ __all__ = ["GENERATOR_MODULES", "generator", "run_generators"]
 
 #: Generator modules of this package, imported on demand by :func:`generator`.
 GENERATOR_MODULES: dict[str, str] = {
+    "adhesion": "afmconfocal.synth.adhesion_files",
     "jpk": "afmconfocal.synth.jpk_files",
     "rheology": "afmconfocal.synth.rheology",
 }
