@@ -77,16 +77,22 @@ def find_pull_off(height_m: np.ndarray, force_N: np.ndarray, *, threshold_N: flo
     i = int(np.argmin(f))
     f_raw = -float(f[i])
     force, hv, refined = f_raw, float(h[i]), False
-    lim = f[i] + depth * max(f_raw, 0.0)
-    lo, hi = i, i
-    while lo > 0 and f[lo - 1] <= lim:
+    # fit window chosen on a smoothed force (choosing it on the noisy force would favour
+    # noise-low points and bias F_ad up), cut where the raw force jumps off
+    fs = _smooth(f, max(5, (n // 100) | 1))
+    i_s = int(np.argmin(fs))
+    depth_s = max(-float(fs[i_s]), 0.0)
+    lim = fs[i_s] + depth * depth_s
+    jump = fs[i_s] + 0.5 * depth_s
+    lo, hi = i_s, i_s
+    while lo > 0 and fs[lo - 1] <= lim and f[lo - 1] <= jump:
         lo -= 1
-    while hi < n - 1 and f[hi + 1] <= lim:
+    while hi < n - 1 and fs[hi + 1] <= lim and f[hi + 1] <= jump:
         hi += 1
     if hi - lo >= 6 and np.ptp(h[lo:hi + 1]) > 0:
         # quartic (quadratic for short windows) in a scaled height, minimum on a fine grid:
         # the minimum of F(h) is asymmetric, a parabola over the window is biased
-        ref, half = h[i], 0.5 * float(np.ptp(h[lo:hi + 1]))
+        ref, half = h[i_s], 0.5 * float(np.ptp(h[lo:hi + 1]))
         x = (h[lo:hi + 1] - ref) / half
         coef = np.polyfit(x, f[lo:hi + 1], 4 if hi - lo >= 15 else 2)
         xs = np.linspace(x.min(), x.max(), 2001)
@@ -111,6 +117,17 @@ def find_pull_off(height_m: np.ndarray, force_N: np.ndarray, *, threshold_N: flo
     below = np.flatnonzero(f[i:] - offset < -thr)
     last = i + int(below[-1]) if below.size else i
     return PullOff(i, force, f_raw, hv, refined, detached, last, offset)
+
+
+def _smooth(f: np.ndarray, width: int) -> np.ndarray:
+    """Running mean over ``width`` points (shrinking at the ends)."""
+    if f.size < width:
+        return f.copy()
+    c = np.concatenate([[0.0], np.cumsum(f)])
+    half = width // 2
+    lo = np.clip(np.arange(f.size) - half, 0, f.size)
+    hi = np.clip(np.arange(f.size) + half + 1, 0, f.size)
+    return (c[hi] - c[lo]) / (hi - lo)
 
 
 def zero_force_height(height_m: np.ndarray, force_N: np.ndarray, *, end: int,
