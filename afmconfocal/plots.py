@@ -51,7 +51,7 @@ def plot_lateral(result, path: str | Path, *, title: str = "") -> Path:
     ax.set_ylabel("lateral force F_L (nN)")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8, loc="lower right")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.14, top=0.9)
     return save_figure(fig, path)
 
 
@@ -69,7 +69,7 @@ def plot_calibration(cal, path: str | Path, *, title: str = "") -> Path:
     ax.set_ylabel("loop half-width W (mV)")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.14, top=0.9)
     return save_figure(fig, path)
 
 
@@ -93,5 +93,5 @@ def plot_adhesion_curve(curve, path: str | Path, *, title: str = "",
     ax.set_ylabel("force (nN)")
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.14, top=0.9)
     return save_figure(fig, path)
