@@ -17,7 +17,9 @@ __all__ = ["GENERATOR_MODULES", "generator", "run_generators"]
 GENERATOR_MODULES: dict[str, str] = {
     "adhesion": "afmconfocal.synth.adhesion_files",
     "jpk": "afmconfocal.synth.jpk_files",
+    "lateral": "afmconfocal.synth.lateral_files",
     "rheology": "afmconfocal.synth.rheology",
+    "confocal": "afmconfocal.synth.confocal_stacks",
 }
 
 

@@ -1,6 +1,6 @@
 """Synthetic JPK force files with ground truth (written with the project's writer).
 
-* ``indentation_hertz.jpk-force``: one approach/retract curve of a 10 µm-radius
+* ``indentation_hertz.jpk-force``: one approach/retract curve of an 8.5 µm-radius
   sphere on an incompressible elastic half-space (Hertz, E = 10 kPa), with an
   adhesive retract branch, Gaussian deflection noise and a lateral channel.
 * ``map_4x4_tilted.jpk-force-map``: a 4×4 back-and-forth force map over a
@@ -29,7 +29,7 @@ __all__ = ["generate", "hertz_curve", "HERTZ_DEFAULTS"]
 
 #: Parameters of the synthetic indentation curve (SI units).
 HERTZ_DEFAULTS = {
-    "radius_m": 10e-6,
+    "radius_m": 8.5e-6,
     "youngs_modulus_Pa": 10e3,
     "poisson_ratio": 0.5,
     "spring_constant_N_per_m": 0.05,

@@ -215,4 +215,8 @@ def generate(out_dir: Path, seed: int = 0) -> list[Path]:
                              stage_channel=False, points=1200)
         written += _write(out_dir / f"lateral_{'fold' if folding else 'nofold'}_dR0.1_v1um_s"
                           ".jpk-force", c, t)
+    # the probe of these files, for `afmconfocal batch` (radius_m, m)
+    written.append(write_text(out_dir / "probe.json", json.dumps(
+        {"radius_m": LATERAL_DEFAULTS["radius_m"], "description": "glass sphere, 17 µm "
+         "diameter, on a tipless cantilever (synthetic sample data)"}, indent=1) + "\n"))
     return written

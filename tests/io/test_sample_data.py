@@ -14,8 +14,9 @@ from afmconfocal.synth import run_generators
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 
 
-def test_generator_is_deterministic_and_committed(tmp_path):
-    written = run_generators(tmp_path, ["jpk"], seed=0)
+@pytest.mark.parametrize("generator", ["jpk", "lateral"])
+def test_generator_is_deterministic_and_committed(tmp_path, generator):
+    written = run_generators(tmp_path, [generator], seed=0)
     assert written
     for path in written:
         committed = SAMPLE / path.name
