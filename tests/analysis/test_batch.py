@@ -69,3 +69,27 @@ def test_lateral_without_calibration_is_an_error_row(lab, tmp_path):
     table = pd.read_csv(tmp_path / "out" / "curves.csv")
     assert s.failed == [str(one)]
     assert "no lateral calibration" in table.error.iloc[0]
+
+
+def test_batch_on_sample_data(tmp_path):
+    """The README's main job: every bundled file is analysed and agrees with its truth."""
+    from pathlib import Path
+
+    sample = Path(__file__).resolve().parents[2] / "sample_data"
+    s = run_batch(sample, tmp_path / "out", progress=False, plots=False)
+    assert s.failed == []
+    table = pd.read_csv(tmp_path / "out" / "curves.csv")
+    assert set(table.kind) >= {"calibration", "lateral", "adhesion"}
+    for _, row in table.iterrows():
+        truth_path = Path(row.file + ".truth.json")
+        if not truth_path.is_file():
+            continue
+        t = json.loads(truth_path.read_text())
+        if row.kind == "lateral":
+            assert row.F_peak_N == pytest.approx(t["F_peak_N"], rel=0.01), row.file
+        elif row.kind == "adhesion" and "W_J_m2" in t:
+            flags = str(row.flags) if isinstance(row.flags, str) else ""
+            attached = "pull_off_not_reached" in flags
+            assert attached == (not t["detached"]), row.file
+            if not attached:
+                assert row.W_ad_J_m2 == pytest.approx(t["W_J_m2"], rel=0.03), row.file
