@@ -1,0 +1,102 @@
+"""``afmconfocal confocal``: analyse a confocal x-z(-t) stack frame by frame.
+
+Writes ``DIR/frames.csv`` (columns ``frame, t_s, center_x_m, center_z_m, radius_m,
+depth_m, d_over_R, fold_detected, fold_size_m, flags``, then diagnostics; SI
+units), ``DIR/summary.json`` (axial scale used and self-calibrated, leading
+side, flags) and overlay images ``DIR/overlay_NNNN.png`` plus ``DIR/overlay.gif``
+showing the fitted sphere, surface and fold. Bad input: one line on stderr
+naming the file, exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+from afmconfocal.atomic import write_text
+from afmconfocal.io import LoaderError, load_stack
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "confocal", help="confocal x-z stacks: sphere, depth d, surface, folds per frame",
+        description="Fit the probe sphere, the substrate surface, the far-field level, the "
+        "indentation depth and folds in every frame of a confocal x-z(-t) stack (ImageJ/OME "
+        "TIFF, HDF5, Leica LIF). SI units in files.")
+    p.add_argument("stack", type=Path, metavar="STACK")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--radius", type=float, metavar="R",
+                   help="known probe radius in m (e.g. 8.5e-6): fixed-radius fit and axial "
+                   "self-calibration; default: free radius")
+    p.add_argument("--axial-scale", type=float, metavar="S",
+                   help="actual/nominal z factor (default 1.642: PDMS n=1.41, NA 0.85, Lyakin)")
+    p.add_argument("--mode", choices=("fast", "precise"), default="fast")
+    p.add_argument("--pixel-size-x", type=float, metavar="M", help="lateral pixel size in m")
+    p.add_argument("--pixel-size-z", type=float, metavar="M", help="nominal z step in m")
+    p.add_argument("--frame-interval", type=float, metavar="S", help="frame interval in s")
+    p.add_argument("--no-overlay", action="store_true", help="skip the PNG/GIF overlays")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def _json_num(v: float | None) -> float | None:
+    return None if v is None or not math.isfinite(v) else float(v)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from afmconfocal.confocal.pipeline import FRAME_COLUMNS, analyse_record
+
+    try:
+        stack = load_stack(args.stack, pixel_size_x_m=args.pixel_size_x,
+                           pixel_size_z_m=args.pixel_size_z, frame_interval_s=args.frame_interval)
+    except (LoaderError, ImportError) as exc:
+        print(f"afmconfocal confocal: error: {exc}", file=sys.stderr)
+        return 2
+    for name, v in (("--radius", args.radius), ("--axial-scale", args.axial_scale)):
+        if v is not None and not (math.isfinite(v) and v > 0):
+            print(f"afmconfocal confocal: error: {args.stack}: {name} must be a positive number",
+                  file=sys.stderr)
+            return 2
+
+    def progress(it):
+        return tqdm(it, total=stack.n_frames, desc=args.stack.name, unit="frame",
+                    disable=args.quiet, file=sys.stderr)
+
+    res = analyse_record(stack, radius=args.radius, axial_scale=args.axial_scale,
+                         mode=args.mode, progress=progress)
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    table = res.table
+    cols = list(FRAME_COLUMNS) + [c for c in table.columns if c not in FRAME_COLUMNS]
+    write_text(out / "frames.csv", table[cols].to_csv(index=False, float_format="%.6g"))
+    cal = res.calibration
+    summary = {
+        "file": str(args.stack), "n_frames": stack.n_frames, "mode": args.mode,
+        "pixel_size_x_m": stack.pixel_size_x_m, "pixel_size_z_m": stack.pixel_size_z_m,
+        "axial_scale": res.axial_scale, "radius_m": args.radius,
+        "axial_scale_estimate": _json_num(cal.estimated) if cal else None,
+        "axial_scale_spread": _json_num(cal.spread) if cal else None,
+        "axial_scale_mismatch": bool(cal.mismatch) if cal else None,
+        "leading_side": "+x" if res.lead_sign > 0 else "-x",
+        "frames_with_fold": int(table["fold_detected"].sum()) if len(table) else 0,
+        "frames_flagged": int((table["flags"] != "").sum()) if len(table) else 0,
+    }
+    write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    if not args.no_overlay:
+        from afmconfocal.confocal.overlay import write_overlays
+
+        write_overlays(out, stack.frames, res.frames, dx_m=stack.pixel_size_x_m,
+                       dz_act_m=stack.pixel_size_z_m * res.axial_scale,
+                       frame_interval_s=float(stack.frame_times_s[1] - stack.frame_times_s[0])
+                       if stack.n_frames > 1 and math.isfinite(stack.frame_times_s[1]) else None)
+    if cal is not None and cal.mismatch:
+        print(f"afmconfocal confocal: warning: {args.stack}: free-radius fits suggest an axial "
+              f"scale of {cal.estimated:.3f}, not {cal.assumed:.3f}", file=sys.stderr)
+    return 0

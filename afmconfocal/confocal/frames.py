@@ -1,0 +1,210 @@
+"""Per-frame pipeline: sphere, surface, far field, depth, contact lines, fold, flags.
+
+Coordinates in results: ``x`` from the first column centre, ``z`` actual (axial
+scale applied) and *downward* from the first row centre (after orienting the
+frame air-side up), m. Heights (contact lines) are upward from the far-field
+surface, m (negative below it).
+
+Modes: ``"fast"`` (column-wise sub-pixel surface, 150 RANSAC trials) and
+``"precise"`` (marching-squares contour for the sphere fit, 600 trials, a second
+fit pass); the surface for the far field and the folds is the column surface in
+both (accuracy and timing in ``docs/benchmarks.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from afmconfocal.confocal.folds import FoldResult, detect_fold
+from afmconfocal.confocal.sphere import CircleFit, ransac_circle
+from afmconfocal.confocal.surface import (
+    column_surface,
+    contour_surface,
+    far_field_level,
+    normalise_frame,
+    orient_air_top,
+)
+
+__all__ = ["FrameResult", "analyse_frame", "FLAGS", "DEFAULT_RADIUS_M"]
+
+#: Radius assumed for the consensus step when none is given (the paper's probe), m.
+DEFAULT_RADIUS_M = 8.5e-6
+#: Quality flags and their meaning.
+FLAGS = {
+    "no_sphere": "no sphere found (no depressed arc deeper than 0.1 µm)",
+    "sphere_at_edge": "the contact arc or the sphere centre reaches the image edge",
+    "saturated": "more than 0.5 % of the pixels at the maximum value",
+    "low_signal": "PDMS signal-to-noise below 3",
+    "no_surface": "no PDMS surface found",
+    "far_field_fallback": "too little free surface for the 1/r far-field fit (mean used)",
+    "axial_scale_mismatch": "free-radius fits disagree with the known radius (stack level)",
+}
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """Everything measured in one frame (SI units; see the module docstring)."""
+
+    frame: int
+    center_x_m: float = float("nan")
+    center_z_m: float = float("nan")
+    radius_m: float = float("nan")
+    radius_free_m: float = float("nan")
+    depth_m: float = float("nan")
+    far_field_z_m: float = float("nan")
+    contact_lead_height_m: float = float("nan")
+    contact_trail_height_m: float = float("nan")
+    contact_lead_x_m: float = float("nan")
+    contact_trail_x_m: float = float("nan")
+    fold: FoldResult = field(default_factory=FoldResult)
+    fold_side: str = ""
+    snr: float = float("nan")
+    flags: tuple[str, ...] = ()
+    flipped: bool = False
+    surface_x_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    surface_z_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def _saturated(frame: np.ndarray, saturation: float | None) -> bool:
+    top = saturation if saturation is not None else (
+        np.iinfo(frame.dtype).max if np.issubdtype(frame.dtype, np.integer) else np.inf)
+    hit = np.count_nonzero(frame >= top) if np.isfinite(top) else 0
+    if not hit and np.issubdtype(frame.dtype, np.integer):
+        mx = frame.max()      # clipped below the dtype maximum (e.g. 12-bit data)
+        hit = np.count_nonzero(frame == mx) if mx > 0 else 0
+        if hit < 0.005 * frame.size or np.count_nonzero(frame == mx - 1) > hit:
+            hit = 0
+    return hit >= 0.005 * frame.size
+
+
+def _contact_edges(xs, zs, fit: CircleFit, tol: float):
+    """Walk out from the bottom until the surface leaves the circle by ``tol``."""
+    zc_circ = fit.zc + np.sqrt(np.clip(fit.radius ** 2 - (xs - fit.xc) ** 2, 0, None))
+    off = np.abs(zs - zc_circ) > tol
+    off |= ~np.isfinite(zs) | (np.abs(xs - fit.xc) >= fit.radius)
+    i0 = int(np.argmin(np.abs(xs - fit.xc)))
+    right = np.nonzero(off[i0:])[0]
+    left = np.nonzero(off[: i0 + 1][::-1])[0]
+    ir = i0 + (right[0] - 1 if right.size else len(xs) - 1 - i0)
+    il = i0 - (left[0] - 1 if left.size else i0)
+    return il, ir, zc_circ
+
+
+def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
+                  axial_scale: float, radius_m: float | None, mode: str = "fast",
+                  lead_sign: int = 1, saturation: float | None = None,
+                  min_depth_m: float = 0.1e-6, rng: np.random.Generator | None = None
+                  ) -> FrameResult:
+    """Analyse one x-z frame.
+
+    Parameters
+    ----------
+    frame : ndarray, shape (z, x)
+        Raw frame.
+    index : int
+        Frame number (for the result).
+    dx_m, dz_m : float
+        Pixel size and nominal z step, m.
+    axial_scale : float
+        Actual / nominal z.
+    radius_m : float or None
+        Known probe radius, m (fixed-R fit); None: free radius.
+    mode : {"fast", "precise"}
+    lead_sign : {1, -1}
+        Direction of the leading edge along +x / −x.
+    saturation : float, optional
+        Detector maximum (default: the dtype maximum, or a clipped plateau).
+    min_depth_m : float, default 0.1 µm
+        Shallower arcs are reported as ``no_sphere``.
+    rng : numpy.random.Generator, optional
+        For RANSAC (default seeded per frame: deterministic).
+
+    Returns
+    -------
+    FrameResult
+    """
+    flags: list[str] = []
+    if _saturated(frame, saturation):
+        flags.append("saturated")
+    img, flipped = orient_air_top(frame)
+    dz_act = dz_m * axial_scale
+    norm, _, lev = normalise_frame(img, dz_act)
+    if not np.isfinite(lev.snr) or lev.snr < 3:
+        flags.append("low_signal")
+    nz, nx = norm.shape
+    rows = column_surface(norm, min_run=max(2, int(round(1.0e-6 / dz_act))))
+    xs = np.arange(nx) * dx_m
+    zs = rows * dz_act
+    if np.isfinite(zs).sum() < 10:
+        return FrameResult(index, flags=tuple(flags + ["no_surface", "no_sphere"]),
+                           snr=lev.snr, flipped=flipped)
+    rng = rng if rng is not None else np.random.default_rng(index)
+    R0 = radius_m if radius_m is not None else DEFAULT_RADIUS_M
+    # seed: the deepest part of the (smoothed) surface
+    k = max(3, int(round(2e-6 / dx_m)) | 1)
+    zsm = np.convolve(np.where(np.isfinite(zs), zs, np.nanmedian(zs)), np.ones(k) / k, "same")
+    edge = max(1, k // 2)
+    x0 = xs[edge + int(np.argmax(zsm[edge:-edge]))] if nx > 2 * edge + 1 else xs[nx // 2]
+    if mode == "precise":
+        cont = contour_surface(norm)
+        px, pz = cont[:, 1] * dx_m, cont[:, 0] * dz_act
+        n_trials = 600
+    else:
+        px, pz = xs, zs
+        n_trials = 150
+    win = np.isfinite(pz) & (np.abs(px - x0) < 0.95 * R0)
+    rel = 1.0 / lev.snr if np.isfinite(lev.snr) and lev.snr > 0 else 0.3
+    thr = float(np.clip(1.5 * rel * dz_act, 0.08e-6, 0.3e-6))
+    fit = ransac_circle(px[win], pz[win], radius=radius_m, threshold=thr, n_trials=n_trials,
+                        rng=rng)
+    if fit and radius_m is None and not (0.3 * R0 < fit.radius < 4 * R0):
+        fit = CircleFit(False, message="implausible radius")
+    free_r = float("nan")
+    if fit:
+        wx = px[win]
+        lo, hi = np.percentile(wx[fit.inliers], (10, 90))
+        sel = win.copy()
+        sel[win] = fit.inliers & (wx >= lo) & (wx <= hi)
+        if sel.sum() >= 6:
+            from afmconfocal.confocal.sphere import fit_circle_geometric
+
+            free_r = fit_circle_geometric(px[sel], pz[sel], fit.xc, fit.zc, fit.radius,
+                                          fix_radius=False)[2]
+    if not fit:
+        flags.append("no_sphere")
+        return FrameResult(index, flags=tuple(flags), snr=lev.snr, flipped=flipped,
+                           surface_x_m=xs, surface_z_m=zs)
+    il, ir, _ = _contact_edges(xs, zs, fit, max(2 * thr, 0.1e-6))
+    outer = np.abs(xs - fit.xc) > 0.8 * fit.radius
+    d0 = fit.bottom_z - (np.nanmedian(zs[outer]) if np.isfinite(zs[outer]).any() else np.nan)
+    a_geom = np.sqrt(max(2 * fit.radius * d0 - d0 * d0, 0.0)) if np.isfinite(d0) else 0.0
+    a = max(0.5 * (xs[ir] - xs[il]), a_geom, 1e-6)
+    a_h = np.sqrt(fit.radius * d0) if np.isfinite(d0) and d0 > 0 else None
+    ff = far_field_level(xs, zs, fit.xc, a, r_min_m=1.3 * a, hertz_a_m=a_h, radius_m=fit.radius)
+    if ff.method != "1/r":
+        flags.append("far_field_fallback")
+    depth = fit.bottom_z - ff.z_inf_m
+    if not np.isfinite(depth) or depth < min_depth_m:
+        flags.append("no_sphere")
+    margin = 2 * dx_m
+    if (fit.xc < 0 or fit.xc > xs[-1] or xs[il] <= margin or xs[ir] >= xs[-1] - margin
+            or fit.xc - 0.5 * R0 < 0 or fit.xc + 0.5 * R0 > xs[-1]):
+        flags.append("sphere_at_edge")
+    circ = lambda x: fit.zc + np.sqrt(max(fit.radius ** 2 - (x - fit.xc) ** 2, 0.0))  # noqa: E731
+    h_right, h_left = ff.z_inf_m - circ(xs[ir]), ff.z_inf_m - circ(xs[il])
+    lead_h, trail_h = (h_right, h_left) if lead_sign >= 0 else (h_left, h_right)
+    lead_x, trail_x = (xs[ir], xs[il]) if lead_sign >= 0 else (xs[il], xs[ir])
+    fold = FoldResult()
+    if "no_sphere" not in flags:
+        fold = detect_fold(norm, rows, dx_m, dz_act, fit.xc)
+    side = ""
+    if fold.detected:
+        side = "lead" if (fold.mouth_x_m - fit.xc) * lead_sign > -a else "trail"
+    return FrameResult(index, center_x_m=fit.xc, center_z_m=fit.zc, radius_m=fit.radius,
+                       radius_free_m=free_r, depth_m=float(depth), far_field_z_m=ff.z_inf_m,
+                       contact_lead_height_m=float(lead_h), contact_trail_height_m=float(trail_h),
+                       contact_lead_x_m=float(lead_x), contact_trail_x_m=float(trail_x),
+                       fold=fold, fold_side=side, snr=lev.snr, flags=tuple(flags),
+                       flipped=flipped, surface_x_m=xs, surface_z_m=zs)

@@ -1,0 +1,165 @@
+"""Stack-level analysis: every frame, the leading side, axial self-calibration, the table.
+
+:func:`analyse_stack` is the entry point for the CLI and for batch jobs::
+
+    df = analyse_stack("sample_data/confocal_folding.tif", radius=8.5e-6)
+
+The table has one row per frame; the first columns are :data:`FRAME_COLUMNS`
+(``frame, t_s, center_x_m, center_z_m, radius_m, depth_m, d_over_R,
+fold_detected, fold_size_m, flags``), then diagnostics (free radius, far-field
+level, contact-line heights and positions, fold mouth / tip / side / contrast,
+SNR, axial scale used and estimated). ``flags`` joins the frame's quality flags
+(:data:`afmconfocal.confocal.frames.FLAGS`) with ``|``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from afmconfocal.confocal.axial import DEFAULT_AXIAL_SCALE, AxialCalibration, calibrate_axial_scale
+from afmconfocal.confocal.frames import FrameResult, analyse_frame
+from afmconfocal.io.stack import Stack, load_stack
+
+__all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", "FRAME_COLUMNS"]
+
+#: Required leading columns of the per-frame table.
+FRAME_COLUMNS = ("frame", "t_s", "center_x_m", "center_z_m", "radius_m", "depth_m", "d_over_R",
+                 "fold_detected", "fold_size_m", "flags")
+
+
+@dataclass(frozen=True)
+class StackAnalysis:
+    """Results of :func:`analyse_record`."""
+
+    table: pd.DataFrame
+    frames: list[FrameResult]
+    calibration: AxialCalibration | None
+    axial_scale: float
+    lead_sign: int
+    stack: Stack
+
+
+def _lead_sign(results: list[FrameResult], dx_m: float) -> int:
+    xc = np.array([r.center_x_m for r in results], float)
+    ok = np.isfinite(xc)
+    if ok.sum() < 3:
+        return 1
+    slope = np.polyfit(np.nonzero(ok)[0], xc[ok], 1)[0]
+    return -1 if slope * ok.sum() < -0.5 * dx_m else 1
+
+
+def _swap_sides(r: FrameResult) -> FrameResult:
+    side = {"lead": "trail", "trail": "lead"}.get(r.fold_side, r.fold_side)
+    return dataclasses.replace(r, contact_lead_height_m=r.contact_trail_height_m,
+                               contact_trail_height_m=r.contact_lead_height_m,
+                               contact_lead_x_m=r.contact_trail_x_m,
+                               contact_trail_x_m=r.contact_lead_x_m, fold_side=side)
+
+
+def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: float | None,
+                  axial_scale: float, calibration: AxialCalibration | None) -> pd.DataFrame:
+    """One row per frame (columns in the module docstring)."""
+    rows = []
+    for r in results:
+        R = radius_m if radius_m is not None else r.radius_m
+        flags = list(r.flags)
+        if calibration is not None and calibration.mismatch:
+            flags.append("axial_scale_mismatch")
+        f = r.fold
+        rows.append({
+            "frame": r.frame, "t_s": float(times_s[r.frame]) if r.frame < len(times_s) else np.nan,
+            "center_x_m": r.center_x_m, "center_z_m": r.center_z_m, "radius_m": r.radius_m,
+            "depth_m": r.depth_m, "d_over_R": r.depth_m / R if R and np.isfinite(R) else np.nan,
+            "fold_detected": bool(f.detected), "fold_size_m": f.length_m if f.detected else 0.0,
+            "flags": "|".join(flags),
+            "radius_free_m": r.radius_free_m, "far_field_z_m": r.far_field_z_m,
+            "contact_lead_height_m": r.contact_lead_height_m,
+            "contact_trail_height_m": r.contact_trail_height_m,
+            "contact_lead_x_m": r.contact_lead_x_m, "contact_trail_x_m": r.contact_trail_x_m,
+            "fold_side": r.fold_side, "fold_mouth_x_m": f.mouth_x_m, "fold_mouth_z_m": f.mouth_z_m,
+            "fold_tip_x_m": f.tip_x_m, "fold_tip_z_m": f.tip_z_m, "fold_angle_deg": f.angle_deg,
+            "fold_contrast": f.contrast, "snr": r.snr, "axial_scale": axial_scale,
+            "axial_scale_estimate": calibration.estimated if calibration else np.nan,
+        })
+    df = pd.DataFrame(rows)
+    if df.empty:
+        df = pd.DataFrame(columns=list(FRAME_COLUMNS))
+    return df
+
+
+def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: float | None = None,
+                   mode: str = "fast", lead_sign: int | None = None,
+                   progress: Callable[[Iterable], Iterable] | None = None) -> StackAnalysis:
+    """Analyse every frame of a loaded stack.
+
+    Parameters
+    ----------
+    stack : Stack
+    radius : float, optional
+        Known probe radius, m: fixed-radius fits and the axial self-calibration.
+    axial_scale : float, optional
+        Actual / nominal z; default the stack metadata's ``axial_scale`` or
+        :data:`~afmconfocal.confocal.axial.DEFAULT_AXIAL_SCALE` (1.642).
+    mode : {"fast", "precise"}
+    lead_sign : {1, -1}, optional
+        Leading edge towards +x / −x; default from the drift of the sphere centre.
+    progress : callable, optional
+        Wraps the frame iterator (e.g. ``tqdm``).
+
+    Returns
+    -------
+    StackAnalysis
+    """
+    if mode not in ("fast", "precise"):
+        raise ValueError(f"mode must be 'fast' or 'precise', not {mode!r}")
+    f = axial_scale if axial_scale is not None else float(
+        stack.metadata.get("axial_scale", DEFAULT_AXIAL_SCALE))
+    it: Iterable[int] = range(stack.n_frames)
+    if progress is not None:
+        it = progress(it)
+    results = [analyse_frame(stack.frames[i], i, dx_m=stack.pixel_size_x_m,
+                             dz_m=stack.pixel_size_z_m, axial_scale=f, radius_m=radius,
+                             mode=mode) for i in it]
+    sign = lead_sign if lead_sign is not None else _lead_sign(results, stack.pixel_size_x_m)
+    if sign < 0:
+        results = [_swap_sides(r) for r in results]
+    cal = None
+    if radius is not None:
+        good = [r.radius_free_m for r in results if "no_sphere" not in r.flags]
+        cal = calibrate_axial_scale(np.array(good, float), radius, f)
+    table = results_table(results, stack.frame_times_s, radius, f, cal)
+    return StackAnalysis(table, results, cal, f, sign, stack)
+
+
+def analyse_stack(path: str | Path, *, radius: float | None = None,
+                  axial_scale: float | None = None, mode: str = "fast") -> pd.DataFrame:
+    """Load a stack file and return the per-frame table.
+
+    Parameters
+    ----------
+    path : str or Path
+        Any format :func:`afmconfocal.io.load_stack` reads.
+    radius : float, optional
+        Known probe radius, m.
+    axial_scale : float, optional
+        Actual / nominal z (default 1.642, see :mod:`afmconfocal.confocal.axial`).
+    mode : {"fast", "precise"}
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`FRAME_COLUMNS` first, then diagnostics.
+
+    Raises
+    ------
+    afmconfocal.io.LoaderError
+        Unreadable file, empty stack, missing pixel size.
+    """
+    return analyse_record(load_stack(path), radius=radius, axial_scale=axial_scale,
+                          mode=mode).table
