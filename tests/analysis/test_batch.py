@@ -88,7 +88,7 @@ def test_batch_on_sample_data(tmp_path):
         if row.kind == "lateral":
             assert row.F_peak_N == pytest.approx(t["F_peak_N"], rel=0.01), row.file
         elif row.kind == "adhesion" and "W_J_m2" in t:
-            flags = str(row.flags) if isinstance(row.flags, str) else ""
+            flags = row["flags"] if isinstance(row["flags"], str) else ""
             attached = "pull_off_not_reached" in flags
             assert attached == (not t["detached"]), row.file
             if not attached:
