@@ -3,10 +3,11 @@
 Steps (SI units): drop non-finite points; fit the baseline line (force vs
 measured height) on the far part of the approach and subtract it from both
 segments (tilt correction, :mod:`~afmconfocal.adhesion.baseline`); find the
-contact on the approach; on the retract, the pull-off F_ad = −min F (parabola
-vertex), detachment, the last zero-force crossing, the two-point JKR modulus,
-a full JKR fit of the branch from the maximum load to the pull-off, and the
-work of separation on the tip axis z = h + F/k.
+contact on the approach; on the retract, the pull-off F_ad = −min F (minimum
+of a quartic through the smoothed minimum), detachment, the last zero-force
+crossing, the two-point JKR modulus, a full JKR fit of the branch from the
+maximum load to the pull-off, and the work of separation on the tip axis
+z = h + F/k.
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class AdhesionResult:
     Attributes
     ----------
     pull_off_force_N : float
-        F_ad, positive, N (parabola vertex of the retract minimum).
+        F_ad, positive, N (minimum of a quartic fitted around the retract minimum).
     pull_off_force_raw_N : float
         −min of the baseline-corrected retract force, N.
     W_ad_J_m2 : float
@@ -80,7 +81,7 @@ class AdhesionResult:
         ``JKR``, ``Maugis-Dugdale``, ``DMT`` or ``unknown``.
     baseline_slope_N_m, baseline_noise_N, retract_offset_N : float
         Baseline tilt (N/m), its noise (N), and the extra offset of the retract
-        baseline measured after detachment (N).
+        baseline measured on the detached far tail (drag, drift) and removed (N).
     radius_m, spring_constant_N_m, z0_m, poisson_ratio : float
         Inputs.
     height_channel : str

@@ -194,3 +194,13 @@ def test_pause_between_segments(tmp_path):
     r = analyse_adhesion(c, radius=R)
     assert r.height_channel == "measuredHeight" and r.flags == ()
     assert r.W_ad_J_m2 == pytest.approx(t["W_J_m2"], rel=0.03)
+
+
+def test_stiff_small_contact_is_flagged_outside_jkr():
+    # a 20 nm tip on a 1 GPa solid with W = 50 mJ/m²: λ ≈ 1.4, Maugis–Dugdale
+    curve, t = adhesion_curve(np.random.default_rng(14), W=0.05, E_star=1e9, R=20e-9, gap=20e-9)
+    arrays, k = _arrays(curve)
+    r = analyse_adhesion_arrays(*arrays, spring_constant=k, radius=20e-9)
+    assert r.regime == "Maugis-Dugdale" and 0.1 < r.maugis_lambda < 5
+    assert r.flags == ("not_jkr_regime",)
+    assert r.maugis_lambda == pytest.approx(1.16 * r.tabor)
