@@ -37,9 +37,18 @@ def test_generate_is_deterministic(tmp_path):
     assert [p.name for p in a] == [p.name for p in b]
     for pa, pb in zip(a, b, strict=True):
         assert pa.read_bytes() == pb.read_bytes()
-    # the committed sample files are the seed-0 output
+    # the committed sample files are the seed-0 output (compared as data, so a change of
+    # the writer's header layout does not break this)
     for p in a:
-        assert (SAMPLE / p.name).read_bytes() == p.read_bytes(), p.name
+        if p.suffix != ".jpk-force":
+            assert json.loads((SAMPLE / p.name).read_text()) == json.loads(p.read_text())
+            continue
+        new, old = afmconfocal.load(p)[0], afmconfocal.load(SAMPLE / p.name)[0]
+        assert new.kinds == old.kinds, p.name
+        for sn, so in zip(new.segments, old.segments, strict=True):
+            for ch in ("vDeflection", "measuredHeight", "height"):
+                np.testing.assert_allclose(sn.channels[ch], so.channels[ch], rtol=1e-8,
+                                           atol=1e-15, err_msg=f"{p.name} {ch}")
     assert sum(p.stat().st_size for p in a) < 500_000
 
 
