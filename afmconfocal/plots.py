@@ -78,6 +78,7 @@ def plot_adhesion_curve(curve, path: str | Path, *, title: str = "",
     """Force against piezo height for every segment, the pull-off marked."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5.6, 3.8))
+    lowest = None
     for seg in curve.segments:
         if "vDeflection" not in seg.channel_names or "height" not in seg.channel_names:
             continue
@@ -85,10 +86,15 @@ def plot_adhesion_curve(curve, path: str | Path, *, title: str = "",
             f = seg.channels["vDeflection"]
         except Exception:  # noqa: BLE001 - uncalibrated: plot nothing for it
             continue
-        ax.plot(seg.channels["height"] * 1e6, f * 1e9, lw=0.8, label=seg.kind)
-    if pull_off_N is not None and np.isfinite(pull_off_N):
-        ax.axhline(-pull_off_N * 1e9, color="C3", ls="--", lw=0.8,
-                   label=f"pull-off {pull_off_N * 1e9:.3g} nN")
+        h = seg.channels["height"]
+        ax.plot(h * 1e6, f * 1e9, lw=0.8, label=seg.kind)
+        if seg.kind == "retract" and len(f):
+            j = int(np.argmin(f))
+            lowest = (h[j], f[j])
+    if pull_off_N is not None and np.isfinite(pull_off_N) and lowest is not None:
+        # the raw minimum of the retract; the label gives the baseline-corrected pull-off
+        ax.plot(lowest[0] * 1e6, lowest[1] * 1e9, "v", color="C3",
+                label=f"pull-off {pull_off_N * 1e9:.3g} nN (baseline-corrected)")
     ax.set_xlabel("piezo height (µm)")
     ax.set_ylabel("force (nN)")
     ax.set_title(title, fontsize=9)
