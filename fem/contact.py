@@ -64,6 +64,9 @@ class RigidCircleContact:
     def admissible(self, u: np.ndarray) -> bool:
         return True
 
+    def revert(self) -> None:
+        """Nothing to undo (the converged gaps change only in :meth:`commit`)."""
+
     def commit(self, u: np.ndarray) -> None:
         """Store the converged gaps (for the curvature term)."""
         self._gap_converged = self.gaps(u)[0]
@@ -88,15 +91,16 @@ class RigidCircleContact:
         fn = -(self.k * pen)[:, None] * n  # dPi/dx
         vector = np.zeros(self.n_dofs)
         vector[self.dofs.ravel()] = fn.ravel()
+        reaction = float(np.hypot(*fn.sum(axis=0)))
         if not matrix:
-            return Evaluation(energy, vector)
+            return Evaluation(energy, vector, reaction=reaction)
         active = (pen > 0).astype(float)
         nn = n[:, :, None] * n[:, None, :]
         Kn = (self.k * active)[:, None, None] * nn
         if self.curvature is not None:
             gc = np.minimum(g if self.curvature == "trial" else self._gap_converged, 0.0)
             Kn += (self.k * active * gc / d)[:, None, None] * (np.eye(2) - nn)
-        return Evaluation(energy, vector, Kn.ravel())
+        return Evaluation(energy, vector, Kn.ravel(), reaction)
 
     # -- results ---------------------------------------------------------------------
     def line_force(self, u: np.ndarray) -> tuple[float, float]:

@@ -27,11 +27,15 @@ class Evaluation:
         Residual contribution ``dPi/du`` in N/m.
     matrix : ndarray or None
         Tangent values in the order of the item's :meth:`Item.pattern`.
+    reaction : float
+        Magnitude of the force on prescribed external bodies (e.g. the probe) in N/m;
+        it enters the force scale of the convergence check.
     """
 
     energy: float
     vector: np.ndarray
     matrix: np.ndarray | None = None
+    reaction: float = 0.0
 
 
 @runtime_checkable
@@ -56,4 +60,8 @@ class Item(Protocol):
 
     def commit(self, u: np.ndarray) -> None:
         """Accept the converged state as history for the next increment."""
+        ...
+
+    def revert(self) -> None:
+        """Discard trial state back to the last commit (after a failed increment)."""
         ...

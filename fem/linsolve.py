@@ -1,20 +1,74 @@
-"""Sparse direct solvers: SuperLU (scipy) with a symmetric ordering, optional PARDISO."""
+"""Sparse direct solvers: banded Cholesky/LU (LAPACK), SuperLU (scipy), optional PARDISO.
+
+The structured substrate mesh numbered column by column has a narrow band (about
+2 (n_y + 1) DOFs), so LAPACK's banded Cholesky (``dpbtrf``) factors the tangent several
+times faster than SuperLU; indefinite tangents fall back to banded LU with partial
+pivoting (``dgbsv``). Any other mesh falls back to a reverse Cuthill-McKee ordering or
+SuperLU.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import importlib.util
+import re
 import time
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["LinearSolver", "available_solvers"]
+__all__ = ["LinearSolver", "available_solvers", "single_threaded_blas"]
+
+
+_CONTROLS: list | None = None
+
+
+def _openblas_thread_controls() -> list[tuple]:
+    """(get, set) functions of the OpenBLAS builds loaded in this process (Linux only)."""
+    try:
+        maps = open("/proc/self/maps").read()
+    except OSError:
+        return []
+    controls = []
+    for lib in sorted(set(re.findall(r"(/\S*openblas\S*\.so\S*)", maps))):
+        try:
+            dll = ctypes.CDLL(lib)
+        except OSError:
+            continue
+        for suffix in ("", "64_"):
+            for prefix in ("scipy_openblas", "openblas"):
+                get = getattr(dll, f"{prefix}_get_num_threads{suffix}", None)
+                set_ = getattr(dll, f"{prefix}_set_num_threads{suffix}", None)
+                if get is not None and set_ is not None:
+                    controls.append((get, set_))
+    return controls
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """Run LAPACK single-threaded: the banded factorisations are dominated by small
+    blocks, where OpenBLAS threads on a shared 2-core machine cost up to 6x."""
+    global _CONTROLS
+    if _CONTROLS is None:
+        _CONTROLS = _openblas_thread_controls()
+    controls = _CONTROLS
+    previous = [get() for get, _ in controls]
+    for _, set_ in controls:
+        set_(1)
+    try:
+        yield
+    finally:
+        for (_, set_), n in zip(controls, previous, strict=True):
+            set_(n)
 
 
 def available_solvers() -> list[str]:
     """Names of the usable back ends (``pardiso`` needs the extra ``afmconfocal[pardiso]``)."""
-    names = ["superlu"]
+    names = ["banded", "superlu"]
     if importlib.util.find_spec("pypardiso") is not None:
         names.append("pardiso")
     return names
@@ -25,8 +79,9 @@ class LinearSolver:
 
     Parameters
     ----------
-    name : {"auto", "superlu", "pardiso"}
-        ``auto`` picks PARDISO when installed, else SuperLU.
+    name : {"auto", "banded", "superlu", "pardiso"}
+        ``auto`` picks PARDISO when installed, else the banded solver when the ordered
+        band is narrow (set in :meth:`setup`), else SuperLU.
 
     Notes
     -----
@@ -36,21 +91,59 @@ class LinearSolver:
     """
 
     def __init__(self, name: str = "auto"):
-        if name == "auto":
-            name = "pardiso" if "pardiso" in available_solvers() else "superlu"
-        if name not in ("superlu", "pardiso"):
+        if name not in ("auto", "banded", "superlu", "pardiso"):
             raise ValueError(f"unknown linear solver {name!r}")
         if name == "pardiso" and "pardiso" not in available_solvers():
             raise ImportError("pypardiso is not installed (pip install 'afmconfocal[pardiso]')")
+        if name == "auto" and "pardiso" in available_solvers():
+            name = "pardiso"
         self.name = name
         self.factor_time = 0.0
         self.solve_time = 0.0
+        self.indefinite = 0  # factorisations that were not positive definite (banded)
         self._pardiso = None
+        self._band = None
+
+    def setup(self, indptr: np.ndarray, indices: np.ndarray,
+              ordering: np.ndarray | None = None) -> None:
+        """Precompute the band layout of a fixed CSR structure.
+
+        Parameters
+        ----------
+        indptr, indices : ndarray
+            CSR structure of the (square, structurally symmetric) matrices to solve.
+        ordering : ndarray, optional
+            Permutation of the unknowns (new -> old); reverse Cuthill-McKee if None.
+        """
+        n = len(indptr) - 1
+        if self.name not in ("auto", "banded"):
+            return
+        if ordering is None:
+            pattern = sp.csr_matrix((np.ones(len(indices)), indices, indptr), shape=(n, n))
+            ordering = reverse_cuthill_mckee(pattern, symmetric_mode=True)
+        ordering = np.asarray(ordering)
+        inv = np.empty(n, dtype=np.int64)
+        inv[ordering] = np.arange(n)
+        rows = inv[np.repeat(np.arange(n), np.diff(indptr))]
+        cols = inv[indices]
+        w = int(np.abs(rows - cols).max()) if len(rows) else 0
+        if self.name == "auto":
+            self.name = "banded" if w * w < 50 * max(len(indices), 1) else "superlu"
+            if self.name != "banded":
+                return
+        up = cols >= rows
+        self._band = {"n": n, "w": w, "perm": ordering, "up": up,
+                      "chol": (w + rows[up] - cols[up], cols[up]),
+                      "lu": (w + rows - cols, cols)}
 
     def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
         """Solve ``K x = b``; factorisation and solve times are accumulated."""
+        if self.name == "auto":
+            self.name = "superlu"
         if self.name == "pardiso":
             return self._solve_pardiso(K, b)
+        if self.name == "banded":
+            return self._solve_banded(K, b)
         t0 = time.perf_counter()
         Kc = K.tocsc()
         try:
@@ -67,6 +160,33 @@ class LinearSolver:
         t2 = time.perf_counter()
         self.factor_time += t1 - t0
         self.solve_time += t2 - t1
+        return x
+
+    def _solve_banded(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+        band = self._band
+        if band is None:
+            self.setup(K.indptr, K.indices)
+            band = self._band
+        n, w, perm = band["n"], band["w"], band["perm"]
+        t0 = time.perf_counter()
+        ab = np.zeros((w + 1, n))
+        ab[band["chol"]] = K.data[band["up"]]
+        bp = b[perm]
+        with single_threaded_blas():
+            try:
+                c = sla.cholesky_banded(ab, lower=False, check_finite=False)
+                t1 = time.perf_counter()
+                y = sla.cho_solve_banded((c, False), bp, check_finite=False)
+            except np.linalg.LinAlgError:  # not positive definite: banded LU, pivoting
+                self.indefinite += 1
+                full = np.zeros((2 * w + 1, n))
+                full[band["lu"]] = K.data
+                y = sla.solve_banded((w, w), full, bp, check_finite=False)
+                t1 = time.perf_counter()
+        x = np.empty_like(y)
+        x[perm] = y
+        self.factor_time += t1 - t0
+        self.solve_time += time.perf_counter() - t1
         return x
 
     def _solve_pardiso(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:

@@ -66,8 +66,8 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None, window: float =
     slide = h["x_m"] > 0
     x_peak = float(h["x_m"][slide][np.argmax(h["F_lateral_N"][slide])]) if slide.any() else None
     chosen = _pick_snapshots(snaps, x_peak)
-    fig = plt.figure(figsize=(11, 2.2 * len(chosen) + 3), constrained_layout=True)
-    gs = fig.add_gridspec(len(chosen) + 1, 2, width_ratios=[1, 0.9])
+    fig = plt.figure(figsize=(12, 1.9 * len(chosen) + 1.2), constrained_layout=True)
+    gs = fig.add_gridspec(len(chosen), 2, width_ratios=[1.5, 1])
     ax = fig.add_subplot(gs[:, 1])
     ax.plot(h["x_m"][slide] * 1e6, h["F_lateral_N"][slide] * 1e6, "k-")
     for k, s in enumerate(chosen):
@@ -93,12 +93,12 @@ def plot_run(run_dir: str | Path, out: str | Path | None = None, window: float =
         a.add_collection(pc)
         a.add_patch(Circle((cx * 1e6, cz * 1e6), R * 1e6, color="0.6", zorder=3))
         a.set_xlim((cx - window / 2) * 1e6, (cx + window / 2) * 1e6)
-        a.set_ylim(-window / 4 * 1e6, R * 1e6)
+        a.set_ylim(-window / 5 * 1e6, 0.6 * R * 1e6)
         a.set_aspect("equal")
         a.set_title(f"{k + 1}: {s['label']}, x = {s['x_m'] * 1e6:.2f} µm", fontsize=9)
         a.set_ylabel("y (µm)")
     a.set_xlabel("x (µm)")
-    fig.colorbar(pc, ax=fig.axes[1:], location="bottom", shrink=0.6,
+    fig.colorbar(pc, ax=fig.axes[1:], location="left", shrink=0.5,
                  label=r"$\varepsilon_{xx}$ (LE11)")
     out = Path(out) if out else run_dir / "fig3.png"
     fig.savefig(out, dpi=130)

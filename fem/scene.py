@@ -10,7 +10,7 @@ A scene lists the tables below; missing optional keys take the defaults shown::
     [boundary]  bottom = "fixed" | "roller" ; sides = "roller" | "fixed" | "free"
     [contact]   penalty = 100 (eps_n in units of mu / h_min), curvature = "converged"
     [solver]    initial_increment, max_increment, min_increment (s), rtol,
-                max_iterations, linear_solver = "auto" | "superlu" | "pardiso"
+                max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso"
     [output]    snapshot_interval = 1e-6 (m of probe travel)
 
 Later issues add tables (e.g. ``[cohesive]``, ``[viscoelastic]``); each maps to one item.
@@ -30,7 +30,7 @@ from .path import ProbePath, indent_hold_slide
 from .solid import NearlyIncompressibleSolid
 from .solver import Model, SolverOptions
 
-__all__ = ["Scene", "build", "fixed_dofs", "load_scene"]
+__all__ = ["Built", "Scene", "build", "column_ordering", "fixed_dofs", "load_scene"]
 
 _REQUIRED = {
     "geometry": ("radius", "substrate_width", "substrate_thickness"),
@@ -123,6 +123,15 @@ def fixed_dofs(mesh: Mesh, boundary: dict) -> np.ndarray:
     return np.unique(np.concatenate([np.ravel(o) for o in out])).astype(np.int64)
 
 
+def column_ordering(mesh: Mesh, fixed: np.ndarray) -> np.ndarray:
+    """Free DOFs numbered column by column (x outer, y inner): a band of ~2 (n_y + 1)."""
+    free = np.ones(mesh.n_dofs, dtype=bool)
+    free[fixed] = False
+    dofs = np.flatnonzero(free)
+    j, i = np.divmod(dofs // 2, mesh.nx)
+    return np.lexsort((dofs % 2, j, i))
+
+
 def make_path(scene: Scene) -> ProbePath:
     """Approach, hold and slide of the probe centre."""
     ld = scene.loading
@@ -161,7 +170,8 @@ def build(scene: Scene) -> Built:
     probe = RigidCircleContact(mesh, scene.radius, path, penalty,
                                curvature=c.get("curvature", "converged"))
     opts = solver_options(scene)
-    model = Model([solid, probe], mesh.n_dofs, fixed_dofs(mesh, scene.boundary),
-                  linear_solver=opts.linear_solver)
+    fixed = fixed_dofs(mesh, scene.boundary)
+    model = Model([solid, probe], mesh.n_dofs, fixed, linear_solver=opts.linear_solver,
+                  ordering=column_ordering(mesh, fixed))
     model.length_scale = mesh.h_min
     return Built(scene, mesh, path, solid, probe, model, opts)

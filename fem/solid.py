@@ -9,6 +9,14 @@ which is the Hu-Washizu u-p-J formulation with element-constant pressure and
 dilatation condensed out (Simo-Taylor-Pister 1985; FElupe's
 ``SolidBodyNearlyIncompressible``): full 2 x 2 integration, no hourglass modes,
 no volumetric locking. The hydrostatic stress is ``p = U'(J_bar)``.
+
+The residual is the exact gradient of the potential. In the tangent's geometric term
+``p d(cof F)/dF`` the pressure is taken from the *linearised* dilatation update
+``J_bar = (v_k + h_k . (u - u_k)) / V`` from the previous tangent evaluation ``u_k``
+(as FElupe's three-field state update). It equals the exact ``U'(v/V)`` at convergence
+(quadratic convergence is kept) but stays bounded in the early iterations of a large
+increment, where the second-order volume error of a big step would otherwise give a
+huge pressure and an indefinite tangent.
 """
 
 from __future__ import annotations
@@ -50,6 +58,8 @@ class NearlyIncompressibleSolid:
         self.kappa = float(bulk_modulus)
         self.geometry: QuadGeometry = quad_geometry(mesh.points, mesh.cells)
         self.n_dofs = mesh.n_dofs
+        self._lin = None  # (u_e, v, h) of the last tangent evaluation
+        self._committed = None
 
     # -- item interface -------------------------------------------------------------
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -63,7 +73,13 @@ class NearlyIncompressibleSolid:
         """No prescribed loading (elastic, history-free)."""
 
     def commit(self, u: np.ndarray) -> None:
-        """No history."""
+        """Linearise the dilatation about the converged state."""
+        self.evaluate(u, matrix=True)
+        self._committed = self._lin
+
+    def revert(self) -> None:
+        """Back to the linearisation of the last converged state (after a cutback)."""
+        self._lin = self._committed
 
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
         """Flattened F at all Gauss points, shape (n_cells, 4, 4)."""
@@ -96,7 +112,15 @@ class NearlyIncompressibleSolid:
         vector = np.bincount(geo.dofs.ravel(), fe.ravel(), minlength=self.n_dofs)
         if not matrix:
             return Evaluation(energy, vector)
-        A = A + p[:, None, None, None] * CofactorDerivative
+        ue = u[geo.dofs]
+        if self._lin is None:
+            p_t = p
+        else:
+            ue0, v0, b0 = self._lin
+            dv = np.einsum("ei,ei->e", b0, ue - ue0)
+            p_t = volumetric((v0 + dv) / geo.volume, self.kappa)[1]
+        self._lin = (ue, Jbar * geo.volume, b)
+        A = A + p_t[:, None, None, None] * CofactorDerivative
         AG = np.matmul(A * dV[..., None, None], geo.G)  # (e, g, 4, 8)
         Ke = np.matmul(GT, AG).sum(axis=1)
         Ke += (dp / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]

@@ -1,7 +1,8 @@
 """Newton-Raphson with line search and automatic incrementation along a probe path.
 
 The model is a list of items (see :mod:`fem.items`) on one displacement vector with
-homogeneous Dirichlet constraints. Each increment: predictor (linear extrapolation),
+homogeneous Dirichlet constraints. Each increment: a tangent predictor (the linearised
+response to the load change),
 Newton iterations with a backtracking line search on the incremental potential (falls
 back to the residual norm), a det F > 0 guard on every trial state, cutback on failure
 and growth after easy increments. A run never returns NaN: it either reaches the end
@@ -21,12 +22,16 @@ from .items import Item
 from .linsolve import LinearSolver
 from .path import ProbePath
 
-__all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run"]
+__all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run",
+           "tangent_predictor"]
 
 
 @dataclass
 class SolverOptions:
     """Increment and Newton controls (times in s).
+
+    ``predictor`` is ``"tangent"`` (solve with the converged tangent for the load change,
+    as a code with the probe as a prescribed DOF linearises its motion) or ``"none"``.
 
     An increment has converged when ``|r_free| <= rtol * max(|reactions|, force_floor)``
     (N/m) or when the last Newton correction is below ``utol * length_scale`` (m, the
@@ -45,7 +50,7 @@ class SolverOptions:
     cutback: float = 0.25
     line_search: bool = True
     max_backtracks: int = 10
-    predictor: bool = True
+    predictor: str = "tangent"
     linear_solver: str = "auto"
 
 
@@ -72,10 +77,12 @@ class Model:
         Constrained DOF indices (zero displacement).
     linear_solver : str
         Back end for :class:`~fem.linsolve.LinearSolver`.
+    ordering : ndarray, optional
+        Band-reducing permutation of the free DOFs (new -> old) for the banded solver.
     """
 
     def __init__(self, items: Sequence[Item], n_dofs: int, fixed: np.ndarray,
-                 linear_solver: str = "auto"):
+                 linear_solver: str = "auto", ordering: np.ndarray | None = None):
         self.items = list(items)
         self.n_dofs = n_dofs
         free = np.ones(n_dofs, dtype=bool)
@@ -83,8 +90,10 @@ class Model:
         self.free = free
         self.pattern = SparsePattern(n_dofs, free, [it.pattern() for it in self.items])
         self.linear = LinearSolver(linear_solver)
+        self.linear.setup(self.pattern.indptr, self.pattern.indices, ordering)
         self.timings = Timings()
         self.length_scale = 1.0
+        self.reaction = 0.0
 
     def update(self, t: float) -> None:
         for it in self.items:
@@ -93,6 +102,10 @@ class Model:
     def commit(self, u: np.ndarray) -> None:
         for it in self.items:
             it.commit(u)
+
+    def revert(self) -> None:
+        for it in self.items:
+            it.revert()
 
     def admissible(self, u: np.ndarray) -> bool:
         return np.all(np.isfinite(u)) and all(it.admissible(u) for it in self.items)
@@ -104,6 +117,7 @@ class Model:
         energy = sum(e.energy for e in evs)
         r = np.sum([e.vector for e in evs], axis=0)
         K = self.pattern.matrix([e.matrix for e in evs]) if matrix else None
+        self.reaction = float(np.hypot.reduce([e.reaction for e in evs]))
         self.timings.assembly += time.perf_counter() - t0
         return energy, r, K
 
@@ -127,7 +141,8 @@ class NewtonResult:
 
 
 def _tolerance(model: Model, r: np.ndarray, opts: SolverOptions) -> float:
-    reaction = np.linalg.norm(r[~model.free])
+    """``rtol`` times the norm of the constraint and external-body reactions (as FElupe)."""
+    reaction = np.hypot(np.linalg.norm(r[~model.free]), model.reaction)
     return opts.rtol * max(reaction, opts.force_floor)
 
 
@@ -160,12 +175,12 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
         du_max = float(np.abs(du).max())
         t0 = time.perf_counter()
         slope = float(rf @ du[free])
-        alpha, accepted = 1.0, False
-        for _ in range(opts.max_backtracks + 1):
+        alpha, accepted, K_t = 1.0, False, None
+        for k in range(opts.max_backtracks + 1):
             ut = u + alpha * du
             if model.admissible(ut):
-                try:
-                    e_t, r_t, _ = model.evaluate(ut, matrix=False)
+                try:  # the full step is usually accepted: assemble its tangent at once
+                    e_t, r_t, K_t = model.evaluate(ut, matrix=k == 0)
                 except FloatingPointError:
                     e_t = np.inf
                 if np.isfinite(e_t):
@@ -178,9 +193,37 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
         model.timings.line_search += time.perf_counter() - t0
         if not accepted:
             return NewtonResult(u, False, it + 1, norms, "line search failed")
-        u = ut
-        energy, r, K = model.evaluate(u, matrix=True)
+        u, energy, r, K = ut, e_t, r_t, K_t
+        if K is None:
+            energy, r, K = model.evaluate(u, matrix=True)
     return NewtonResult(u, False, opts.max_iterations, norms, "too many iterations")
+
+
+def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
+                      eps: float = 1e-6) -> np.ndarray:
+    """Linearised response to the load change from ``t`` to ``t_new`` at the state ``u``.
+
+    Solves ``K(u, t) du = -(dr/dt) (t_new - t)`` with ``dr/dt`` from a forward difference
+    over ``eps (t_new - t)`` (so the contact set of ``t`` is kept), then halves ``du``
+    until the predicted state is admissible. Returns ``u`` unchanged when nothing loads.
+    """
+    dt = t_new - t
+    model.update(t)
+    _, r0, K = model.evaluate(u, matrix=True)
+    model.update(t + eps * dt)
+    _, r1, _ = model.evaluate(u, matrix=False)
+    model.update(t_new)
+    dr = (r1 - r0)[model.free] / eps
+    if not np.any(dr):
+        return u
+    du = np.zeros_like(u)
+    du[model.free] = model.solve(K, -dr)
+    for _ in range(10):
+        cand = u + du
+        if model.admissible(cand):
+            return cand
+        du *= 0.5
+    return u
 
 
 @dataclass
@@ -226,7 +269,6 @@ def run(
     """
     t_wall = time.perf_counter()
     u = np.zeros(model.n_dofs)
-    u_prev, dt_prev, prev_phase = None, None, None
     t, dt = 0.0, opts.initial_increment
     breaks = path.breakpoints()
     model.update(t)
@@ -246,23 +288,21 @@ def run(
             t_new = t + step
             model.update(t_new)
             trial = u
-            if opts.predictor and u_prev is not None and phase is prev_phase:
-                cand = u + (u - u_prev) * (step / dt_prev)
-                if model.admissible(cand):
-                    trial = cand
+            if opts.predictor == "tangent":
+                trial = tangent_predictor(model, u, t, t_new)
             res = newton(model, trial, opts)
             n_it += res.iterations
             if not res.success:
                 n_cut += 1
                 dt = step * opts.cutback
                 model.update(t)
+                model.revert()
                 if dt < opts.min_increment:
                     success = False
                     message = (f"stopped at t = {t:.6g} s: increment {dt:.3g} s below the "
                                f"minimum {opts.min_increment:.3g} s ({res.message})")
                     break
                 continue
-            u_prev, dt_prev, prev_phase = u, step, phase
             u, t = res.u, t_new
             model.commit(u)
             n_inc += 1

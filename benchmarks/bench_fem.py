@@ -1,0 +1,151 @@
+"""Benchmark of the fem core: per-Newton-iteration cost and a full indentation vs FElupe.
+
+Usage::
+
+    python benchmarks/bench_fem.py                       # 0.2 um surface elements
+    python benchmarks/bench_fem.py --surface-element 0.5e-6 --sizes 1e-6 0.5e-6
+    python benchmarks/bench_fem.py --json out.json --skip-felupe
+
+Part 1 times one Newton iteration (assembly, factorisation, solve) at an indented state
+for several surface element sizes (DOF counts). Part 2 indents the paper's geometry
+(200 x 50 um, R = 8.5 um, mu = 1.89 kPa, kappa = 5000 mu) to 0.4R with fem, then runs the
+same increments (the depths fem converged at) through FElupe on the same mesh, material,
+penalty and relative residual tolerance, and reports time per converged increment.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fem.scene import Scene, build  # noqa: E402
+from fem.solver import newton, run  # noqa: E402
+
+R = 8.5e-6
+
+
+def indentation_scene(h: float, rtol: float, depth: float = 0.4 * R) -> Scene:
+    """Approach-only scene of the paper geometry."""
+    return Scene.from_dict({
+        "geometry": {"radius": R, "substrate_width": 200e-6, "substrate_thickness": 50e-6},
+        "material": {"shear_modulus": 1.89e3, "bulk_ratio": 5000},
+        "loading": {"depth": depth, "approach_speed": 1e-6, "hold": 0.0, "slide_speed": 1e-6,
+                    "slide_distance": 0.0},
+        "mesh": {"surface_element": h},
+        "solver": {"initial_increment": 0.1, "max_increment": 0.34, "rtol": rtol,
+                   "linear_solver": "banded"},
+    })
+
+
+def iteration_split(h: float, repeats: int = 3) -> dict:
+    """Time the parts of one Newton iteration at 1 um depth (first iteration from rest)."""
+    built = build(indentation_scene(h, 1e-8, depth=1e-6))
+    model = built.model
+    model.update(1.0)  # probe 1 um deep
+    u = np.zeros(model.n_dofs)
+    out = {"h_m": h, "dofs": built.mesh.n_dofs, "free_dofs": int(model.free.sum()),
+           "elements": built.mesh.n_cells, "nnz": model.pattern.nnz,
+           "pattern_setup_s": model.pattern.setup_time}
+    t_asm, t_fac, t_sol = [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _, r, K = model.evaluate(u, matrix=True)
+        t_asm.append(time.perf_counter() - t0)
+        f0, s0 = model.linear.factor_time, model.linear.solve_time
+        model.solve(K, -r[model.free])
+        t_fac.append(model.linear.factor_time - f0)
+        t_sol.append(model.linear.solve_time - s0)
+    out.update(assembly_s=min(t_asm), factorisation_s=min(t_fac), solve_s=min(t_sol))
+    out["iteration_s"] = out["assembly_s"] + out["factorisation_s"] + out["solve_s"]
+    assert newton  # imported for completeness of the public API used here
+    return out
+
+
+def full_indentation(h: float, rtol: float, felupe: bool) -> dict:
+    """fem to 0.4R, then FElupe on the same converged depths."""
+    built = build(indentation_scene(h, rtol))
+    depths, forces, iters = [], [], []
+
+    def record(t, u, it):
+        depths.append(R - built.path.position(t)[1])
+        forces.append(built.probe.line_force(u)[1])
+        iters.append(it)
+
+    t0 = time.perf_counter()
+    res = run(built.model, built.path, built.options, on_converged=record)
+    wall = time.perf_counter() - t0
+    tm = built.model.timings
+    out = {"h_m": h, "dofs": built.mesh.n_dofs, "mesh": built.mesh.describe(),
+           "fem": {"success": res.success, "increments": res.increments,
+                   "newton_iterations": res.newton_iterations, "cutbacks": res.cutbacks,
+                   "wall_time_s": wall, "per_increment_s": wall / max(res.increments, 1),
+                   "per_iteration_s": wall / max(res.newton_iterations, 1),
+                   "assembly_s": tm.assembly, "factorisation_s": tm.factorisation,
+                   "solve_s": tm.solve, "line_search_s": tm.line_search,
+                   "normal_force_end_N_per_m": forces[-1]}}
+    if felupe:
+        from fem.crosscheck import felupe_indentation
+
+        ref = felupe_indentation(built, np.array(depths), tol=rtol)
+        n = len(ref.iterations)
+        out["felupe"] = {"increments": n, "newton_iterations": int(sum(ref.iterations)),
+                         "wall_time_s": ref.wall_time, "per_increment_s": ref.wall_time / n,
+                         "per_iteration_s": ref.wall_time / max(sum(ref.iterations), 1),
+                         "normal_force_end_N_per_m": float(ref.normal_force[-1]),
+                         "max_rel_force_difference": float(np.max(np.abs(
+                             ref.normal_force / np.array(forces) - 1)))}
+        out["ratio_per_increment"] = out["felupe"]["per_increment_s"] / out["fem"][
+            "per_increment_s"]
+        out["ratio_per_iteration"] = out["felupe"]["per_iteration_s"] / out["fem"][
+            "per_iteration_s"]
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--surface-element", type=float, default=0.2e-6, help="m (default 0.2e-6)")
+    p.add_argument("--sizes", type=float, nargs="*", default=[1e-6, 0.5e-6, 0.3e-6, 0.2e-6],
+                   help="surface element sizes (m) for the per-iteration split")
+    p.add_argument("--rtol", type=float, default=1e-8, help="relative residual tolerance")
+    p.add_argument("--skip-felupe", action="store_true")
+    p.add_argument("--json", help="write the results to this file")
+    args = p.parse_args(argv)
+    info = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.platform()}",
+            "python": platform.python_version(), "numpy": np.__version__}
+    import scipy
+
+    info["scipy"] = scipy.__version__
+    try:
+        import felupe
+
+        info["felupe"] = felupe.__version__
+    except ImportError:
+        args.skip_felupe = True
+    print(json.dumps(info))
+    split = []
+    print(f"{'h (um)':>7} {'DOFs':>7} {'assembly':>9} {'factor':>8} {'solve':>7} {'total':>7} s")
+    for h in args.sizes:
+        s = iteration_split(h)
+        split.append(s)
+        print(f"{h * 1e6:7.2f} {s['dofs']:7d} {s['assembly_s']:9.3f} {s['factorisation_s']:8.3f} "
+              f"{s['solve_s']:7.3f} {s['iteration_s']:7.3f}", flush=True)
+    full = full_indentation(args.surface_element, args.rtol, not args.skip_felupe)
+    print(json.dumps(full, indent=2))
+    if args.json:
+        Path(args.json).write_text(json.dumps({"info": info, "split": split, "full": full},
+                                              indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
