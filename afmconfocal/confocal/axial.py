@@ -18,9 +18,10 @@ Formulas (``NA`` the objective's numerical aperture):
 air objective): ``f = 1.642``. Expect ±10 %: calibrate with the probe.
 
 **Self-calibration**: a circle of radius R imaged with an assumed factor
-``f_a`` while the true one is ``f_t`` is an ellipse whose curvature radius at the
-bottom is ``R f_t / f_a``; so a free-radius fit to the contact cap gives
-``f_t ≈ f_a R_fit / R`` (:func:`calibrate_axial_scale`).
+``f_a`` while the true one is ``f_t`` is an ellipse ``(x − xc)² + k² (z − zc)² = R²``
+with ``k = f_t / f_a``, whose curvature radius at the bottom is ``R f_t / f_a``;
+so ``f_t ≈ f_a R_fit / R`` with ``R_fit = k R`` from the ellipse fit to the cap
+(or, less exactly, a free-radius circle fit) (:func:`calibrate_axial_scale`).
 """
 
 from __future__ import annotations
@@ -109,21 +110,23 @@ class AxialCalibration:
 
 
 def calibrate_axial_scale(radius_fit_m: np.ndarray, radius_m: float, assumed: float,
-                          *, tolerance: float = 0.12) -> AxialCalibration:
+                          *, tolerance: float = 0.08) -> AxialCalibration:
     """Estimate the axial scale factor from free-radius sphere fits.
 
     Parameters
     ----------
     radius_fit_m : array_like
-        Free-radius fits of the contact cap, one per frame, m (NaN ignored).
+        Bottom curvature radius of the imaged cap, one per frame, m (NaN ignored):
+        ``k · R`` from :func:`afmconfocal.confocal.sphere.fit_axial_ratio` (what the
+        pipeline uses) or a free-radius circle fit to the central cap.
     radius_m : float
         The probe's known radius, m.
     assumed : float
         Axial scale factor used for the fits.
-    tolerance : float, default 0.12
-        Relative difference above which ``mismatch`` is set. Free-radius fits of
-        short caps scatter by up to 10 % per frame and run a few % high (blur at
-        the contact edges), so a tighter tolerance raises false alarms.
+    tolerance : float, default 0.08
+        Relative difference above which ``mismatch`` is set. On synthetic stacks
+        (d/R = 0.4, SNR 8) the ellipse estimate runs 2-3 % low with a 3-5 %
+        frame-to-frame scatter, so a tighter tolerance raises false alarms.
 
     Returns
     -------

@@ -5,8 +5,8 @@ running from the fold's mouth at the surface into the PDMS (a residual gap or dy
 depletion). Per frame, in a region of interest around the sphere:
 
 1. resample the normalised frame to isotropic pixels (actual z);
-2. dark-line response: grey closing with a disk about 1 µm wide minus the image
-   (black top-hat), in units of the local PDMS plateau;
+2. dark-line response: the largest Hessian eigenvalue at the line's scale
+   (scale-normalised, about the line contrast in units of the local plateau);
 3. keep PDMS pixels (below the surface, at most ``max_depth_m`` deep);
    hysteresis between ``low_sigma`` and ``high_sigma`` times the robust
    spread of the response in the PDMS; keep components attached to the surface;
@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 from scipy.ndimage import map_coordinates, median_filter
 
-__all__ = ["FoldResult", "detect_fold"]
+__all__ = ["FoldResult", "detect_fold", "dark_line_response"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,55 @@ class FoldResult:
     score: float = 0.0
 
 
+def dark_line_response(image: np.ndarray, sigma_px: float) -> np.ndarray:
+    """Scale-normalised dark-line (valley) strength: ``σ² · max(λ_max, 0)`` of the Hessian.
+
+    A dark line of the right width gives about its contrast (fraction of the plateau);
+    edges and bright structures give little.
+    """
+    g = cv2.GaussianBlur(np.asarray(image, np.float32), (0, 0), sigma_px)
+    # 3×3 Sobel second-derivative kernels all carry a factor 4
+    hxx = cv2.Sobel(g, cv2.CV_32F, 2, 0, ksize=3) / 4.0
+    hzz = cv2.Sobel(g, cv2.CV_32F, 0, 2, ksize=3) / 4.0
+    hxz = cv2.Sobel(g, cv2.CV_32F, 1, 1, ksize=3) / 4.0
+    half = 0.5 * (hxx + hzz)
+    lam = half + np.sqrt(0.25 * (hxx - hzz) ** 2 + hxz * hxz)
+    return np.maximum(lam, 0) * (2.0 * sigma_px * sigma_px)
+
+
+def _line_direction(rr: np.ndarray, cc: np.ndarray, w: np.ndarray, trim_px: float = 3.0
+                    ) -> tuple[float, float]:
+    """Unit direction (into the PDMS) of a blurred line from its per-row centroids.
+
+    The axial PSF elongates the blob along z, so its principal axis is biased
+    towards the vertical; the weighted centroid of each row (or column, for
+    flat lines) is not shifted by a blur symmetric in z, so a straight-line fit
+    through the centroids gives an unbiased slope.
+    """
+    def fit(a: np.ndarray, b: np.ndarray) -> float:
+        trim = np.abs(a - 0.5 * (a.min() + a.max())) <= 0.5 * (a.max() - a.min()) - trim_px
+        if np.unique(a[trim]).size >= 3:   # the blurred ends pull the slope to the axis
+            a, b, ww = a[trim], b[trim], w[trim]
+        else:
+            ww = w
+        keys, inv = np.unique(a, return_inverse=True)
+        sw = np.bincount(inv, ww)
+        cb = np.bincount(inv, ww * b) / sw
+        if keys.size < 2:
+            return 0.0
+        return float(np.polyfit(keys.astype(float), cb, 1, w=np.sqrt(sw))[0])
+
+    beta = fit(rr, cc)                                    # d col / d row
+    if abs(beta) <= 1:
+        v = np.array([1.0, beta])
+    else:
+        v = np.array([fit(cc, rr), 1.0])                  # d row / d col
+    v /= np.hypot(*v)
+    if v[0] < 0:
+        v = -v
+    return float(v[0]), float(v[1])
+
+
 def _tip_along(resp: np.ndarray, r0: float, c0: float, ur: float, uc: float, step: float,
                s_max: float) -> tuple[np.ndarray, np.ndarray]:
     s = np.arange(0.0, s_max, step)
@@ -74,8 +123,10 @@ def _tip_along(resp: np.ndarray, r0: float, c0: float, ur: float, uc: float, ste
 
 def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_m: float,
                 xc_m: float, *, half_width_m: float = 12e-6, max_depth_m: float = 8e-6,
-                line_width_m: float = 2.0e-6, low_sigma: float = 3.0, high_sigma: float = 6.0,
-                min_length_m: float = 0.6e-6, min_contrast: float = 0.12) -> FoldResult:
+                line_sigma_m: float = 0.3e-6, low_sigma: float = 3.0, high_sigma: float = 6.0,
+                min_length_m: float = 0.6e-6, min_contrast: float = 0.12,
+                attach_m: float = 2.5e-6, mouth_median_m: float = 3e-6,
+                min_score: float = 5.0) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
     Parameters
@@ -90,14 +141,23 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         Sphere centre x, m (the search spans ``xc ± half_width_m``).
     half_width_m, max_depth_m : float
         Search region, m.
-    line_width_m : float, default 2 µm
-        Structuring element of the closing (wider than the line), m.
+    line_sigma_m : float, default 0.3 µm
+        Scale of the Hessian dark-line filter (about the blurred line's half-width), m.
     low_sigma, high_sigma : float
         Hysteresis thresholds in robust sd of the response.
     min_length_m : float, default 0.6 µm
         Shorter lines are not reported.
     min_contrast : float, default 0.12
         Minimum high threshold, fraction of the plateau.
+    min_score : float, default 5
+        Minimum line contrast over the response's robust sd.
+    mouth_median_m : float, default 3 µm
+        Width of the running median that removes the fold's open mouth from the
+        column surface (the surface the mouth is placed on), m.
+    attach_m : float, default 2.5 µm
+        A line must come this close to the surface. Near the mouth, next to the dark
+        sphere and air, the line merges with the dark region the closing cannot fill,
+        so only its deeper part is seen; the mouth is found by extending its axis.
 
     Returns
     -------
@@ -118,11 +178,13 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
     iso = cv2.resize(roi, (c1 - c0, n_rows), interpolation=cv2.INTER_LINEAR)
     row_scale = (r1 - r0) / n_rows                       # original rows per iso row
     surf_iso = (surf - r0 + 0.5) / row_scale - 0.5
-    ksz = max(3, int(round(line_width_m / dx_m)) | 1)
-    se = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (ksz, ksz))
-    resp = cv2.morphologyEx(iso, cv2.MORPH_CLOSE, se) - iso
-    depth = np.arange(n_rows)[:, None] - surf_iso[None, :]
-    pdms = (depth > 0.5) & (depth < max_depth_m / dx_m)
+    resp = dark_line_response(iso, line_sigma_m / dx_m)
+    # narrow dips of the column surface (the fold's open mouth) are removed by the median:
+    # the open part then counts as PDMS with a strong dark-line response
+    surf_med = median_filter(surf_iso, size=max(3, int(round(mouth_median_m / dx_m)) | 1),
+                             mode="nearest")
+    depth = np.arange(n_rows)[:, None] - surf_med[None, :]
+    pdms = (depth > 0.3e-6 / dx_m) & (depth < max_depth_m / dx_m)
     ref = resp[(depth > 2e-6 / dx_m) & pdms]
     if ref.size < 20:
         return FoldResult()
@@ -135,21 +197,18 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
     if n_lab <= 1:
         return FoldResult()
     strong_lab = np.unique(lab[(resp > hi) & pdms])
-    near = np.unique(lab[weak & (depth < 0.8e-6 / dx_m)])
+    near = np.unique(lab[weak & (depth < attach_m / dx_m)])
     cand = np.intersect1d(strong_lab, near)
     cand = cand[cand > 0]
     best = FoldResult()
-    surf_med = median_filter(surf_iso, size=max(3, int(round(1.5e-6 / dx_m)) | 1), mode="nearest")
     for lbl in cand:
         rr, cc = np.nonzero(lab == lbl)
         if rr.size < 4:
             continue
         pts = np.column_stack([rr, cc]).astype(float)
-        mean = pts.mean(axis=0)
-        _, _, vt = np.linalg.svd(pts - mean, full_matrices=False)
-        ur, uc = vt[0]
-        if ur < 0:
-            ur, uc = -ur, -uc                            # point into the PDMS
+        w = resp[rr, cc].astype(float)
+        mean = (pts * w[:, None]).sum(axis=0) / w.sum()
+        ur, uc = _line_direction(rr, cc, w)
         if ur < 0.2:                                     # lying along the surface: not a fold
             continue
         # mouth: walk back along the axis until it meets the (median) surface
@@ -166,10 +225,10 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         mr, mc = mean[0] + t_m * ur, mean[1] + t_m * uc
         s, prof = _tip_along(resp, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
         span = (pts - [mr, mc]) @ np.array([ur, uc])
-        core = (s > 0.5) & (s < max(1.0, 0.7 * span.max()))
-        if not core.any():
+        core = (s >= max(span.min(), 0.0)) & (s <= span.max())
+        if core.sum() < 2:
             continue
-        plateau = float(np.median(prof[core]))
+        plateau = float(np.percentile(prof[core], 75))
         if plateau < lo:
             continue
         j_max = int(np.argmax(np.where(s <= span.max(), prof, -np.inf)))
@@ -182,7 +241,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
             s_tip = s[-1]
         length = float(s_tip * dx_m)
         score = (plateau - med) / sd
-        if length >= min_length_m and score > best.score:
+        if length >= min_length_m and score >= min_score and score > best.score:
             mx, mz = (c0 + mc) * dx_m, (r0 - 0.5 + (mr + 0.5) * row_scale) * dz_act_m
             tx, tz = mx + s_tip * uc * dx_m, mz + s_tip * ur * dx_m
             best = FoldResult(True, length, mx, mz, tx, tz, float(np.degrees(np.arctan2(uc, ur))),

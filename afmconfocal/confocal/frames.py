@@ -13,12 +13,18 @@ both (accuracy and timing in ``docs/benchmarks.md``).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from afmconfocal.confocal.folds import FoldResult, detect_fold
-from afmconfocal.confocal.sphere import CircleFit, ransac_circle
+from afmconfocal.confocal.sphere import (
+    CircleFit,
+    fit_axial_ratio,
+    fit_circle_geometric,
+    ransac_circle,
+)
 from afmconfocal.confocal.surface import (
     column_surface,
     contour_surface,
@@ -52,6 +58,7 @@ class FrameResult:
     center_z_m: float = float("nan")
     radius_m: float = float("nan")
     radius_free_m: float = float("nan")
+    axial_ratio: float = float("nan")
     depth_m: float = float("nan")
     far_field_z_m: float = float("nan")
     contact_lead_height_m: float = float("nan")
@@ -95,8 +102,8 @@ def _contact_edges(xs, zs, fit: CircleFit, tol: float):
 def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                   axial_scale: float, radius_m: float | None, mode: str = "fast",
                   lead_sign: int = 1, saturation: float | None = None,
-                  min_depth_m: float = 0.1e-6, rng: np.random.Generator | None = None
-                  ) -> FrameResult:
+                  min_depth_m: float = 0.1e-6, rng: np.random.Generator | None = None,
+                  rim_thickness_m: float = 0.0) -> FrameResult:
     """Analyse one x-z frame.
 
     Parameters
@@ -120,6 +127,9 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
         Shallower arcs are reported as ``no_sphere``.
     rng : numpy.random.Generator, optional
         For RANSAC (default seeded per frame: deterministic).
+    rim_thickness_m : float, default 0
+        Thickness of a bright reflective rim inside the sphere's outline, m: the PDMS
+        then meets the rim's inner side, so the arc is fitted with ``R − t``.
 
     Returns
     -------
@@ -157,21 +167,41 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     win = np.isfinite(pz) & (np.abs(px - x0) < 0.95 * R0)
     rel = 1.0 / lev.snr if np.isfinite(lev.snr) and lev.snr > 0 else 0.3
     thr = float(np.clip(1.5 * rel * dz_act, 0.08e-6, 0.3e-6))
-    fit = ransac_circle(px[win], pz[win], radius=radius_m, threshold=thr, n_trials=n_trials,
+    r_arc = None if radius_m is None else radius_m - rim_thickness_m
+    fit = ransac_circle(px[win], pz[win], radius=r_arc, threshold=thr, n_trials=n_trials,
                         rng=rng)
     if fit and radius_m is None and not (0.3 * R0 < fit.radius < 4 * R0):
         fit = CircleFit(False, message="implausible radius")
+    if fit and r_arc is not None:
+        # keep the central cap (Hertz contact radius): just outside the contact line the
+        # free surface stays within the threshold of the circle and pulls it down
+        outer = np.abs(xs - fit.xc) > 0.8 * fit.radius
+        d0 = fit.bottom_z - (np.nanmedian(zs[outer]) if np.isfinite(zs[outer]).any() else np.nan)
+        if np.isfinite(d0) and d0 > 0:
+            wx, wz = px[win], pz[win]
+            sel = fit.inliers & (np.abs(wx - fit.xc) <= max(np.sqrt(r_arc * d0), 1e-6))
+            if sel.sum() >= 8:
+                xc, zc, _, rms = fit_circle_geometric(wx[sel], wz[sel], fit.xc, fit.zc, r_arc)
+                fit = dataclasses.replace(fit, xc=xc, zc=zc, rms=rms)
+    if fit and rim_thickness_m:
+        fit = dataclasses.replace(fit, radius=fit.radius + rim_thickness_m)
     free_r = float("nan")
+    axial_ratio = float("nan")
+    if fit and radius_m is not None:
+        outer = np.abs(xs - fit.xc) > 0.8 * fit.radius
+        d0 = fit.bottom_z - (np.nanmedian(zs[outer]) if np.isfinite(zs[outer]).any() else np.nan)
+        if np.isfinite(d0) and d0 > 0:
+            cap = win & (np.abs(px - fit.xc) <= 0.9 * np.sqrt(fit.radius * d0))
+            axial_ratio = fit_axial_ratio(px[cap], pz[cap], fit.radius - rim_thickness_m,
+                                          fit.xc, fit.zc)
     if fit:
         wx = px[win]
         lo, hi = np.percentile(wx[fit.inliers], (10, 90))
         sel = win.copy()
         sel[win] = fit.inliers & (wx >= lo) & (wx <= hi)
         if sel.sum() >= 6:
-            from afmconfocal.confocal.sphere import fit_circle_geometric
-
             free_r = fit_circle_geometric(px[sel], pz[sel], fit.xc, fit.zc, fit.radius,
-                                          fix_radius=False)[2]
+                                          fix_radius=False)[2] + rim_thickness_m
     if not fit:
         flags.append("no_sphere")
         return FrameResult(index, flags=tuple(flags), snr=lev.snr, flipped=flipped,
@@ -190,7 +220,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
         flags.append("no_sphere")
     margin = 2 * dx_m
     if (fit.xc < 0 or fit.xc > xs[-1] or xs[il] <= margin or xs[ir] >= xs[-1] - margin
-            or fit.xc - 0.5 * R0 < 0 or fit.xc + 0.5 * R0 > xs[-1]):
+            or fit.xc - 0.5 * R0 < 0 or fit.xc + 0.5 * R0 > xs[-1]
+            or min(x0 - xs[0], xs[-1] - x0) < 1e-6 + edge * dx_m):
         flags.append("sphere_at_edge")
     circ = lambda x: fit.zc + np.sqrt(max(fit.radius ** 2 - (x - fit.xc) ** 2, 0.0))  # noqa: E731
     h_right, h_left = ff.z_inf_m - circ(xs[ir]), ff.z_inf_m - circ(xs[il])
@@ -203,7 +234,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     if fold.detected:
         side = "lead" if (fold.mouth_x_m - fit.xc) * lead_sign > -a else "trail"
     return FrameResult(index, center_x_m=fit.xc, center_z_m=fit.zc, radius_m=fit.radius,
-                       radius_free_m=free_r, depth_m=float(depth), far_field_z_m=ff.z_inf_m,
+                       radius_free_m=free_r, axial_ratio=axial_ratio, depth_m=float(depth),
+                       far_field_z_m=ff.z_inf_m,
                        contact_lead_height_m=float(lead_h), contact_trail_height_m=float(trail_h),
                        contact_lead_x_m=float(lead_x), contact_trail_x_m=float(trail_x),
                        fold=fold, fold_side=side, snr=lev.snr, flags=tuple(flags),

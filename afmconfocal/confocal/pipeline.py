@@ -78,7 +78,8 @@ def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: flo
             "depth_m": r.depth_m, "d_over_R": r.depth_m / R if R and np.isfinite(R) else np.nan,
             "fold_detected": bool(f.detected), "fold_size_m": f.length_m if f.detected else 0.0,
             "flags": "|".join(flags),
-            "radius_free_m": r.radius_free_m, "far_field_z_m": r.far_field_z_m,
+            "radius_free_m": r.radius_free_m, "axial_ratio": r.axial_ratio,
+            "far_field_z_m": r.far_field_z_m,
             "contact_lead_height_m": r.contact_lead_height_m,
             "contact_trail_height_m": r.contact_trail_height_m,
             "contact_lead_x_m": r.contact_lead_x_m, "contact_trail_x_m": r.contact_trail_x_m,
@@ -131,7 +132,8 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         results = [_swap_sides(r) for r in results]
     cal = None
     if radius is not None:
-        good = [r.radius_free_m for r in results if "no_sphere" not in r.flags]
+        # bottom curvature radius k·R of the ellipse fit (k = f_true / f_assumed)
+        good = [r.axial_ratio * radius for r in results if "no_sphere" not in r.flags]
         cal = calibrate_axial_scale(np.array(good, float), radius, f)
     table = results_table(results, stack.frame_times_s, radius, f, cal)
     return StackAnalysis(table, results, cal, f, sign, stack)

@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["CircleFit", "ransac_circle", "fit_circle_geometric", "fit_circle_taubin"]
+__all__ = ["CircleFit", "ransac_circle", "fit_circle_geometric", "fit_circle_taubin",
+           "fit_axial_ratio"]
 
 
 @dataclass(frozen=True)
@@ -216,3 +217,31 @@ def ransac_circle(x: np.ndarray, z: np.ndarray, *, radius: float | None = None,
         return CircleFit(False, message="consensus lost in refit")
     ang = np.degrees(np.arcsin(np.clip((x[mask].max() - x[mask].min()) / (2 * R), 0, 1)))
     return CircleFit(True, xc, zc, R, radius is not None, rms, mask, float(ang), "ok")
+
+
+def fit_axial_ratio(x: np.ndarray, z: np.ndarray, radius: float, xc: float, zc: float,
+                    *, iterations: int = 12) -> float:
+    """Fit ``k`` in ``(x − xc)² + k² (z − zc)² = R²`` (R known) to a cap; returns ``k``.
+
+    A sphere imaged with an axial scale ``f_a`` while the true one is ``f_t`` is
+    this ellipse with ``k = f_t / f_a`` (its bottom curvature radius is ``k R``),
+    so ``f_t ≈ k · f_a``. Gauss-Newton on the residual
+    ``sqrt((x − xc)² + k² (z − zc)²) − R`` in (xc, zc, k); NaN when it fails.
+    """
+    x = np.asarray(x, float)
+    z = np.asarray(z, float)
+    if x.size < 6:
+        return float("nan")
+    p = np.array([xc, zc, 1.0])
+    for _ in range(iterations):
+        dx, dz = x - p[0], z - p[1]
+        rho = np.sqrt(dx * dx + (p[2] * dz) ** 2) + 1e-30
+        res = rho - radius
+        J = np.column_stack([-dx / rho, -p[2] ** 2 * dz / rho, p[2] * dz * dz / rho])
+        step, *_ = np.linalg.lstsq(J, -res, rcond=None)
+        p += step
+        if not np.all(np.isfinite(p)) or p[2] <= 0:
+            return float("nan")
+        if abs(step[2]) < 1e-9:
+            break
+    return float(p[2])

@@ -86,6 +86,17 @@ def normalise_frame(frame: np.ndarray, dz_act_m: float, *, sigma_px: float = 1.0
         plateau = np.nanmedian(np.where(valid.any(axis=0)[None, :], vals, hi), axis=0)
     plateau = np.where(np.isfinite(plateau), plateau, hi)
     plateau = median_filter(plateau, size=min(nx, 15), mode="nearest")
+    # depth attenuation: extrapolate the plateau from 3 µm (band centre) to the surface
+    # with the decay between the 2-4 and 4-6 µm bands (a 5 % drop over 3 µm biases
+    # the half level by ~0.04 µm towards the air)
+    rows2 = rows + (k1 - k0)
+    ok2 = (rows2 < nz).all(axis=0) & valid.all(axis=0)
+    if ok2.sum() >= 5:
+        deep = np.median(sm[rows2[:, ok2], np.arange(nx)[None, ok2]], axis=0)
+        near = np.median(sm[rows[:, ok2], np.arange(nx)[None, ok2]], axis=0)
+        ratio = float(np.median((near - lo) / np.maximum(deep - lo, 1e-6)))
+        if 1.0 < ratio < 1.5:
+            plateau = lo + (plateau - lo) * ratio ** ((k0 + k1) / (2.0 * (k1 - k0)))
     plateau = np.maximum(plateau, b + 1e-6 * max(1.0, abs(b)) + 1e-3)
     rv = np.where(valid, raw[np.clip(rows, 0, nz - 1), np.arange(nx)[None, :]], np.nan)
     with np.errstate(all="ignore"):

@@ -28,7 +28,8 @@ import numpy as np
 from afmconfocal.atomic import write_text, write_with
 from afmconfocal.synth.confocal_render import FrameState, Scene, render_frame
 
-__all__ = ["generate", "make_stack", "write_imagej_stack", "drag_states", "SAMPLE_SCENE",
+__all__ = ["generate", "make_stack", "write_imagej_stack", "drag_states", "random_states",
+           "SAMPLE_SCENE",
            "FRAME_INTERVAL_S", "TRUTH_SCHEMA"]
 
 TRUTH_SCHEMA = "afmconfocal.confocal-truth/1"
@@ -56,6 +57,32 @@ def drag_states(n_frames: int = 16, *, fold: bool = True, center_x_m: float = 25
                 length = fold_length_m
                 mouth = st.center_x_m + a * (1 - 0.45 * (k - 8))
             st = replace(st, fold_length_m=length, fold_mouth_x_m=mouth)
+        states.append(st)
+    return states
+
+
+def random_states(n_frames: int, seed: int, *, fold_fraction: float = 0.5,
+                  depth_range_m: tuple[float, float] = (1.0e-6, 3.5e-6),
+                  fold_length_range_m: tuple[float, float] = (0.5e-6, 4.0e-6),
+                  center_range_m: tuple[float, float] = (20e-6, 31e-6)) -> list[FrameState]:
+    """Independent random frames for accuracy tests (depth, position, trailing contact, fold).
+
+    A fold (probability ``fold_fraction``) has its mouth either on the free surface
+    just ahead of the leading contact line or under the sphere, an angle of 20-40°
+    and a length drawn from ``fold_length_range_m``.
+    """
+    rng = np.random.default_rng(seed)
+    states = []
+    for _ in range(n_frames):
+        d = rng.uniform(*depth_range_m)
+        xc = rng.uniform(*center_range_m)
+        st = FrameState(center_x_m=xc, depth_m=d, a_trail_factor=rng.uniform(1.0, 1.12))
+        if rng.random() < fold_fraction:
+            a = np.sqrt(8.5e-6 * d)
+            mouth = (xc + a + rng.uniform(0.2e-6, 1.0e-6) if rng.random() < 0.5
+                     else xc + a * rng.uniform(-0.7, 0.9))
+            st = replace(st, fold_length_m=rng.uniform(*fold_length_range_m),
+                         fold_mouth_x_m=mouth, fold_angle_deg=rng.uniform(20, 40))
         states.append(st)
     return states
 

@@ -1,0 +1,120 @@
+"""Benchmark: confocal x-z frame analysis, accuracy against synthetic truth and speed.
+
+Usage::
+
+    python benchmarks/bench_confocal.py [--frames 80] [--snr 4 8 16] [--speed-frames 100]
+
+Accuracy: independent random synthetic frames (:func:`afmconfocal.synth.confocal_stacks.
+random_states`: d = 1-3.5 µm, R = 8.5 µm, trailing contact up to 12 % wider, half of the
+frames with a fold 0.5-4 µm long, 0.5 µm wide, 90 % contrast, 20-40° from vertical;
+256 × 128 px of 0.2 µm, nominal z step 0.2 µm, axial scale 1.642, PSF σ 0.13 / 0.33 µm)
+at each SNR, analysed with the known radius in the fast and the precise mode. Errors
+are |measured − true|: median, 95th percentile and maximum. Fold recall counts folds
+≥ 1 µm; false positives are detections in frames without a fold.
+
+Speed: frames per second of ``analyse_frame`` on 512 × 256 frames (0.1 µm pixels),
+one process, OpenCV limited to one thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from dataclasses import replace
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from afmconfocal.confocal.frames import analyse_frame  # noqa: E402
+from afmconfocal.synth.confocal_render import Scene, render_frame  # noqa: E402
+from afmconfocal.synth.confocal_stacks import random_states  # noqa: E402
+
+R = 8.5e-6
+
+
+def evaluate(snr: float, mode: str, n: int, seed: int = 1) -> dict:
+    scene = replace(Scene(), snr=snr)
+    states = random_states(n, seed)
+    rng = np.random.default_rng(seed + 1000)
+    rows = []
+    t_an = 0.0
+    for i, st in enumerate(states):
+        img, tr = render_frame(scene, st, rng, 0)
+        t0 = time.perf_counter()
+        r = analyse_frame(img, i, dx_m=scene.dx_m, dz_m=scene.dz_m,
+                          axial_scale=scene.axial_scale, radius_m=R, mode=mode)
+        t_an += time.perf_counter() - t0
+        L = tr["fold"]["length_m"] if tr["fold"] else 0.0
+        rows.append((r.center_x_m - tr["center_x_m"], r.center_z_m - tr["center_z_m"],
+                     r.depth_m - tr["depth_m"], L, r.fold.detected,
+                     r.fold.length_m - L if r.fold.detected else np.nan))
+    a = np.array(rows, float)
+    cx, cz, dd, L, det, dl = (a[:, k] for k in range(6))
+    big = L >= 1e-6
+    none = L == 0
+    stats = lambda v: (np.nanmedian(np.abs(v)), np.nanpercentile(np.abs(v), 95),  # noqa: E731
+                       np.nanmax(np.abs(v)))
+    return {"snr": snr, "mode": mode, "n": n, "cx": stats(cx), "cz": stats(cz), "d": stats(dd),
+            "recall": det[big].mean() if big.any() else np.nan,
+            "fp": det[none].mean() if none.any() else np.nan,
+            "n_big": int(big.sum()), "n_none": int(none.sum()),
+            "dl": stats(dl[big & (det > 0)]) if (big & (det > 0)).any() else (np.nan,) * 3,
+            "ms": 1e3 * t_an / n}
+
+
+def speed(n: int, mode: str) -> float:
+    import cv2
+
+    cv2.setNumThreads(1)
+    scene = replace(Scene(), nx=512, nz=256, dx_m=0.1e-6, dz_m=0.1e-6)
+    states = random_states(8, 3)
+    rng = np.random.default_rng(3)
+    imgs = [render_frame(scene, st, rng, 0)[0] for st in states]
+    analyse_frame(imgs[0], 0, dx_m=scene.dx_m, dz_m=scene.dz_m, axial_scale=scene.axial_scale,
+                  radius_m=R, mode=mode)
+    t0 = time.perf_counter()
+    for i in range(n):
+        analyse_frame(imgs[i % len(imgs)], i, dx_m=scene.dx_m, dz_m=scene.dz_m,
+                      axial_scale=scene.axial_scale, radius_m=R, mode=mode)
+    return n / (time.perf_counter() - t0)
+
+
+def um(v: float) -> str:
+    return "n/a" if not np.isfinite(v) else f"{v * 1e6:.3f}"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=80)
+    ap.add_argument("--snr", type=float, nargs="+", default=[4.0, 8.0, 16.0])
+    ap.add_argument("--modes", nargs="+", default=["fast", "precise"])
+    ap.add_argument("--speed-frames", type=int, default=100)
+    args = ap.parse_args()
+    print(f"# bench_confocal  {datetime.now(UTC):%Y-%m-%d %H:%M} UTC  {platform.machine()} "
+          f"{platform.processor() or ''} cpus={os.cpu_count()} python {platform.python_version()}")
+    print("\n| SNR | mode | centre x err (µm) med / p95 / max | centre z err | depth err | "
+          "fold recall (≥1 µm) | false pos. | fold size err (µm) med / p95 / max | ms/frame |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for snr in args.snr:
+        for mode in args.modes:
+            e = evaluate(snr, mode, args.frames)
+            f3 = lambda s: " / ".join(um(v) for v in s)  # noqa: E731
+            print(f"| {snr:g} | {mode} | {f3(e['cx'])} | {f3(e['cz'])} | {f3(e['d'])} | "
+                  f"{e['recall']:.0%} of {e['n_big']} | {e['fp']:.0%} of {e['n_none']} | "
+                  f"{f3(e['dl'])} | {e['ms']:.1f} |", flush=True)
+    if args.speed_frames:
+        print("\n| mode | frames/s, 512 × 256, one core |\n|---|---|")
+        for mode in args.modes:
+            print(f"| {mode} | {speed(args.speed_frames, mode):.0f} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
