@@ -126,7 +126,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 line_sigma_m: float = 0.3e-6, low_sigma: float = 3.0, high_sigma: float = 6.0,
                 min_length_m: float = 0.6e-6, min_contrast: float = 0.12,
                 attach_m: float = 2.5e-6, mouth_median_m: float = 3e-6,
-                min_score: float = 5.0) -> FoldResult:
+                min_score: float = 4.5) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
     Parameters
@@ -149,7 +149,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         Shorter lines are not reported.
     min_contrast : float, default 0.12
         Minimum high threshold, fraction of the plateau.
-    min_score : float, default 5
+    min_score : float, default 4.5
         Minimum line contrast over the response's robust sd.
     mouth_median_m : float, default 3 µm
         Width of the running median that removes the fold's open mouth from the

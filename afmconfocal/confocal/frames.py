@@ -181,8 +181,10 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
             wx, wz = px[win], pz[win]
             sel = fit.inliers & (np.abs(wx - fit.xc) <= max(np.sqrt(r_arc * d0), 1e-6))
             if sel.sum() >= 8:
-                xc, zc, _, rms = fit_circle_geometric(wx[sel], wz[sel], fit.xc, fit.zc, r_arc)
-                fit = dataclasses.replace(fit, xc=xc, zc=zc, rms=rms)
+                _, zc, _, rms = fit_circle_geometric(wx[sel], wz[sel], fit.xc, fit.zc, r_arc)
+                # x stays from the full arc (its steep flanks fix it; the pull-down of the
+                # continuing free surface is symmetric), the height from the central cap
+                fit = dataclasses.replace(fit, zc=zc, rms=rms)
     if fit and rim_thickness_m:
         fit = dataclasses.replace(fit, radius=fit.radius + rim_thickness_m)
     free_r = float("nan")
