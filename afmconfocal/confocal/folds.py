@@ -28,7 +28,9 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import map_coordinates, median_filter
+from scipy.ndimage import grey_opening, map_coordinates
+
+from afmconfocal.confocal.fold_refine import refine_line
 
 __all__ = ["FoldResult", "detect_fold", "dark_line_response"]
 
@@ -125,8 +127,10 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 xc_m: float, *, half_width_m: float = 12e-6, max_depth_m: float = 8e-6,
                 line_sigma_m: float = 0.3e-6, low_sigma: float = 3.0, high_sigma: float = 6.0,
                 min_length_m: float = 0.6e-6, min_contrast: float = 0.12,
-                attach_m: float = 2.5e-6, mouth_median_m: float = 3e-6,
-                min_score: float = 4.5) -> FoldResult:
+                attach_m: float = 2.5e-6, mouth_median_m: float = 2e-6,
+                min_score: float = 4.5, refine: bool = False, blur_sigma_z_m: float = 0.6e-6,
+                blur_sigma_x_m: float = 0.24e-6,
+                contact_x_m: tuple[float, float] = (np.inf, -np.inf)) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
     Parameters
@@ -151,8 +155,18 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         Minimum high threshold, fraction of the plateau.
     min_score : float, default 4.5
         Minimum line contrast over the response's robust sd.
-    mouth_median_m : float, default 3 µm
-        Width of the running median that removes the fold's open mouth from the
+    refine : bool, default False
+        Fit a blurred-segment model to the line (:mod:`.fold_refine`, the ``precise``
+        mode): corrects the bias the anisotropic blur gives short inclined lines.
+    blur_sigma_z_m, blur_sigma_x_m : float
+        Total blur of ``norm`` along z (actual) and x, m (for ``refine``).
+    contact_x_m : (float, float)
+        Contact edges, m: ``refine`` is applied to folds whose mouth lies between
+        them (under the probe). At the leading edge a thin PDMS flap between fold and
+        probe hides the free surface the model places the mouth on, and the fit is
+        worse there than the detector's estimate (docs/benchmarks.md).
+    mouth_median_m : float, default 2 µm
+        Width of the grey opening that removes the fold's open mouth from the
         column surface (the surface the mouth is placed on), m.
     attach_m : float, default 2.5 µm
         A line must come this close to the surface. Near the mouth, next to the dark
@@ -179,10 +193,11 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
     row_scale = (r1 - r0) / n_rows                       # original rows per iso row
     surf_iso = (surf - r0 + 0.5) / row_scale - 0.5
     resp = dark_line_response(iso, line_sigma_m / dx_m)
-    # narrow dips of the column surface (the fold's open mouth) are removed by the median:
+    # narrow dips of the column surface (the fold's open mouth) are removed by a grey
+    # opening (narrow maxima of the row coordinate go; wide caps and kinks stay):
     # the open part then counts as PDMS with a strong dark-line response
-    surf_med = median_filter(surf_iso, size=max(3, int(round(mouth_median_m / dx_m)) | 1),
-                             mode="nearest")
+    surf_med = grey_opening(surf_iso, size=max(3, int(round(mouth_median_m / dx_m)) | 1),
+                            mode="nearest")
     depth = np.arange(n_rows)[:, None] - surf_med[None, :]
     pdms = (depth > 0.3e-6 / dx_m) & (depth < max_depth_m / dx_m)
     ref = resp[(depth > 2e-6 / dx_m) & pdms]
@@ -239,8 +254,14 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 s[j] - s[j - 1])
         else:
             s_tip = s[-1]
-        length = float(s_tip * dx_m)
         score = (plateau - med) / sd
+        mouth_x = (c0 + mc) * dx_m
+        if refine and score >= min_score and contact_x_m[0] < mouth_x < contact_x_m[1]:
+            out = refine_line(iso, surf_med, mc, ur, uc, s_tip,
+                              sigma_z_px=blur_sigma_z_m / dx_m, sigma_x_px=blur_sigma_x_m / dx_m)
+            if out is not None:
+                mr, mc, ur, uc, s_tip, _ = out
+        length = float(s_tip * dx_m)
         if length >= min_length_m and score >= min_score and score > best.score:
             mx, mz = (c0 + mc) * dx_m, (r0 - 0.5 + (mr + 0.5) * row_scale) * dz_act_m
             tx, tz = mx + s_tip * uc * dx_m, mz + s_tip * ur * dx_m

@@ -86,6 +86,20 @@ def _saturated(frame: np.ndarray, saturation: float | None) -> bool:
     return hit >= 0.005 * frame.size
 
 
+def _edge_sigma(norm: np.ndarray, rows: np.ndarray, use: np.ndarray) -> float:
+    """Gaussian width (rows) of the surface edge from the slope at the 0.5 crossing."""
+    nz = norm.shape[0]
+    cols = np.nonzero(use & np.isfinite(rows) & (rows > 1) & (rows < nz - 2))[0]
+    if cols.size < 5:
+        return 2.0
+    k = np.floor(rows[cols]).astype(int)
+    slope = (norm[k + 2, cols] - norm[k - 1, cols]) / 3.0
+    slope = slope[slope > 0]
+    if slope.size < 5:
+        return 2.0
+    return float(1.0 / (np.median(slope) * np.sqrt(2 * np.pi)))
+
+
 def _contact_edges(xs, zs, fit: CircleFit, tol: float):
     """Walk out from the bottom until the surface leaves the circle by ``tol``."""
     zc_circ = fit.zc + np.sqrt(np.clip(fit.radius ** 2 - (xs - fit.xc) ** 2, 0, None))
@@ -103,7 +117,7 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                   axial_scale: float, radius_m: float | None, mode: str = "fast",
                   lead_sign: int = 1, saturation: float | None = None,
                   min_depth_m: float = 0.1e-6, rng: np.random.Generator | None = None,
-                  rim_thickness_m: float = 0.0) -> FrameResult:
+                  rim_thickness_m: float = 0.0, psf_sigma_x_m: float = 0.13e-6) -> FrameResult:
     """Analyse one x-z frame.
 
     Parameters
@@ -130,6 +144,9 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     rim_thickness_m : float, default 0
         Thickness of a bright reflective rim inside the sphere's outline, m: the PDMS
         then meets the rim's inner side, so the arc is fitted with ``R − t``.
+    psf_sigma_x_m : float, default 0.13 µm
+        Lateral PSF (Gaussian σ), m; with the axial blur measured on the surface edge
+        it sets the line model of the ``precise`` fold fit.
 
     Returns
     -------
@@ -217,6 +234,7 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     ff = far_field_level(xs, zs, fit.xc, a, r_min_m=1.3 * a, hertz_a_m=a_h, radius_m=fit.radius)
     if ff.method != "1/r":
         flags.append("far_field_fallback")
+    far = np.abs(xs - fit.xc) > max(2 * a, a + 2e-6)
     depth = fit.bottom_z - ff.z_inf_m
     if not np.isfinite(depth) or depth < min_depth_m:
         flags.append("no_sphere")
@@ -231,7 +249,15 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     lead_x, trail_x = (xs[ir], xs[il]) if lead_sign >= 0 else (xs[il], xs[ir])
     fold = FoldResult()
     if "no_sphere" not in flags:
-        fold = detect_fold(norm, rows, dx_m, dz_act, fit.xc)
+        kw = {}
+        a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
+        if mode == "precise":
+            kw = {"refine": True, "blur_sigma_z_m": _edge_sigma(norm, rows, far) * dz_act,
+                  "blur_sigma_x_m": float(np.hypot(psf_sigma_x_m, dx_m)),
+                  # under the probe: within the Hertz contact radius sqrt(R d) (the
+                  # measured contact edges stop at a fold's mouth)
+                  "contact_x_m": (fit.xc - a_hz + 0.6e-6, fit.xc + a_hz - 0.6e-6)}
+        fold = detect_fold(norm, rows, dx_m, dz_act, fit.xc, **kw)
     side = ""
     if fold.detected:
         side = "lead" if (fold.mouth_x_m - fit.xc) * lead_sign > -a else "trail"
