@@ -66,6 +66,8 @@ def evaluate(snr: float, mode: str, n: int, seed: int = 1) -> dict:
             "fp": det[none].mean() if none.any() else np.nan,
             "n_big": int(big.sum()), "n_none": int(none.sum()),
             "dl": stats(dl[big & (det > 0)]) if (big & (det > 0)).any() else (np.nan,) * 3,
+            "dl_ok": float(np.mean(np.abs(dl[big & (det > 0)]) <= 0.3e-6))
+            if (big & (det > 0)).any() else np.nan,
             "ms": 1e3 * t_an / n}
 
 
@@ -100,15 +102,16 @@ def main() -> int:
     print(f"# bench_confocal  {datetime.now(UTC):%Y-%m-%d %H:%M} UTC  {platform.machine()} "
           f"{platform.processor() or ''} cpus={os.cpu_count()} python {platform.python_version()}")
     print("\n| SNR | mode | centre x err (µm) med / p95 / max | centre z err | depth err | "
-          "fold recall (≥1 µm) | false pos. | fold size err (µm) med / p95 / max | ms/frame |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "fold recall (≥1 µm) | false pos. | fold size err (µm) med / p95 / max | "
+          "size within 0.3 µm | ms/frame |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for snr in args.snr:
         for mode in args.modes:
             e = evaluate(snr, mode, args.frames)
             f3 = lambda s: " / ".join(um(v) for v in s)  # noqa: E731
             print(f"| {snr:g} | {mode} | {f3(e['cx'])} | {f3(e['cz'])} | {f3(e['d'])} | "
                   f"{e['recall']:.0%} of {e['n_big']} | {e['fp']:.0%} of {e['n_none']} | "
-                  f"{f3(e['dl'])} | {e['ms']:.1f} |", flush=True)
+                  f"{f3(e['dl'])} | {e['dl_ok']:.0%} | {e['ms']:.1f} |", flush=True)
     if args.speed_frames:
         print("\n| mode | frames/s, 512 × 256, one core |\n|---|---|")
         for mode in args.modes:
