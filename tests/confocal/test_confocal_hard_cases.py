@@ -100,3 +100,21 @@ def test_wrong_axial_scale_is_flagged_by_self_calibration() -> None:
     assert wrong.calibration.mismatch
     assert wrong.calibration.estimated == pytest.approx(SC.axial_scale, rel=0.08)
     assert wrong.table["flags"].str.contains("axial_scale_mismatch").all()
+
+
+def test_free_radius_mode_without_known_radius() -> None:
+    img, truth = render_frame(SC, FrameState(depth_m=3.4e-6), np.random.default_rng(4), 0)
+    res = analyse_frame(img, 0, dx_m=SC.dx_m, dz_m=SC.dz_m, axial_scale=SC.axial_scale,
+                        radius_m=None)
+    assert "no_sphere" not in res.flags
+    assert res.radius_m == pytest.approx(R, rel=0.1)
+    assert abs(res.depth_m - truth["depth_m"]) < 0.1e-6
+
+
+def test_frame_stored_upside_down_is_turned_air_side_up() -> None:
+    img, truth = render_frame(SC, FrameState(depth_m=2e-6), np.random.default_rng(6), 0)
+    kw = {"dx_m": SC.dx_m, "dz_m": SC.dz_m, "axial_scale": SC.axial_scale, "radius_m": R}
+    up = analyse_frame(img, 0, **kw)
+    down = analyse_frame(img[::-1], 0, **kw)
+    assert down.flipped and not up.flipped
+    assert down.depth_m == pytest.approx(up.depth_m, abs=1e-12)
