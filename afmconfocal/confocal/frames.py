@@ -5,10 +5,12 @@ scale applied) and *downward* from the first row centre (after orienting the
 frame air-side up), m. Heights (contact lines) are upward from the far-field
 surface, m (negative below it).
 
-Modes: ``"fast"`` (column-wise sub-pixel surface, 150 RANSAC trials) and
-``"precise"`` (marching-squares contour for the sphere fit, 600 trials, a second
-fit pass); the surface for the far field and the folds is the column surface in
-both (accuracy and timing in ``docs/benchmarks.md``).
+Modes: ``"fast"`` (column-wise sub-pixel surface, 150 RANSAC trials, the fold
+detector's geometric estimate) and ``"precise"`` (the marching-squares contour,
+which follows overhangs and folds back on itself, for the sphere fit and in the
+result; 600 trials; a blurred-segment model fit for folds under the probe). The
+far field and the fold search use the column surface in both (accuracy and timing
+in ``docs/benchmarks.md``).
 """
 
 from __future__ import annotations
@@ -72,6 +74,8 @@ class FrameResult:
     flipped: bool = False
     surface_x_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
     surface_z_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    contour_x_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    contour_z_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def _saturated(frame: np.ndarray, saturation: float | None) -> bool:
@@ -174,9 +178,11 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     zsm = np.convolve(np.where(np.isfinite(zs), zs, np.nanmedian(zs)), np.ones(k) / k, "same")
     edge = max(1, k // 2)
     x0 = xs[edge + int(np.argmax(zsm[edge:-edge]))] if nx > 2 * edge + 1 else xs[nx // 2]
+    cont_x = cont_z = np.zeros(0)
     if mode == "precise":
         cont = contour_surface(norm)
         px, pz = cont[:, 1] * dx_m, cont[:, 0] * dz_act
+        cont_x, cont_z = px, pz
         n_trials = 600
     else:
         px, pz = xs, zs
@@ -224,7 +230,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     if not fit:
         flags.append("no_sphere")
         return FrameResult(index, flags=tuple(flags), snr=lev.snr, flipped=flipped,
-                           surface_x_m=xs, surface_z_m=zs)
+                           surface_x_m=xs, surface_z_m=zs, contour_x_m=cont_x,
+                           contour_z_m=cont_z)
     il, ir, _ = _contact_edges(xs, zs, fit, max(2 * thr, 0.1e-6))
     outer = np.abs(xs - fit.xc) > 0.8 * fit.radius
     d0 = fit.bottom_z - (np.nanmedian(zs[outer]) if np.isfinite(zs[outer]).any() else np.nan)
@@ -267,4 +274,5 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                        contact_lead_height_m=float(lead_h), contact_trail_height_m=float(trail_h),
                        contact_lead_x_m=float(lead_x), contact_trail_x_m=float(trail_x),
                        fold=fold, fold_side=side, snr=lev.snr, flags=tuple(flags),
-                       flipped=flipped, surface_x_m=xs, surface_z_m=zs)
+                       flipped=flipped, surface_x_m=xs, surface_z_m=zs, contour_x_m=cont_x,
+                       contour_z_m=cont_z)

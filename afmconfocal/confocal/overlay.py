@@ -1,10 +1,11 @@
 """Check images: each frame with the fitted sphere, the surface and the fold drawn on it.
 
 Frames are shown with isotropic actual distances (rows stretched by the axial
-scale), contrast-stretched to 8 bits; sphere in green, surface in yellow, the far
-field in blue, the fold line (mouth to tip) in red, flags written at the top.
-PNG files are encoded with OpenCV; the animation is a GIF written with Pillow
-(imported only here). Every file is written atomically.
+scale), contrast-stretched to 8 bits; sphere in green, column surface in yellow,
+the marching-squares contour (precise mode) in orange, the far field in blue,
+the fold line (mouth to tip) in red, flags written at the top. PNG files are
+encoded with OpenCV; the animation is a GIF written with Pillow (imported only
+here). Every file is written atomically.
 """
 
 from __future__ import annotations
@@ -58,6 +59,10 @@ def render_overlay(frame: np.ndarray, result: FrameResult, *, dx_m: float, dz_ac
                                                  strict=True)], np.int32)
         if len(pts) > 1:
             cv2.polylines(rgb, [pts.reshape(-1, 1, 2)], False, (255, 220, 0), 1, cv2.LINE_AA)
+    if result.contour_x_m.size > 1:          # marching squares (precise): may fold back
+        pts = np.array([px(x, z) for x, z in zip(result.contour_x_m, result.contour_z_m,
+                                                 strict=True)], np.int32)
+        cv2.polylines(rgb, [pts.reshape(-1, 1, 2)], False, (255, 140, 0), 1, cv2.LINE_AA)
     if np.isfinite(result.far_field_z_m):
         y = px(0, result.far_field_z_m)[1]
         cv2.line(rgb, (0, y), (rgb.shape[1] - 1, y), (60, 120, 255), 1, cv2.LINE_AA)
