@@ -3,8 +3,10 @@
 Writes ``DIR/frames.csv`` (columns ``frame, t_s, center_x_m, center_z_m, radius_m,
 depth_m, d_over_R, fold_detected, fold_size_m, flags``, then diagnostics; SI
 units), ``DIR/summary.json`` (axial scale used and self-calibrated, leading
-side, flags) and overlay images ``DIR/overlay_NNNN.png`` plus ``DIR/overlay.gif``
-showing the fitted sphere, surface and fold. Bad input: one line on stderr
+side, counts, and ``fold_size_m``: the first fold's largest size before it is
+pulled under the probe, the paper's definition) and overlay images
+``DIR/overlay_NNNN.png`` plus ``DIR/overlay.gif`` showing the fitted sphere,
+surface and fold. Bad input: one line on stderr
 naming the file, exit code 2.
 """
 
@@ -51,7 +53,11 @@ def _json_num(v: float | None) -> float | None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from afmconfocal.confocal.pipeline import FRAME_COLUMNS, analyse_record
+    from afmconfocal.confocal.pipeline import (
+        FRAME_COLUMNS,
+        analyse_record,
+        fold_size_before_pull_under,
+    )
 
     try:
         stack = load_stack(args.stack, pixel_size_x_m=args.pixel_size_x,
@@ -86,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         "axial_scale_mismatch": bool(cal.mismatch) if cal else None,
         "leading_side": "+x" if res.lead_sign > 0 else "-x",
         "frames_with_fold": int(table["fold_detected"].sum()) if len(table) else 0,
+        "fold_size_m": _json_num(fold_size_before_pull_under(table)),
         "frames_flagged": int((table["flags"] != "").sum()) if len(table) else 0,
     }
     write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")

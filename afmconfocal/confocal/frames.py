@@ -69,6 +69,7 @@ class FrameResult:
     contact_trail_x_m: float = float("nan")
     fold: FoldResult = field(default_factory=FoldResult)
     fold_side: str = ""
+    fold_under_probe: bool = False
     snr: float = float("nan")
     flags: tuple[str, ...] = ()
     flipped: bool = False
@@ -255,6 +256,7 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     lead_h, trail_h = (h_right, h_left) if lead_sign >= 0 else (h_left, h_right)
     lead_x, trail_x = (xs[ir], xs[il]) if lead_sign >= 0 else (xs[il], xs[ir])
     fold = FoldResult()
+    a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
     if "no_sphere" not in flags:
         kw = {}
         a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
@@ -266,13 +268,16 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                   "contact_x_m": (fit.xc - a_hz + 0.6e-6, fit.xc + a_hz - 0.6e-6)}
         fold = detect_fold(norm, rows, dx_m, dz_act, fit.xc, **kw)
     side = ""
+    under = False
     if fold.detected:
         side = "lead" if (fold.mouth_x_m - fit.xc) * lead_sign > -a else "trail"
+        under = bool(abs(fold.mouth_x_m - fit.xc) < a_hz - 0.8e-6)
     return FrameResult(index, center_x_m=fit.xc, center_z_m=fit.zc, radius_m=fit.radius,
                        radius_free_m=free_r, axial_ratio=axial_ratio, depth_m=float(depth),
                        far_field_z_m=ff.z_inf_m,
                        contact_lead_height_m=float(lead_h), contact_trail_height_m=float(trail_h),
                        contact_lead_x_m=float(lead_x), contact_trail_x_m=float(trail_x),
-                       fold=fold, fold_side=side, snr=lev.snr, flags=tuple(flags),
+                       fold=fold, fold_side=side, fold_under_probe=under, snr=lev.snr,
+                       flags=tuple(flags),
                        flipped=flipped, surface_x_m=xs, surface_z_m=zs, contour_x_m=cont_x,
                        contour_z_m=cont_z)

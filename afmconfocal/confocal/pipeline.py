@@ -26,7 +26,8 @@ from afmconfocal.confocal.axial import DEFAULT_AXIAL_SCALE, AxialCalibration, ca
 from afmconfocal.confocal.frames import FrameResult, analyse_frame
 from afmconfocal.io.stack import Stack, load_stack
 
-__all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", "FRAME_COLUMNS"]
+__all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", "FRAME_COLUMNS",
+           "fold_size_before_pull_under"]
 
 #: Required leading columns of the per-frame table.
 FRAME_COLUMNS = ("frame", "t_s", "center_x_m", "center_z_m", "radius_m", "depth_m", "d_over_R",
@@ -83,7 +84,8 @@ def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: flo
             "contact_lead_height_m": r.contact_lead_height_m,
             "contact_trail_height_m": r.contact_trail_height_m,
             "contact_lead_x_m": r.contact_lead_x_m, "contact_trail_x_m": r.contact_trail_x_m,
-            "fold_side": r.fold_side, "fold_mouth_x_m": f.mouth_x_m, "fold_mouth_z_m": f.mouth_z_m,
+            "fold_side": r.fold_side, "fold_under_probe": r.fold_under_probe,
+            "fold_mouth_x_m": f.mouth_x_m, "fold_mouth_z_m": f.mouth_z_m,
             "fold_tip_x_m": f.tip_x_m, "fold_tip_z_m": f.tip_z_m, "fold_angle_deg": f.angle_deg,
             "fold_contrast": f.contrast, "snr": r.snr, "axial_scale": axial_scale,
             "axial_scale_estimate": calibration.estimated if calibration else np.nan,
@@ -92,6 +94,24 @@ def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: flo
     if df.empty:
         df = pd.DataFrame(columns=list(FRAME_COLUMNS))
     return df
+
+
+def fold_size_before_pull_under(table: pd.DataFrame) -> float:
+    """The paper's fold size: the largest size of the first fold while its mouth is still
+    outside the contact (before it is pulled under the probe), m; NaN without a fold.
+
+    A fold episode is a run of consecutive frames with ``fold_detected``.
+    """
+    det = table["fold_detected"].to_numpy(bool) if len(table) else np.zeros(0, bool)
+    if not det.any():
+        return float("nan")
+    i0 = int(np.argmax(det))
+    i1 = i0
+    while i1 + 1 < det.size and det[i1 + 1]:
+        i1 += 1
+    ep = table.iloc[i0:i1 + 1]
+    out = ep[~ep["fold_under_probe"].astype(bool)]
+    return float(out["fold_size_m"].max()) if len(out) else float("nan")
 
 
 def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: float | None = None,

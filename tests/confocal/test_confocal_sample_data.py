@@ -68,3 +68,13 @@ def test_trailing_contact_line_rises_while_dragged(folding) -> None:
     lead = df.contact_lead_height_m.to_numpy()[[0, 1, 2, 14, 15]]
     true_lead = np.array([tf[i]["contact_lead_height_m"] for i in (0, 1, 2, 14, 15)])
     assert np.max(np.abs(lead - true_lead)) < 0.4e-6
+
+
+def test_fold_size_before_it_is_pulled_under(folding) -> None:
+    from afmconfocal.confocal.pipeline import fold_size_before_pull_under
+
+    df, truth = folding
+    # truth: the fold grows to 3 µm at the leading edge (frame 8), then travels under
+    size = fold_size_before_pull_under(df)
+    assert abs(size - 3.0e-6) < 0.6e-6
+    assert df["fold_under_probe"].iloc[10:13].all() and not df["fold_under_probe"].iloc[6:9].any()
