@@ -8,9 +8,10 @@ Usage::
 
 Part 1 times one Newton iteration (assembly, factorisation, solve) at an indented state
 for several surface element sizes (DOF counts). Part 2 indents the paper's geometry
-(200 x 50 um, R = 8.5 um, mu = 1.89 kPa, kappa = 5000 mu) to 0.4R with fem, then runs the
-same increments (the depths fem converged at) through FElupe on the same mesh, material,
-penalty and relative residual tolerance, and reports time per converged increment.
+(200 x 50 um, R = 8.5 um, mu = 1.89 kPa, kappa = 5000 mu) to 0.4R with fem's adaptive
+increments (the "whole indentation" time), then with a uniform schedule (default 20
+increments) in fem and in FElupe on the same mesh, material, penalty and relative residual
+tolerance, and reports the time per converged increment of both.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from fem.scene import Scene, build  # noqa: E402
-from fem.solver import newton, run  # noqa: E402
+from fem.solver import run  # noqa: E402
 
 R = 8.5e-6
 
@@ -47,8 +48,8 @@ def indentation_scene(h: float, rtol: float, depth: float = 0.4 * R) -> Scene:
 
 
 def iteration_split(h: float, repeats: int = 3) -> dict:
-    """Time the parts of one Newton iteration at 1 um depth (first iteration from rest)."""
-    built = build(indentation_scene(h, 1e-8, depth=1e-6))
+    """Time the parts of one Newton iteration at 1 um depth (the 0.4R run's mesh)."""
+    built = build(indentation_scene(h, 1e-8))
     model = built.model
     model.update(1.0)  # probe 1 um deep
     u = np.zeros(model.n_dofs)
@@ -66,47 +67,66 @@ def iteration_split(h: float, repeats: int = 3) -> dict:
         t_sol.append(model.linear.solve_time - s0)
     out.update(assembly_s=min(t_asm), factorisation_s=min(t_fac), solve_s=min(t_sol))
     out["iteration_s"] = out["assembly_s"] + out["factorisation_s"] + out["solve_s"]
-    assert newton  # imported for completeness of the public API used here
     return out
 
 
-def full_indentation(h: float, rtol: float, felupe: bool) -> dict:
-    """fem to 0.4R, then FElupe on the same converged depths."""
-    built = build(indentation_scene(h, rtol))
-    depths, forces, iters = [], [], []
+def fem_indentation(h: float, rtol: float, increments: int | None = None) -> tuple:
+    """fem to 0.4R: adaptive increments, or at most ``increments`` uniform ones (cut back
+    where needed; FElupe then gets the depths fem converged at)."""
+    scene = indentation_scene(h, rtol)
+    if increments:
+        dt = 0.4 * R / 1e-6 / increments
+        scene.solver.update(initial_increment=dt, max_increment=dt)
+    built = build(scene)
+    depths, forces = [], []
 
     def record(t, u, it):
         depths.append(R - built.path.position(t)[1])
         forces.append(built.probe.line_force(u)[1])
-        iters.append(it)
 
     t0 = time.perf_counter()
     res = run(built.model, built.path, built.options, on_converged=record)
     wall = time.perf_counter() - t0
     tm = built.model.timings
+    out = {"success": res.success, "increments": res.increments,
+           "newton_iterations": res.newton_iterations, "cutbacks": res.cutbacks,
+           "wall_time_s": wall, "per_increment_s": wall / max(res.increments, 1),
+           "assembly_s": tm.assembly, "factorisation_s": tm.factorisation,
+           "solve_s": tm.solve, "line_search_s": tm.line_search,
+           "normal_force_end_N_per_m": forces[-1]}
+    return built, np.array(depths), np.array(forces), out
+
+
+def full_indentation(h: float, rtol: float, felupe: bool, increments: int) -> dict:
+    """fem adaptive; then fem and FElupe on the same uniform schedule."""
+    built, _, _, adaptive = fem_indentation(h, rtol)
     out = {"h_m": h, "dofs": built.mesh.n_dofs, "mesh": built.mesh.describe(),
-           "fem": {"success": res.success, "increments": res.increments,
-                   "newton_iterations": res.newton_iterations, "cutbacks": res.cutbacks,
-                   "wall_time_s": wall, "per_increment_s": wall / max(res.increments, 1),
-                   "per_iteration_s": wall / max(res.newton_iterations, 1),
-                   "assembly_s": tm.assembly, "factorisation_s": tm.factorisation,
-                   "solve_s": tm.solve, "line_search_s": tm.line_search,
-                   "normal_force_end_N_per_m": forces[-1]}}
-    if felupe:
+           "fem_adaptive": adaptive}
+    for attempt in range(4):  # FElupe has no cutback: refine the schedule until it converges
+        n_inc = increments * 2**attempt
+        built, depths, forces, fixed = fem_indentation(h, rtol, n_inc)
+        out["fem_uniform"] = {"schedule": n_inc, **fixed}
+        if not felupe:
+            return out
         from fem.crosscheck import felupe_indentation
 
-        ref = felupe_indentation(built, np.array(depths), tol=rtol)
-        n = len(ref.iterations)
-        out["felupe"] = {"increments": n, "newton_iterations": int(sum(ref.iterations)),
-                         "wall_time_s": ref.wall_time, "per_increment_s": ref.wall_time / n,
-                         "per_iteration_s": ref.wall_time / max(sum(ref.iterations), 1),
-                         "normal_force_end_N_per_m": float(ref.normal_force[-1]),
-                         "max_rel_force_difference": float(np.max(np.abs(
-                             ref.normal_force / np.array(forces) - 1)))}
-        out["ratio_per_increment"] = out["felupe"]["per_increment_s"] / out["fem"][
-            "per_increment_s"]
-        out["ratio_per_iteration"] = out["felupe"]["per_iteration_s"] / out["fem"][
-            "per_iteration_s"]
+        try:
+            ref = felupe_indentation(built, depths, tol=rtol)
+            break
+        except Exception as exc:
+            out.setdefault("felupe_failures", []).append(f"{n_inc} increments: {exc!r}")
+            print(f"FElupe failed with {n_inc} uniform increments; refining", flush=True)
+    else:
+        return out
+    n = len(ref.iterations)
+    out["felupe_uniform"] = {
+        "increments": n, "newton_iterations": int(sum(ref.iterations)),
+        "wall_time_s": ref.wall_time, "per_increment_s": ref.wall_time / n,
+        "normal_force_end_N_per_m": float(ref.normal_force[-1]),
+        "max_rel_force_difference": float(np.max(np.abs(ref.normal_force / forces - 1)))}
+    out["ratio_per_increment"] = out["felupe_uniform"]["per_increment_s"] / fixed[
+        "per_increment_s"]
+    out["ratio_felupe_uniform_vs_fem_adaptive_total"] = ref.wall_time / adaptive["wall_time_s"]
     return out
 
 
@@ -116,6 +136,8 @@ def main(argv=None) -> int:
     p.add_argument("--sizes", type=float, nargs="*", default=[1e-6, 0.5e-6, 0.3e-6, 0.2e-6],
                    help="surface element sizes (m) for the per-iteration split")
     p.add_argument("--rtol", type=float, default=1e-8, help="relative residual tolerance")
+    p.add_argument("--increments", type=int, default=20,
+                   help="uniform increments to 0.4R for the fem/FElupe comparison")
     p.add_argument("--skip-felupe", action="store_true")
     p.add_argument("--json", help="write the results to this file")
     args = p.parse_args(argv)
@@ -139,7 +161,8 @@ def main(argv=None) -> int:
         split.append(s)
         print(f"{h * 1e6:7.2f} {s['dofs']:7d} {s['assembly_s']:9.3f} {s['factorisation_s']:8.3f} "
               f"{s['solve_s']:7.3f} {s['iteration_s']:7.3f}", flush=True)
-    full = full_indentation(args.surface_element, args.rtol, not args.skip_felupe)
+    full = full_indentation(args.surface_element, args.rtol, not args.skip_felupe,
+                            args.increments)
     print(json.dumps(full, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps({"info": info, "split": split, "full": full},

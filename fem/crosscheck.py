@@ -93,8 +93,13 @@ def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8) -> FelupeRu
                    boundaries=bounds)
     forces, iterations = [], []
     t0 = time.perf_counter()
-    for res in step.generate(x0=field, tol=tol, verbose=0):
-        iterations.append(int(res.iterations))
-        forces.append(-res.fun.reshape(-1, 2)[cp, 1] * _F / _L)
+    try:
+        for res in step.generate(x0=field, tol=tol, verbose=0):
+            iterations.append(int(res.iterations))
+            forces.append(-res.fun.reshape(-1, 2)[cp, 1] * _F / _L)
+    except Exception as exc:
+        k = len(iterations)
+        raise RuntimeError(f"FElupe did not converge in increment {k + 1} of {len(depths)} "
+                           f"(depth {depths[k] * 1e6:.4g} um): {exc}") from exc
     wall = time.perf_counter() - t0
     return FelupeRun(np.asarray(depths), np.array(forces), iterations, wall)

@@ -55,7 +55,8 @@ class Item(Protocol):
         ...
 
     def admissible(self, u: np.ndarray) -> bool:
-        """False if ``u`` is physically inadmissible (e.g. det F <= 0)."""
+        """Cheap pre-check: False if ``u`` is inadmissible. Checks that need the full
+        kinematics (det F <= 0) raise ``FloatingPointError`` in :meth:`evaluate` instead."""
         ...
 
     def commit(self, u: np.ndarray) -> None:

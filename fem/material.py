@@ -23,10 +23,10 @@ CofactorDerivative = np.array(
     [[0, 0, 0, 1], [0, 0, -1, 0], [0, -1, 0, 0], [1, 0, 0, 0]], dtype=float
 )
 
-# index maps for the term F^-T_iL F^-T_kJ of the isochoric tangent
-_row_i, _row_J = np.divmod(np.arange(4), 2)  # a = 2 i + J
-_IL = 2 * _row_i[:, None] + _row_J[None, :]  # [a = iJ, b = kL] -> 2 i + L
-_KJ = 2 * _row_i[None, :] + _row_J[:, None]  # [a = iJ, b = kL] -> 2 k + J
+# index maps for the term F^-T_iL F^-T_kJ of the isochoric tangent (a = 2i+J, b = 2k+L)
+_row_i, _row_J = np.divmod(np.arange(4), 2)
+_IL = 2 * _row_i[:, None] + _row_J[None, :]
+_KJ = 2 * _row_i[None, :] + _row_J[:, None]
 
 
 def determinant(F: np.ndarray) -> np.ndarray:
@@ -77,12 +77,23 @@ def neo_hooke_isochoric(
     P = c[..., None] * (F - (I1 / 3.0)[..., None] * FiT)
     if not tangent:
         return psi, P, None
-    outer = np.einsum
-    A = np.eye(4) - (2.0 / 3.0) * (outer("...a,...b->...ab", F, FiT) + outer(
-        "...a,...b->...ab", FiT, F))
-    A += (2.0 / 9.0) * I1[..., None, None] * outer("...a,...b->...ab", FiT, FiT)
-    A += (I1 / 3.0)[..., None, None] * FiT[..., _IL] * FiT[..., _KJ]
-    A *= c[..., None, None]
+    # component-first loops over the 10 independent entries of the symmetric 4 x 4
+    # tangent: contiguous elementwise work on all points at once (no loop over elements)
+    f = np.moveaxis(F, -1, 0)
+    g = np.moveaxis(FiT, -1, 0)
+    A = np.empty((4, 4) + J.shape)
+    w1, w2 = (2.0 / 9.0) * I1, I1 / 3.0
+    for a in range(4):
+        for b in range(a, 4):
+            v = w1 * g[a] * g[b] - (2.0 / 3.0) * (f[a] * g[b] + g[a] * f[b])
+            v += w2 * g[_IL[a, b]] * g[_KJ[a, b]]
+            if a == b:
+                v += 1.0
+            v *= c
+            A[a, b] = v
+            if a != b:
+                A[b, a] = v
+    A = np.moveaxis(A, (0, 1), (-2, -1))
     return psi, P, A
 
 

@@ -59,6 +59,7 @@ class NearlyIncompressibleSolid:
         self.geometry: QuadGeometry = quad_geometry(mesh.points, mesh.cells)
         self.n_dofs = mesh.n_dofs
         self._lin = None  # (u_e, v, h) of the last tangent evaluation
+        self._lin_source = None
         self._committed = None
 
     # -- item interface -------------------------------------------------------------
@@ -74,7 +75,8 @@ class NearlyIncompressibleSolid:
 
     def commit(self, u: np.ndarray) -> None:
         """Linearise the dilatation about the converged state."""
-        self.evaluate(u, matrix=True)
+        if self._lin is None or self._lin_source is not u:
+            self.evaluate(u, matrix=True)
         self._committed = self._lin
 
     def revert(self) -> None:
@@ -90,8 +92,13 @@ class NearlyIncompressibleSolid:
         return F
 
     def admissible(self, u: np.ndarray) -> bool:
-        """det F > 0 at every Gauss point."""
-        return bool(np.all(determinant(self.deformation_gradient(u)) > 0))
+        """Always True: the det F > 0 guard is inside :meth:`evaluate` (raises
+        ``FloatingPointError``), so it costs no extra pass over the elements."""
+        return True
+
+    def min_det_F(self, u: np.ndarray) -> float:
+        """Smallest det F over all Gauss points."""
+        return float(determinant(self.deformation_gradient(u)).min())
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         """Energy, residual and tangent of the substrate, vectorised over all cells."""
@@ -120,9 +127,11 @@ class NearlyIncompressibleSolid:
             dv = np.einsum("ei,ei->e", b0, ue - ue0)
             p_t = volumetric((v0 + dv) / geo.volume, self.kappa)[1]
         self._lin = (ue, Jbar * geo.volume, b)
+        self._lin_source = u
         A = A + p_t[:, None, None, None] * CofactorDerivative
-        AG = np.matmul(A * dV[..., None, None], geo.G)  # (e, g, 4, 8)
-        Ke = np.matmul(GT, AG).sum(axis=1)
+        ne = len(dV)
+        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, 16, 8)
+        Ke = np.matmul(geo.G.reshape(ne, 16, 8).transpose(0, 2, 1), AG)  # sum over g
         Ke += (dp / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]
         return Evaluation(energy, vector, Ke.ravel())
 

@@ -138,6 +138,8 @@ class NewtonResult:
     iterations: int
     norms: list = field(default_factory=list)
     message: str = ""
+    tangent: object = None  # reduced tangent at ``u`` (reused by the next predictor)
+    residual: np.ndarray | None = None
 
 
 def _tolerance(model: Model, r: np.ndarray, opts: SolverOptions) -> float:
@@ -163,9 +165,9 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
         if not np.isfinite(norm):
             return NewtonResult(u, False, it, norms, "non-finite residual")
         if norm <= _tolerance(model, r, opts):
-            return NewtonResult(u, True, it, norms, "converged")
+            return NewtonResult(u, True, it, norms, "converged", K, r)
         if du_max <= opts.utol * model.length_scale:
-            return NewtonResult(u, True, it, norms, "converged (correction below utol)")
+            return NewtonResult(u, True, it, norms, "converged (correction below utol)", K, r)
         if it == opts.max_iterations:
             break
         du = np.zeros_like(u)
@@ -181,7 +183,7 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
             if model.admissible(ut):
                 try:  # the full step is usually accepted: assemble its tangent at once
                     e_t, r_t, K_t = model.evaluate(ut, matrix=k == 0)
-                except FloatingPointError:
+                except FloatingPointError:  # det F <= 0 somewhere: backtrack
                     e_t = np.inf
                 if np.isfinite(e_t):
                     armijo = slope < 0 and e_t <= energy + 1e-4 * alpha * slope
@@ -200,16 +202,19 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
 
 
 def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
-                      eps: float = 1e-6) -> np.ndarray:
+                      eps: float = 1e-6, K=None, r0: np.ndarray | None = None) -> np.ndarray:
     """Linearised response to the load change from ``t`` to ``t_new`` at the state ``u``.
 
     Solves ``K(u, t) du = -(dr/dt) (t_new - t)`` with ``dr/dt`` from a forward difference
     over ``eps (t_new - t)`` (so the contact set of ``t`` is kept), then halves ``du``
-    until the predicted state is admissible. Returns ``u`` unchanged when nothing loads.
+    until the predicted state is admissible and has a smaller residual than ``u``.
+    ``K`` and ``r0`` (tangent and residual at ``u`` and ``t``) are reused when given.
+    Returns ``u`` unchanged when nothing loads or no prediction helps.
     """
     dt = t_new - t
     model.update(t)
-    _, r0, K = model.evaluate(u, matrix=True)
+    if K is None or r0 is None:
+        _, r0, K = model.evaluate(u, matrix=True)
     model.update(t + eps * dt)
     _, r1, _ = model.evaluate(u, matrix=False)
     model.update(t_new)
@@ -218,10 +223,18 @@ def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
         return u
     du = np.zeros_like(u)
     du[model.free] = model.solve(K, -dr)
+    _, r_u, _ = model.evaluate(u, matrix=False)
+    norm_u = np.linalg.norm(r_u[model.free])
     for _ in range(10):
         cand = u + du
         if model.admissible(cand):
-            return cand
+            try:
+                _, r_c, _ = model.evaluate(cand, matrix=False)
+            except FloatingPointError:
+                r_c = None
+            # keep the prediction only if it is closer to equilibrium (e.g. not at first touch)
+            if r_c is not None and np.linalg.norm(r_c[model.free]) < norm_u:
+                return cand
         du *= 0.5
     return u
 
@@ -274,6 +287,7 @@ def run(
     model.update(t)
     model.commit(u)
     n_inc = n_it = n_cut = 0
+    last = (None, None)
     success, message = True, "completed"
     try:
         while t < path.t_end - 1e-12 * path.t_end:
@@ -289,7 +303,7 @@ def run(
             model.update(t_new)
             trial = u
             if opts.predictor == "tangent":
-                trial = tangent_predictor(model, u, t, t_new)
+                trial = tangent_predictor(model, u, t, t_new, K=last[0], r0=last[1])
             res = newton(model, trial, opts)
             n_it += res.iterations
             if not res.success:
@@ -297,6 +311,7 @@ def run(
                 dt = step * opts.cutback
                 model.update(t)
                 model.revert()
+                last = (None, None)
                 if dt < opts.min_increment:
                     success = False
                     message = (f"stopped at t = {t:.6g} s: increment {dt:.3g} s below the "
@@ -305,6 +320,7 @@ def run(
                 continue
             u, t = res.u, t_new
             model.commit(u)
+            last = (res.tangent, res.residual)
             n_inc += 1
             if res.iterations <= opts.easy_iterations:
                 dt = max(dt, step) * opts.growth if step >= 0.999 * dt else dt

@@ -95,3 +95,14 @@ def test_fem_patch_test_homogeneous_deformation(Fbar):
     height = m.ys[-1] - m.ys[0]
     np.testing.assert_allclose(r[right].sum(axis=0), [P[0] * height, P[2] * height],
                                rtol=1e-9, atol=1e-12)
+
+
+def test_fem_det_F_guard_rejects_inverted_state():
+    m = substrate_mesh(2.0, 1.0, 0.5, (-1.0, 1.0), 1.0, growth=1.3, h_max=1.0)
+    solid = NearlyIncompressibleSolid(m, 1.0, 100.0)
+    u = np.zeros(m.n_dofs)
+    top = m.top[m.nx // 2]
+    u[2 * top + 1] = -1.2  # push one surface node through the element below it
+    assert solid.min_det_F(u) < 0
+    with pytest.raises(FloatingPointError):
+        solid.evaluate(u)
