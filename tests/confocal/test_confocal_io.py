@@ -172,3 +172,52 @@ def test_real_lif_file() -> None:  # pragma: no cover - needs a real file
     s = load_stack(os.environ["AFMCONFOCAL_LIF"])
     assert s.n_frames >= 1 and s.pixel_size_x_m > 0 and s.pixel_size_z_m > 0
     assert s.metadata["format"] == "lif"
+
+
+def _write_minimal_lif(path: Path, frames: np.ndarray, dx_m: float, dz_m: float,
+                       dt_s: float) -> None:
+    """A minimal LAS X-style LIF (version-2 memory blocks) holding one 8-bit x-z-t image,
+    laid out as readlif and Bio-Formats read it: XML header (UTF-16), then memory blocks
+    (0x70 magic, 0x2A, int64 size, 0x2A, UTF-16 block id, data; x fastest, then z, t)."""
+    import struct
+
+    n_t, n_z, n_x = frames.shape
+    xml = (
+        '<LMSDataContainerHeader Version="2"><Element Name="exp"><Data><Experiment/></Data>'
+        '<Memory Size="0" MemoryBlockID="MemBlock_0"/><Children><Element Name="xzt"><Data>'
+        '<Image><ImageDescription><Channels><ChannelDescription DataType="0" ChannelTag="0" '
+        'Resolution="8" BytesInc="0"/></Channels><Dimensions>'
+        f'<DimensionDescription DimID="1" NumberOfElements="{n_x}" Origin="0" '
+        f'Length="{dx_m * (n_x - 1)!r}" Unit="m" BytesInc="1"/>'
+        f'<DimensionDescription DimID="3" NumberOfElements="{n_z}" Origin="4.41e-06" '
+        f'Length="{dz_m * (n_z - 1)!r}" Unit="m" BytesInc="{n_x}"/>'
+        f'<DimensionDescription DimID="4" NumberOfElements="{n_t}" Origin="0" '
+        f'Length="{dt_s * (n_t - 1)!r}" Unit="s" BytesInc="{n_x * n_z}"/>'
+        '</Dimensions></ImageDescription><Attachment Name="HardwareSetting">'
+        '<ATLConfocalSettingDefinition ScanMode="xzt" FlipX="0" FlipY="1" '
+        'IsInverseMicroscopeModel="1" NumericalAperture="0.85" RefractionIndex="1" '
+        'ObjectiveName="HC PL FLUOTAR 40x/0.85"/></Attachment></Image></Data>'
+        f'<Memory Size="{frames.size}" MemoryBlockID="MemBlock_1"/><Children/></Element>'
+        '</Children></Element></LMSDataContainerHeader>')
+    out = bytearray(b"\x70\x00\x00\x00" + struct.pack("<I", 0) + b"\x2a")
+    out += struct.pack("<I", len(xml)) + xml.encode("utf-16-le")
+    for block_id, data in (("MemBlock_0", b""), ("MemBlock_1", frames.astype(np.uint8).tobytes())):
+        out += b"\x70\x00\x00\x00" + struct.pack("<I", 0) + b"\x2a" + struct.pack("<Q", len(data))
+        out += b"\x2a" + struct.pack("<I", len(block_id)) + block_id.encode("utf-16-le") + data
+    path.write_bytes(bytes(out))
+
+
+def test_lif_through_readlif_on_a_minimal_written_file(tmp_path: Path) -> None:
+    """Not a real Leica file (none could be fetched here): a LIF written to the layout
+    readlif parses, read through the real readlif (dims X, Z, T; get_plane)."""
+    pytest.importorskip("readlif")
+    frames = np.random.default_rng(3).integers(0, 255, (4, 20, 30), dtype=np.uint8)
+    p = tmp_path / "xzt.lif"
+    _write_minimal_lif(p, frames, 0.1403e-6, 0.1403e-6, 0.53)
+    s = load_stack(p)
+    np.testing.assert_array_equal(s.frames, frames)
+    assert s.pixel_size_x_m == pytest.approx(0.1403e-6, rel=1e-9)
+    assert s.pixel_size_z_m == pytest.approx(0.1403e-6, rel=1e-9)
+    np.testing.assert_allclose(s.frame_times_s, 0.53 * np.arange(4))
+    assert s.orientation.flip_z and s.orientation.inverted_stand and not s.orientation.flip_x
+    assert s.metadata["ScanMode"] == "xzt" and s.metadata["image_name"].endswith("xzt")
