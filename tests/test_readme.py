@@ -27,5 +27,5 @@ def test_two_commands_and_ci_runs_the_test_command():
 def test_main_job_files_exist():
     main_job, _ = _commands()
     for word in shlex.split(main_job):
-        if word.startswith("sample_data/"):
+        if word.startswith(("sample_data/", "pipelines/")):
             assert (REPO / word).is_file(), f"{word} named in the README is missing"

@@ -1,0 +1,293 @@
+"""Declarative pipelines (TOML): batch a lab folder, fit the rheology, simulate, report.
+
+A pipeline file (paths relative to the file)::
+
+    [pipeline]
+    name = "sample"
+    data = "../sample_data"        # the lab folder for `batch` (optional)
+    rheology = "../sample_data/rheology_sylgard60.tsv"   # Prony fit (optional)
+    level = "fast"                 # accuracy level of the scenes
+    jobs = 2                       # local worker processes
+    # scheduler = "tcp://127.0.0.1:8786"   # run scenes on a Dask cluster instead
+
+    [simulate]                     # scenes the experiments call for (optional)
+    from = "lateral"               # one scene per analysed lateral test
+    viscoelastic = false           # true: the Prony fit as the substrate
+    sigma_max = 5.5e3              # interface (Pa); omit for no adhesion
+    delta_f = 2e-6
+    max_scenes = 4
+    slide_distance = 6e-6
+
+    [[sweep]]                      # explicit grids (optional, repeatable)
+    name = "fig5"
+    d_over_R = [0.4]
+    v = [1e-6]
+    sigma_max = [2.5e3, 5.5e3]     # or W_ad = [...] with delta_f, or delta_f = [...]
+    delta_f = [2e-6]
+    levels = ["fast"]              # several levels: a convergence/cost table
+
+    [report]
+    title = "Sample data: measured and simulated"
+
+``afmconfocal run PIPELINE --out DIR`` writes ``DIR/batch/``, ``DIR/prony/``,
+``DIR/store/`` (results by scene hash, reused on the next run) and
+``DIR/report/index.html``, and ends with a summary line.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
+from afmconfocal.simulate.store import SceneStore
+
+__all__ = ["Pipeline", "PipelineSummary", "load_pipeline", "run_pipeline", "expand_sweep"]
+
+
+@dataclass
+class Pipeline:
+    """A parsed pipeline file."""
+
+    path: Path
+    name: str
+    data: Path | None
+    rheology: Path | None
+    level: str
+    jobs: int
+    scheduler: str | None
+    simulate: dict
+    sweeps: list[dict]
+    report: dict
+
+
+@dataclass
+class PipelineSummary:
+    """What a pipeline run did."""
+
+    files: int = 0
+    failures: int = 0
+    scenes_simulated: int = 0
+    scenes_reused: int = 0
+    scenes_failed: int = 0
+    wall_time_s: float = 0.0
+    report: Path | None = None
+    steps: dict[str, float] = field(default_factory=dict)
+
+    def line(self) -> str:
+        return (f"{self.files} files, {self.failures} failures; scenes: "
+                f"{self.scenes_simulated} simulated, {self.scenes_reused} reused, "
+                f"{self.scenes_failed} failed; {self.wall_time_s:.1f} s → {self.report}")
+
+
+def load_pipeline(path: str | Path) -> Pipeline:
+    """Read and check a pipeline file (paths resolved against its folder).
+
+    Raises
+    ------
+    ValueError
+        Unknown tables or keys, or a missing data file; the message names them.
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            d = tomllib.load(fh)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    unknown = set(d) - {"pipeline", "simulate", "sweep", "report"}
+    if unknown:
+        raise ValueError(f"{path}: unknown tables {sorted(unknown)}")
+    p = d.get("pipeline", {})
+    base = path.parent
+
+    def rel(key: str) -> Path | None:
+        if key not in p:
+            return None
+        q = (base / p[key]).resolve()
+        if not q.exists():
+            raise ValueError(f"{path}: [pipeline] {key} = {p[key]!r}: {q} does not exist")
+        return q
+
+    return Pipeline(path=path, name=p.get("name", path.stem), data=rel("data"),
+                    rheology=rel("rheology"), level=p.get("level", "fast"),
+                    jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
+                    simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
+                    report=d.get("report", {}))
+
+
+def _effects(spec: dict, prony: Path | None, **over) -> Effects:
+    s = dict(spec, **over)
+    sigma = s.get("sigma_max")
+    delta_f = float(s.get("delta_f", 2e-6))
+    if sigma is None and s.get("W_ad") is not None:
+        sigma = 2 * float(s["W_ad"]) / delta_f
+    visco = bool(s.get("viscoelastic", False))
+    if visco and prony is None:
+        raise ValueError("viscoelastic scenes need a Prony fit: set [pipeline] rheology")
+    return Effects(prony=str(prony) if visco else None,
+                   sigma_max=None if sigma is None else float(sigma), delta_f=delta_f,
+                   self_contact=s.get("self_contact", "auto"),
+                   reversible=bool(s.get("reversible", False)))
+
+
+def expand_sweep(sweep: dict, *, prony: Path | None, level: str) -> list[dict]:
+    """The scenes of a ``[[sweep]]`` table (the product of its lists)."""
+    axes = {k: (v if isinstance(v, list) else [v]) for k, v in sweep.items()
+            if k in ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels")}
+    axes.setdefault("levels", [level])
+    axes.setdefault("delta_f", [2e-6])
+    keys = list(axes)
+    scenes = []
+    for values in itertools.product(*(axes[k] for k in keys)):
+        a = dict(zip(keys, values, strict=True))
+        eff = _effects(sweep, prony, delta_f=a["delta_f"], sigma_max=a.get("sigma_max"),
+                       W_ad=a.get("W_ad"))
+        scenes.append(make_scene(d_over_R=float(a.get("d_over_R", 0.4)),
+                                 v=float(a.get("v", 1e-6)), effects=eff, level=a["levels"],
+                                 slide_distance=float(sweep.get("slide_distance", 10e-6)),
+                                 name=sweep.get("name", "sweep")))
+    return scenes
+
+
+def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
+                 ) -> PipelineSummary:
+    """Run a pipeline file into ``out`` (see the module docstring)."""
+    from afmconfocal.batch import run_batch
+    from afmconfocal.cli import main as cli_main
+    from afmconfocal.report import write_report
+
+    t0 = time.perf_counter()
+    pl = load_pipeline(path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = PipelineSummary()
+    table = None
+    if pl.data is not None:
+        t = time.perf_counter()
+        b = run_batch(pl.data, out / "batch", progress=progress, jobs=1)
+        table = pd.read_csv(b.table)
+        summary.files, summary.failures = b.files, len(b.failed)
+        summary.steps["batch"] = time.perf_counter() - t
+    prony_json = None
+    prony_png = None
+    if pl.rheology is not None:
+        t = time.perf_counter()
+        prony_json, prony_png = out / "prony" / "fit.json", out / "prony" / "fit.png"
+        prony_json.parent.mkdir(parents=True, exist_ok=True)
+        rc = cli_main(["prony", "fit", str(pl.rheology), "--out", str(prony_json), "--plot",
+                       str(prony_png)])
+        if rc != 0:
+            summary.failures += 1
+            prony_json = prony_png = None
+        summary.steps["prony"] = time.perf_counter() - t
+    scenes: list[dict] = []
+    made_for: list[str | None] = []
+    sim = pl.simulate
+    if sim and table is not None and sim.get("from", "lateral") == "lateral":
+        lat = table[(table.kind == "lateral") & table.error.isna()].dropna(
+            subset=["d_over_R", "v_m_per_s"])
+        lat = lat.head(int(sim.get("max_scenes", len(lat))))
+        eff = _effects(sim, prony_json)
+        for _, row in lat.iterrows():
+            scenes.append(scene_from_lateral(row.to_dict(), effects=eff, level=pl.level,
+                                             slide_distance=sim.get("slide_distance")))
+            made_for.append(Path(row.file).name)
+    for sw in pl.sweeps:
+        new = expand_sweep(sw, prony=prony_json, level=pl.level)
+        scenes += new
+        made_for += [None] * len(new)
+    store_root = out / "store"
+    rep = None
+    if scenes:
+        t = time.perf_counter()
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=0, unit="scene", desc="simulate", disable=None)
+
+        def tick(done: int, total: int) -> None:
+            if bar is not None:
+                bar.total = total
+                bar.n = done
+                bar.refresh()
+
+        rep = run_scenes(scenes, store_root, jobs=pl.jobs, scheduler=pl.scheduler,
+                         progress=tick)
+        if bar is not None:
+            bar.close()
+        summary.scenes_simulated, summary.scenes_reused = rep.simulated, rep.reused
+        summary.scenes_failed = len(rep.failed)
+        summary.steps["simulate"] = time.perf_counter() - t
+    t = time.perf_counter()
+    data = _report_data(pl, out, table, scenes, made_for, rep, SceneStore(store_root),
+                        prony_png)
+    summary.report = write_report(data, out / "report")
+    summary.steps["report"] = time.perf_counter() - t
+    summary.wall_time_s = time.perf_counter() - t0
+    (out / "pipeline_summary.json").write_text(json.dumps(
+        {**{k: v for k, v in vars(summary).items() if k != "report"},
+         "report": str(summary.report)}, indent=1) + "\n")
+    return summary
+
+
+def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: SceneStore,
+                 prony_png):
+    import afmconfocal
+    from afmconfocal.lateral import analyse_lateral
+    from afmconfocal.report import MeasuredCurve, ReportData, SimulatedCurve
+
+    measured = []
+    cal = _batch_alpha(out / "batch" / "calibration.json")
+    if table is not None and cal is not None:
+        for _, row in table[(table.kind == "lateral") & table.error.isna()].iterrows():
+            r = analyse_lateral(afmconfocal.load(row.file)[0], alpha_N_per_V=cal)
+            measured.append(MeasuredCurve(Path(row.file).name, r.x_m, r.force_N,
+                                          _num(row.d_over_R), _num(row.v_m_per_s),
+                                          r.F_peak_N))
+    simulated = []
+    if rep is not None:
+        from afmconfocal.simulate.store import scene_hash
+
+        for sc, target in zip(scenes, made_for, strict=True):
+            h = scene_hash(sc)
+            if h not in rep.summaries:
+                continue
+            hist = pd.read_csv(store.path(h) / "history.csv")
+            slide = hist.x_m > 0
+            simulated.append(SimulatedCurve(
+                label=f"{sc['meta'].get('name', '')} [{h[:8]}]", meta=sc["meta"],
+                summary=rep.summaries[h], x_m=hist.x_m[slide].to_numpy(),
+                force_N=hist.F_lateral_N[slide].to_numpy(), run_dir=store.path(h),
+                measured=target))
+    fold_rows = [{"sigma_max_Pa": s.meta.get("sigma_max_Pa"), "W_ad_J_m2": s.meta.get(
+        "W_ad_J_m2"), "fold_detected": bool(s.summary.get("fold_detected", False))}
+        for s in simulated if s.meta.get("sigma_max_Pa") is not None]
+    return ReportData(title=pl.report.get("title", f"afmconfocal: {pl.name}"), batch=table,
+                      measured=measured, simulated=simulated, prony_plot=prony_png,
+                      fold_map=pd.DataFrame(fold_rows) if fold_rows else None,
+                      notes=[f"pipeline {pl.path.name}, accuracy level {pl.level}"])
+
+
+def _batch_alpha(path: Path) -> float | None:
+    """α (N/V) of the batch's pooled calibration, when there is one."""
+    if not path.is_file():
+        return None
+    from afmconfocal.calibrate import load_calibration
+
+    return load_calibration(path).alpha_N_per_V
+
+
+def _num(x) -> float | None:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return None
+    return v if np.isfinite(v) else None

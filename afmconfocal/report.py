@@ -1,0 +1,257 @@
+"""Self-contained HTML reports of measured against simulated results.
+
+:func:`write_report` draws the figures (PNG files beside the page) and writes
+``index.html`` with every image embedded (base64), so the page can be mailed or
+archived as one file. Figures (when their data are given):
+
+* measured against simulated F_L(x) for each lateral test with a scene,
+* F_peak against d/R and against v, measured and simulated (Fig. 2d / 3d style),
+* fold size and F_peak against σ_max (Fig. 5),
+* the fold map in the (σ_max, W_ad) plane,
+* confocal overlay frames beside simulated εxx snapshots,
+* tables: the batch, the simulated scenes (with wall time), mesh convergence / accuracy
+  against cost.
+
+matplotlib is imported only here; numerical modules never import this one.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from afmconfocal.atomic import write_text
+from afmconfocal.plots import _pyplot, save_figure
+
+__all__ = ["SimulatedCurve", "MeasuredCurve", "ReportData", "write_report"]
+
+
+@dataclass
+class MeasuredCurve:
+    """A measured lateral test: F_L (N) against x (m)."""
+
+    label: str
+    x_m: np.ndarray
+    force_N: np.ndarray
+    d_over_R: float | None = None
+    v_m_per_s: float | None = None
+    F_peak_N: float | None = None
+
+
+@dataclass
+class SimulatedCurve:
+    """A simulated scene: its meta, summary and history (x_m, F_lateral_N)."""
+
+    label: str
+    meta: dict
+    summary: dict
+    x_m: np.ndarray
+    force_N: np.ndarray
+    run_dir: Path | None = None
+    measured: str | None = None  # label of the measured curve it was made for
+
+
+@dataclass
+class ReportData:
+    """Everything a report shows (each part optional)."""
+
+    title: str = "afmconfocal report"
+    batch: pd.DataFrame | None = None
+    measured: Sequence[MeasuredCurve] = ()
+    simulated: Sequence[SimulatedCurve] = ()
+    prony_plot: Path | None = None
+    confocal_frames: Sequence[Path] = ()
+    convergence: pd.DataFrame | None = None
+    fold_map: pd.DataFrame | None = None
+    notes: Sequence[str] = ()
+    extra_tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+
+
+def _fig_lateral(data: ReportData, path: Path) -> Path | None:
+    pairs = [(m, [s for s in data.simulated if s.measured == m.label]) for m in data.measured]
+    pairs = [(m, ss) for m, ss in pairs if ss]
+    if not pairs:
+        return None
+    plt = _pyplot()
+    n = len(pairs)
+    cols = min(3, n)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    for ax, (m, ss) in zip(axes.flat, pairs, strict=False):
+        ax.plot(m.x_m * 1e6, m.force_N * 1e9, color="0.2", lw=0.8, label="measured")
+        for s in ss:
+            ax.plot(s.x_m * 1e6, s.force_N * 1e9, lw=1.2,
+                    label=f"simulated ({', '.join(s.meta.get('effects', [])) or 'fem'})")
+        ax.set_title(m.label, fontsize=8)
+        ax.set_xlabel("x (µm)")
+        ax.set_ylabel("F_L (nN)")
+        ax.legend(fontsize=6)
+    for ax in list(axes.flat)[n:]:
+        ax.axis("off")
+    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.1, top=0.92, wspace=0.3, hspace=0.5)
+    return save_figure(fig, path)
+
+
+def _fig_peaks(data: ReportData, path: Path) -> Path | None:
+    meas = [m for m in data.measured if m.F_peak_N is not None and m.d_over_R is not None]
+    sims = [s for s in data.simulated if s.summary.get("F_peak_N") is not None]
+    if not meas and not sims:
+        return None
+    plt = _pyplot()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.4, 3.4))
+    for group, marker, label in ((meas, "o", "measured"), (sims, "s", "simulated")):
+        if not group:
+            continue
+        if group is meas:
+            dr = [m.d_over_R for m in group]
+            v = [m.v_m_per_s for m in group]
+            fp = [m.F_peak_N for m in group]
+        else:
+            dr = [s.meta.get("d_over_R") for s in group]
+            v = [s.meta.get("v_m_per_s") for s in group]
+            fp = [s.summary["F_peak_N"] for s in group]
+        a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is sims else None,
+                label=label)
+        a2.semilogx(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
+                    mfc="none" if group is sims else None, label=label)
+    a1.set_xlabel("d/R")
+    a2.set_xlabel("v (µm/s)")
+    for a in (a1, a2):
+        a.set_ylabel("F_peak (nN)")
+        a.legend(fontsize=7)
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.15, top=0.95, wspace=0.3)
+    return save_figure(fig, path)
+
+
+def _fig_sigma(data: ReportData, path: Path) -> Path | None:
+    rows = [s for s in data.simulated if s.meta.get("sigma_max_Pa") is not None]
+    if len(rows) < 2:
+        return None
+    plt = _pyplot()
+    sig = np.array([s.meta["sigma_max_Pa"] for s in rows]) / 1e3
+    fp = np.array([s.summary.get("F_peak_N") or np.nan for s in rows], dtype=float) * 1e9
+    fold = np.array([(s.summary.get("fold_size_max_m") or 0.0) for s in rows]) * 1e6
+    order = np.argsort(sig)
+    fig, a1 = plt.subplots(figsize=(5.4, 3.4))
+    a1.plot(sig[order], fp[order], "o-", color="C0")
+    a1.set_xlabel("interfacial strength σ_max (kPa)")
+    a1.set_ylabel("F_peak (nN)", color="C0")
+    a2 = a1.twinx()
+    a2.plot(sig[order], fold[order], "s--", color="C3")
+    a2.set_ylabel("fold size (µm)", color="C3")
+    fig.subplots_adjust(left=0.13, right=0.87, bottom=0.15, top=0.95)
+    return save_figure(fig, path)
+
+
+def _fig_fold_map(data: ReportData, path: Path) -> Path | None:
+    fm = data.fold_map
+    if fm is None or fm.empty:
+        return None
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.0, 3.6))
+    folded = fm["fold_detected"].astype(bool)
+    ax.plot(fm.loc[folded, "sigma_max_Pa"] / 1e3, fm.loc[folded, "W_ad_J_m2"] * 1e3, "o",
+            color="C3", label="folds")
+    ax.plot(fm.loc[~folded, "sigma_max_Pa"] / 1e3, fm.loc[~folded, "W_ad_J_m2"] * 1e3, "o",
+            mfc="none", color="C0", label="no fold")
+    if "boundary_sigma_Pa" in fm:
+        b = fm.dropna(subset=["boundary_sigma_Pa"]).drop_duplicates("W_ad_J_m2")
+        ax.plot(b["boundary_sigma_Pa"] / 1e3, b["W_ad_J_m2"] * 1e3, "k-", lw=1,
+                label="boundary")
+    ax.set_xlabel("σ_max (kPa)")
+    ax.set_ylabel("W_ad (mJ/m²)")
+    ax.legend(fontsize=7)
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.15, top=0.95)
+    return save_figure(fig, path)
+
+
+def _img(path: Path | None, caption: str) -> str:
+    if path is None or not Path(path).is_file():
+        return ""
+    b64 = base64.b64encode(Path(path).read_bytes()).decode()
+    return (f'<figure><img alt="{html.escape(caption)}" src="data:image/png;base64,{b64}">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def _table(df: pd.DataFrame | None, title: str) -> str:
+    if df is None or df.empty:
+        return ""
+    return f"<h2>{html.escape(title)}</h2>" + df.to_html(index=False, float_format="%.4g",
+                                                         na_rep="", border=0)
+
+
+def _sim_table(data: ReportData) -> pd.DataFrame | None:
+    if not data.simulated:
+        return None
+    rows = []
+    for s in data.simulated:
+        sm = s.summary
+        rows.append({"scene": s.label, "effects": ", ".join(s.meta.get("effects", [])),
+                     "level": s.meta.get("level"), "d_over_R": s.meta.get("d_over_R"),
+                     "v_m_per_s": s.meta.get("v_m_per_s"),
+                     "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
+                     "W_ad_J_m2": s.meta.get("W_ad_J_m2"), "F_peak_N": sm.get("F_peak_N"),
+                     "x_peak_m": sm.get("x_peak_m"), "fold_detected": sm.get("fold_detected"),
+                     "fold_size_max_m": sm.get("fold_size_max_m"), "dofs": sm.get("dofs"),
+                     "wall_time_s": sm.get("wall_time_s")})
+    return pd.DataFrame(rows)
+
+
+_CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}
+figure{display:inline-block;margin:0.5em;vertical-align:top}img{max-width:100%}
+figcaption{font-size:0.8em;color:#555}table{border-collapse:collapse;font-size:0.8em}
+td,th{padding:2px 6px;border-bottom:1px solid #ddd}.frames img{max-width:48%}"""
+
+
+# Marks on <body> how many images the browser decoded (read by the headless-browser test).
+_CHECK = """<script>window.addEventListener('load',function(){var im=document.images,ok=0;
+for(var i=0;i<im.length;i++){if(im[i].complete&&im[i].naturalWidth>0)ok++;}
+document.body.setAttribute('data-images',ok+'/'+im.length);});</script>"""
+
+
+def write_report(data: ReportData, out_dir: str | Path) -> Path:
+    """Draw the figures into ``out_dir`` and write ``out_dir/index.html`` (atomically).
+
+    Returns
+    -------
+    Path
+        The page.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    figs = [
+        (_fig_lateral(data, out / "lateral_measured_vs_simulated.png"),
+         "Lateral force against lateral displacement: measured and simulated"),
+        (_fig_peaks(data, out / "peak_force.png"),
+         "F_peak against d/R and v (filled: measured, open: simulated)"),
+        (_fig_sigma(data, out / "sigma_max.png"), "F_peak and fold size against σ_max"),
+        (_fig_fold_map(data, out / "fold_map.png"), "Fold map in the (σ_max, W_ad) plane"),
+    ]
+    parts = [f"<h1>{html.escape(data.title)}</h1>"]
+    parts += [f"<p>{html.escape(n)}</p>" for n in data.notes]
+    parts += [_img(p, c) for p, c in figs]
+    if data.prony_plot:
+        parts.append(_img(Path(data.prony_plot), "Prony fit of the rheology"))
+    frames = [Path(p) for p in data.confocal_frames]
+    sims_with_runs = [s for s in data.simulated if s.run_dir and (s.run_dir / "fig3.png")
+                      .is_file()]
+    if frames or sims_with_runs:
+        parts.append("<h2>Confocal frames and simulated ε<sub>xx</sub></h2><div class=frames>")
+        parts += [_img(p, f"confocal: {p.name}") for p in frames]
+        parts += [_img(s.run_dir / "fig3.png", f"simulated: {s.label}") for s in sims_with_runs]
+        parts.append("</div>")
+    parts.append(_table(_sim_table(data), "Simulated scenes"))
+    parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
+    for title, df in data.extra_tables.items():
+        parts.append(_table(df, title))
+    parts.append(_table(data.batch, "Analysed files"))
+    page = (f"<!doctype html><html><head><meta charset='utf-8'><title>"
+            f"{html.escape(data.title)}</title><style>{_CSS}</style></head><body>"
+            + "\n".join(p for p in parts if p) + _CHECK + "</body></html>\n")
+    return write_text(out / "index.html", page)

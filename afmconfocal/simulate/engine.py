@@ -1,0 +1,151 @@
+"""Run scenes through :mod:`fem`: one at a time, in a local process pool, or on Dask.
+
+:func:`run_scenes` skips every scene already in the store, so a rerun (or a
+restart after an interruption) simulates only what is missing.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from afmconfocal.simulate.store import SceneStore, scene_hash
+
+__all__ = ["simulate", "run_scenes", "SweepReport", "fem_scene"]
+
+
+def fem_scene(scene: dict) -> dict:
+    """The tables fem reads (``meta`` removed)."""
+    return {k: v for k, v in scene.items() if k != "meta"}
+
+
+def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 1e-6
+             ) -> tuple[str, dict]:
+    """Simulate one scene into the store (unless it is there); returns (hash, summary).
+
+    Raises
+    ------
+    ValueError
+        The scene is invalid for fem (the message names the table and key).
+    """
+    from fem.output import Recorder, write_outputs
+    from fem.scene import Scene, build
+    from fem.solver import run
+
+    store = SceneStore(store_root)
+    h = scene_hash(scene)
+    if store.done(h):
+        return h, store.summary(h)
+    tmp = store.tmpdir(h)
+    fs = Scene.from_dict(fem_scene(scene), source=f"scene {h}")
+    built = build(fs)
+    rec = Recorder(built, float(fs.output.get("snapshot_interval", snapshot_interval)))
+    result = run(built.model, built.path, built.options, on_converged=rec)
+    summary = write_outputs(tmp, built, result, rec)
+    (tmp / "scene.json").write_text(json.dumps(scene, indent=1, sort_keys=True,
+                                               default=str) + "\n")
+    # summary.json marks a finished run: write it last
+    summary["scene_hash"] = h
+    summary["meta"] = scene.get("meta", {})
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    store.commit(h, tmp)
+    return h, summary
+
+
+def _simulate_task(args: tuple) -> tuple[str, dict | None, str]:
+    scene, root = args
+    try:
+        h, s = simulate(scene, root)
+        return h, s, ""
+    except (ValueError, FloatingPointError, ArithmeticError, RuntimeError) as exc:
+        return scene_hash(scene), None, f"{type(exc).__name__}: {exc}"
+
+
+@dataclass
+class SweepReport:
+    """What :func:`run_scenes` did."""
+
+    hashes: list[str] = field(default_factory=list)
+    summaries: dict[str, dict] = field(default_factory=dict)
+    simulated: int = 0
+    reused: int = 0
+    failed: dict[str, str] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+
+def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
+               scheduler: str | None = None,
+               progress: Callable[[int, int], None] | None = None) -> SweepReport:
+    """Simulate the scenes not yet in the store.
+
+    Parameters
+    ----------
+    scenes : sequence of dict
+        Scenes (see :mod:`afmconfocal.simulate.scenes`).
+    store_root : str or Path
+        The result store.
+    jobs : int
+        Local worker processes (1: in this process).
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:port``); the scenes then run on
+        that cluster (``pip install "afmconfocal[dask]"``).
+    progress : callable, optional
+        ``progress(done, total)`` after each scene.
+    """
+    t0 = time.perf_counter()
+    store = SceneStore(store_root)
+    rep = SweepReport()
+    todo: list[dict] = []
+    seen: set[str] = set()
+    for sc in scenes:
+        h = scene_hash(sc)
+        rep.hashes.append(h)
+        if h in seen:
+            continue
+        seen.add(h)
+        if store.done(h):
+            rep.reused += 1
+            rep.summaries[h] = store.summary(h)
+        else:
+            todo.append(sc)
+    total = len(seen)
+    done = rep.reused
+    if progress:
+        progress(done, total)
+
+    def take(h: str, s: dict | None, err: str) -> None:
+        nonlocal done
+        done += 1
+        if s is None:
+            rep.failed[h] = err
+        else:
+            rep.simulated += 1
+            rep.summaries[h] = s
+        if progress:
+            progress(done, total)
+
+    tasks = [(sc, str(store.root)) for sc in todo]
+    if scheduler:
+        try:
+            from dask.distributed import Client
+        except ImportError:
+            raise ValueError("a Dask scheduler was given but dask.distributed is not "
+                             "installed: pip install 'afmconfocal[dask]'") from None
+        with Client(scheduler) as client:
+            futures = client.map(_simulate_task, tasks, pure=False)
+            for fut in futures:
+                take(*fut.result())
+    elif jobs > 1 and len(tasks) > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            futs = [pool.submit(_simulate_task, t) for t in tasks]
+            for fut in as_completed(futs):
+                take(*fut.result())
+    else:
+        for t in tasks:
+            take(*_simulate_task(t))
+    rep.wall_time_s = time.perf_counter() - t0
+    return rep

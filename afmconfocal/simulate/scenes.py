@@ -1,0 +1,207 @@
+"""Scenes for :mod:`fem` from experiments or from plain TOML.
+
+A scene is a plain mapping of TOML tables (SI units) that ``fem`` reads. It
+states its *effects* — viscoelastic or elastic substrate, adhesion (a cohesive
+interface) or none, self-contact, a stiff surface layer, damping — and an
+*accuracy level* that sets the mesh and the solver tolerance:
+
+==========  ====================  ===================  ======================
+level       surface element (m)   Newton rtol          use
+==========  ====================  ===================  ======================
+fast        1.0e-6                1e-6                 pipelines, quick looks
+standard    0.4e-6                1e-8                 comparisons
+converged   0.2e-6                1e-9                 the paper's mesh
+==========  ====================  ===================  ======================
+
+``fem`` assembles only the items of the enabled effects; an effect that is off
+is simply absent from the scene.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+__all__ = ["LEVELS", "Effects", "make_scene", "scene_from_lateral", "load_scene_file",
+           "with_level", "PAPER"]
+
+#: Mesh and solver settings of each accuracy level.
+LEVELS: dict[str, dict[str, float]] = {
+    "fast": {"surface_element": 1.0e-6, "rtol": 1e-6},
+    "standard": {"surface_element": 0.4e-6, "rtol": 1e-8},
+    "converged": {"surface_element": 0.2e-6, "rtol": 1e-9},
+}
+
+#: The paper's model (Methods, Supplementary Note 2): geometry, substrate, loading.
+PAPER = {
+    "radius": 8.5e-6, "substrate_width": 200e-6, "substrate_thickness": 50e-6,
+    "shear_modulus": 1.89e3, "approach_speed": 1e-6, "hold": 17.0,
+    "delta_f": 2e-6, "stiffness": 2e11,
+}
+
+
+@dataclass(frozen=True)
+class Effects:
+    """Which physical effects a scene includes (None / False: off, and costs nothing).
+
+    Attributes
+    ----------
+    prony : str or None
+        Path of a Prony-fit JSON (``afmconfocal prony fit --out``): viscoelastic substrate.
+    sigma_max : float or None
+        Interfacial strength, Pa (adhesion on when set).
+    delta_f : float
+        Final separation of the cohesive law, m.
+    stiffness : float
+        Initial stiffness of the cohesive law, N/m³.
+    reversible : bool
+        Re-bonding cohesive law (beyond the paper).
+    self_contact : str
+        ``"auto"`` (with adhesion), ``"on"`` or ``"off"``.
+    layer : tuple of float or None
+        (thickness m, modulus ratio) of a stiff surface layer.
+    damping : float or None
+        Numerical damping coefficient of the solver (snap handling), fem's units.
+    """
+
+    prony: str | None = None
+    sigma_max: float | None = None
+    delta_f: float = PAPER["delta_f"]
+    stiffness: float = PAPER["stiffness"]
+    reversible: bool = False
+    self_contact: str = "auto"
+    layer: tuple[float, float] | None = None
+    damping: float | None = None
+
+    @property
+    def W_ad(self) -> float | None:
+        """Adhesion energy σ_max·δ_f/2, J/m²."""
+        return None if self.sigma_max is None else self.sigma_max * self.delta_f / 2
+
+    def names(self) -> tuple[str, ...]:
+        """The enabled effects, for tables."""
+        out = ["viscoelastic" if self.prony else "elastic"]
+        if self.sigma_max is not None:
+            out.append("adhesion")
+        if self._self_contact_on():
+            out.append("self-contact")
+        if self.layer is not None:
+            out.append("layer")
+        if self.damping:
+            out.append("damping")
+        return tuple(out)
+
+    def _self_contact_on(self) -> bool:
+        return self.self_contact == "on" or (self.self_contact == "auto"
+                                             and self.sigma_max is not None)
+
+
+def make_scene(*, d_over_R: float, v: float, effects: Effects = Effects(),
+               level: str = "fast", slide_distance: float = 10e-6,
+               radius: float = PAPER["radius"], shear_modulus: float | None = None,
+               substrate_width: float = PAPER["substrate_width"],
+               substrate_thickness: float = PAPER["substrate_thickness"],
+               hold: float = PAPER["hold"], approach_speed: float = PAPER["approach_speed"],
+               name: str = "") -> dict:
+    """A fem scene (TOML tables as dicts, SI units).
+
+    Parameters
+    ----------
+    d_over_R : float
+        Indentation depth over probe radius.
+    v : float
+        Slide speed, m/s.
+    effects : Effects
+        Substrate, interface and the other effects to include.
+    level : str
+        ``fast``, ``standard`` or ``converged`` (see :data:`LEVELS`).
+    shear_modulus : float, optional
+        Long-time shear modulus, Pa; default G∞ of the Prony file, else 1.89 kPa.
+    """
+    if level not in LEVELS:
+        raise ValueError(f"unknown accuracy level {level!r}; choose from {', '.join(LEVELS)}")
+    if not 0 < d_over_R < 1.0:
+        raise ValueError(f"d/R must lie in (0, 1), got {d_over_R}")
+    if shear_modulus is None:
+        shear_modulus = _g_inf(effects.prony) if effects.prony else PAPER["shear_modulus"]
+    lv = LEVELS[level]
+    scene: dict = {
+        "geometry": {"radius": radius, "substrate_width": substrate_width,
+                     "substrate_thickness": substrate_thickness},
+        "material": {"shear_modulus": float(shear_modulus)},
+        "loading": {"depth": d_over_R * radius, "approach_speed": approach_speed,
+                    "hold": hold, "slide_speed": v, "slide_distance": slide_distance},
+        "mesh": {"surface_element": lv["surface_element"]},
+        "boundary": {"bottom": "fixed", "sides": "roller"},
+        "solver": {"rtol": lv["rtol"]},
+        "meta": {"name": name, "level": level, "d_over_R": d_over_R, "v_m_per_s": v,
+                 "effects": list(effects.names()),
+                 "W_ad_J_m2": effects.W_ad, "sigma_max_Pa": effects.sigma_max,
+                 "delta_f_m": effects.delta_f if effects.sigma_max is not None else None},
+    }
+    if effects.prony:
+        scene["material"]["prony"] = str(effects.prony)
+    if effects.sigma_max is not None:
+        scene["interface"] = {"sigma_max": float(effects.sigma_max),
+                              "delta_f": float(effects.delta_f),
+                              "stiffness": float(effects.stiffness),
+                              "reversible": bool(effects.reversible)}
+    if effects.self_contact in ("on", "off"):
+        scene["self_contact"] = {"enabled": effects.self_contact == "on"}
+    if effects.layer is not None:
+        scene["layer"] = {"thickness": float(effects.layer[0]),
+                          "modulus_ratio": float(effects.layer[1])}
+    if effects.damping:
+        scene["damping"] = {"coefficient": float(effects.damping)}
+    return scene
+
+
+def with_level(scene: dict, level: str) -> dict:
+    """A copy of ``scene`` at another accuracy level."""
+    out = copy.deepcopy(scene)
+    lv = LEVELS[level]
+    out.setdefault("mesh", {})["surface_element"] = lv["surface_element"]
+    out.setdefault("solver", {})["rtol"] = lv["rtol"]
+    out.setdefault("meta", {})["level"] = level
+    return out
+
+
+def _g_inf(prony: str) -> float:
+    import json
+
+    try:
+        return float(json.loads(Path(prony).read_text())["G_inf_Pa"])
+    except (OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"{prony}: not a Prony-fit JSON with G_inf_Pa ({exc})") from None
+
+
+def scene_from_lateral(row: dict, *, effects: Effects = Effects(), level: str = "fast",
+                       radius: float | None = None, slide_distance: float | None = None
+                       ) -> dict:
+    """The scene an analysed lateral test calls for.
+
+    Parameters
+    ----------
+    row : dict
+        A row of ``curves.csv`` (or ``LateralResult.as_row()`` with ``d_over_R``):
+        ``d_over_R`` and ``v_m_per_s`` are used; ``x_peak_m`` sets the slide distance.
+    """
+    d_over_R = row.get("d_over_R")
+    v = row.get("v_m_per_s")
+    if d_over_R is None or v is None or not (d_over_R == d_over_R and v == v):
+        raise ValueError(f"{row.get('file', 'row')}: needs d_over_R and v_m_per_s")
+    if slide_distance is None:
+        x_peak = row.get("x_peak_m")
+        slide_distance = 10e-6 if x_peak is None or x_peak != x_peak else min(
+            30e-6, max(6e-6, 2.5 * float(x_peak)))
+    return make_scene(d_over_R=float(d_over_R), v=float(v), effects=effects, level=level,
+                      slide_distance=slide_distance, radius=radius or PAPER["radius"],
+                      name=Path(str(row.get("file", ""))).name)
+
+
+def load_scene_file(path: str | Path) -> dict:
+    """A scene from a TOML file (the tables as dicts)."""
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)

@@ -1,0 +1,77 @@
+"""Simulation results stored by a hash of their scene: a rerun simulates only new scenes.
+
+``store/<hash>/`` holds ``scene.json``, and fem's ``summary.json``, ``history.csv``
+and ``result.h5``. A run writes into a temporary folder that is renamed into
+place when it has finished, so an interrupted run leaves nothing half written,
+and a finished one is never lost or redone.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+
+__all__ = ["scene_hash", "SceneStore", "canonical"]
+
+#: Bumped when a change of fem or of the scene mapping invalidates stored results.
+STORE_VERSION = 1
+
+
+def canonical(scene: dict) -> str:
+    """Canonical JSON of the physics of a scene (``meta`` excluded, keys sorted)."""
+    physics = {k: v for k, v in scene.items() if k != "meta"}
+    return json.dumps(physics, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def scene_hash(scene: dict) -> str:
+    """16-hex-digit hash of a scene's physics (and the store version)."""
+    text = f"{STORE_VERSION}:{canonical(scene)}"
+    prony = scene.get("material", {}).get("prony")
+    if prony and Path(prony).is_file():  # the fit's content, not its path, counts
+        text += hashlib.sha256(Path(prony).read_bytes()).hexdigest()
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+class SceneStore:
+    """A folder of finished simulations, one sub-folder per scene hash."""
+
+    def __init__(self, root: str | Path) -> None:
+        self.root = Path(root)
+        self.root.mkdir(parents=True, exist_ok=True)
+
+    def path(self, h: str) -> Path:
+        return self.root / h
+
+    def done(self, h: str) -> bool:
+        """True when the scene has a finished result."""
+        return (self.root / h / "summary.json").is_file()
+
+    def summary(self, h: str) -> dict:
+        return json.loads((self.root / h / "summary.json").read_text())
+
+    def scene(self, h: str) -> dict:
+        return json.loads((self.root / h / "scene.json").read_text())
+
+    def tmpdir(self, h: str) -> Path:
+        """A fresh temporary folder for a run of ``h`` (inside the store, same disk)."""
+        p = self.root / f".tmp-{h}-{os.getpid()}"
+        if p.exists():
+            shutil.rmtree(p)
+        p.mkdir(parents=True)
+        return p
+
+    def commit(self, h: str, tmp: Path) -> Path:
+        """Move a finished run into place (atomic rename)."""
+        dest = self.root / h
+        if dest.exists():  # another worker finished it first: keep that one
+            shutil.rmtree(tmp, ignore_errors=True)
+            return dest
+        os.replace(tmp, dest)
+        return dest
+
+    def hashes(self) -> list[str]:
+        return sorted(p.name for p in self.root.iterdir() if p.is_dir()
+                      and not p.name.startswith(".") and self.done(p.name))

@@ -1,0 +1,98 @@
+"""Pipelines end to end, and the HTML report opened in headless Chromium."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from afmconfocal.cli import main
+from afmconfocal.pipeline import load_pipeline
+from afmconfocal.synth.lateral_files import generate
+
+CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
+                 if shutil.which(n)), None)
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+PIPELINE = """
+[pipeline]
+name = "tiny"
+data = "lab"
+level = "fast"
+jobs = 1
+
+[simulate]
+from = "lateral"
+max_scenes = 2
+slide_distance = 2e-6
+
+[[sweep]]
+name = "depths"
+d_over_R = [0.2, 0.3]
+v = [1e-6]
+slide_distance = 2e-6
+
+[report]
+title = "tiny pipeline"
+"""
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pipe")
+    generate(root / "lab", seed=2)
+    p = root / "tiny.toml"
+    p.write_text(PIPELINE)
+    return p
+
+
+def test_pipeline_runs_and_reuses(pipeline, tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["run", str(pipeline), "--out", str(out), "--quiet"]) == 0
+    first = capsys.readouterr().out
+    assert re.search(r"scenes: 4 simulated, 0 reused, 0 failed", first), first
+    t0 = time.perf_counter()
+    assert main(["run", str(pipeline), "--out", str(out), "--quiet"]) == 0
+    second = capsys.readouterr().out
+    assert re.search(r"scenes: 0 simulated, 4 reused", second), second
+    assert time.perf_counter() - t0 < 30
+    assert (out / "report" / "index.html").is_file()
+
+
+def test_bad_pipeline_file(tmp_path, capsys):
+    p = tmp_path / "bad.toml"
+    p.write_text('[pipeline]\ndata = "nowhere"\n')
+    with pytest.raises(ValueError, match="does not exist"):
+        load_pipeline(p)
+    assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Chromium not installed (Debian: apt-get install "
+                    "chromium; .ci/run installs it)")
+def test_report_in_headless_chromium(pipeline, tmp_path):
+    out = tmp_path / "out"
+    assert main(["run", str(pipeline), "--out", str(out), "--quiet"]) == 0
+    page = (out / "report" / "index.html").resolve()
+    n_img = page.read_text().count("<img ")
+    assert n_img >= 2  # measured vs simulated F_L, F_peak against d/R and v
+    common = [CHROMIUM, *FLAGS, f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([*common, "--virtual-time-budget=5000", "--dump-dom", page.as_uri()],
+                         capture_output=True, text=True, timeout=120).stdout
+    m = re.search(r'data-images="(\d+)/(\d+)"', dom)
+    assert m, "the page's load check did not run"
+    assert m.group(1) == m.group(2) == str(n_img), f"images decoded: {m.group(0)}"
+    shot = tmp_path / "report.png"
+    subprocess.run([*common, "--window-size=1200,1400", f"--screenshot={shot}", page.as_uri()],
+                   capture_output=True, timeout=120)
+    print(f"report screenshot: {shot}")
+    from PIL import Image
+
+    img = np.asarray(Image.open(shot).convert("L"), dtype=float)
+    assert img.std() > 10, "the page is blank"
