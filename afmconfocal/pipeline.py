@@ -46,6 +46,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from afmconfocal.atomic import write_text
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
 from afmconfocal.simulate.store import SceneStore
 
@@ -66,6 +67,7 @@ class Pipeline:
     simulate: dict
     sweeps: list[dict]
     report: dict
+    fold_map: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -101,7 +103,7 @@ def load_pipeline(path: str | Path) -> Pipeline:
             d = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
-    unknown = set(d) - {"pipeline", "simulate", "sweep", "report"}
+    unknown = set(d) - {"pipeline", "simulate", "sweep", "fold_map", "report"}
     if unknown:
         raise ValueError(f"{path}: unknown tables {sorted(unknown)}")
     p = d.get("pipeline", {})
@@ -119,15 +121,19 @@ def load_pipeline(path: str | Path) -> Pipeline:
                     rheology=rel("rheology"), level=p.get("level", "fast"),
                     jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
                     simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
-                    report=d.get("report", {}))
+                    report=d.get("report", {}), fold_map=d.get("fold_map", {}))
 
 
 def _effects(spec: dict, prony: Path | None, **over) -> Effects:
     s = dict(spec, **over)
     sigma = s.get("sigma_max")
     delta_f = float(s.get("delta_f", 2e-6))
-    if sigma is None and s.get("W_ad") is not None:
-        sigma = 2 * float(s["W_ad"]) / delta_f
+    W = s.get("W_ad")
+    if W is not None and not isinstance(W, list):
+        if sigma is None:  # W_ad and delta_f given: the strength follows
+            sigma = 2 * float(W) / delta_f
+        elif not isinstance(sigma, list):  # W_ad and sigma_max given: delta_f follows
+            delta_f = 2 * float(W) / float(sigma)
     visco = bool(s.get("viscoelastic", False))
     if visco and prony is None:
         raise ValueError("viscoelastic scenes need a Prony fit: set [pipeline] rheology")
@@ -140,7 +146,8 @@ def _effects(spec: dict, prony: Path | None, **over) -> Effects:
 def expand_sweep(sweep: dict, *, prony: Path | None, level: str) -> list[dict]:
     """The scenes of a ``[[sweep]]`` table (the product of its lists)."""
     axes = {k: (v if isinstance(v, list) else [v]) for k, v in sweep.items()
-            if k in ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels")}
+            if k in ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels",
+                     "surface_element")}
     axes.setdefault("levels", [level])
     axes.setdefault("delta_f", [2e-6])
     keys = list(axes)
@@ -149,10 +156,15 @@ def expand_sweep(sweep: dict, *, prony: Path | None, level: str) -> list[dict]:
         a = dict(zip(keys, values, strict=True))
         eff = _effects(sweep, prony, delta_f=a["delta_f"], sigma_max=a.get("sigma_max"),
                        W_ad=a.get("W_ad"))
-        scenes.append(make_scene(d_over_R=float(a.get("d_over_R", 0.4)),
-                                 v=float(a.get("v", 1e-6)), effects=eff, level=a["levels"],
-                                 slide_distance=float(sweep.get("slide_distance", 10e-6)),
-                                 name=sweep.get("name", "sweep")))
+        sc = make_scene(d_over_R=float(a.get("d_over_R", 0.4)), v=float(a.get("v", 1e-6)),
+                        effects=eff, level=a["levels"],
+                        slide_distance=float(sweep.get("slide_distance", 10e-6)),
+                        name=sweep.get("name", "sweep"))
+        if "surface_element" in a:  # an explicit mesh (a convergence study)
+            sc["mesh"]["surface_element"] = float(a["surface_element"])
+            sc["meta"]["surface_element_m"] = float(a["surface_element"])
+        sc["meta"]["sweep"] = sweep.get("name", "sweep")
+        scenes.append(sc)
     return scenes
 
 
@@ -226,9 +238,27 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
         summary.scenes_simulated, summary.scenes_reused = rep.simulated, rep.reused
         summary.scenes_failed = len(rep.failed)
         summary.steps["simulate"] = time.perf_counter() - t
+    fold_df = None
+    if pl.fold_map:
+        from afmconfocal.simulate.foldmap import fold_map
+
+        t = time.perf_counter()
+        fm = pl.fold_map
+        base = {"d_over_R": fm.get("d_over_R", 0.4), "v": fm.get("v", 1e-6),
+                "level": fm.get("level", pl.level),
+                "slide_distance": fm.get("slide_distance", 10e-6),
+                "prony": str(prony_json) if fm.get("viscoelastic") and prony_json else None}
+        fold_df = fold_map(fm["W_ad"], store_root, sigma_lo=fm.get("sigma_lo", 1e3),
+                           sigma_hi=fm.get("sigma_hi", 12e3), steps=int(fm.get("steps", 3)),
+                           base=base, jobs=pl.jobs, scheduler=pl.scheduler)
+        summary.scenes_failed += int(fold_df.fold_detected.isna().sum())
+        summary.steps["fold_map"] = time.perf_counter() - t
+        write_text(out / "fold_map.csv", fold_df.to_csv(index=False))
     t = time.perf_counter()
     data = _report_data(pl, out, table, scenes, made_for, rep, SceneStore(store_root),
                         prony_png)
+    if fold_df is not None:
+        data.fold_map = fold_df
     summary.report = write_report(data, out / "report")
     summary.steps["report"] = time.perf_counter() - t
     summary.wall_time_s = time.perf_counter() - t0
@@ -270,7 +300,16 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
     fold_rows = [{"sigma_max_Pa": s.meta.get("sigma_max_Pa"), "W_ad_J_m2": s.meta.get(
         "W_ad_J_m2"), "fold_detected": bool(s.summary.get("fold_detected", False))}
         for s in simulated if s.meta.get("sigma_max_Pa") is not None]
+    conv = [{"sweep": s.meta.get("sweep"), "surface_element_m": s.meta["surface_element_m"],
+             "d_over_R": s.meta.get("d_over_R"), "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
+             "F_peak_N": s.summary.get("F_peak_N"),
+             "fold_size_max_m": s.summary.get("fold_size_max_m"),
+             "dofs": s.summary.get("dofs"), "wall_time_s": s.summary.get("wall_time_s")}
+            for s in simulated if "surface_element_m" in s.meta]
+    convergence = (pd.DataFrame(conv).sort_values(["sweep", "surface_element_m"],
+                                                  ascending=[True, False]) if conv else None)
     return ReportData(title=pl.report.get("title", f"afmconfocal: {pl.name}"), batch=table,
+                      convergence=convergence,
                       measured=measured, simulated=simulated, prony_plot=prony_png,
                       fold_map=pd.DataFrame(fold_rows) if fold_rows else None,
                       notes=[f"pipeline {pl.path.name}, accuracy level {pl.level}"])
