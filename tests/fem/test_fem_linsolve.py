@@ -1,0 +1,52 @@
+"""Linear solvers and the precomputed sparse pattern against scipy references."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from fem.assembly import SparsePattern
+from fem.linsolve import LinearSolver
+
+
+def _grid_laplacian(nx: int, ny: int, shift: float) -> sp.csr_matrix:
+    """5-point Laplacian on an nx x ny grid numbered row by row, minus ``shift`` I."""
+    lap1 = lambda n: sp.diags([-1.0, 2.0, -1.0], [-1, 0, 1], shape=(n, n))  # noqa: E731
+    A = sp.kron(sp.eye(ny), lap1(nx)) + sp.kron(lap1(ny), sp.eye(nx))
+    A = (A - shift * sp.eye(nx * ny)).tocsr()
+    A.sort_indices()
+    return A
+
+
+@pytest.mark.parametrize("shift", [0.0, 1.3])  # SPD (Cholesky) and indefinite (banded LU)
+@pytest.mark.parametrize("name", ["banded", "superlu"])
+def test_fem_linear_solvers_match_spsolve(name, shift):
+    nx, ny = 30, 7
+    A = _grid_laplacian(nx, ny, shift) + 0.1 * sp.eye(nx * ny)
+    A = A.tocsr()
+    A.sort_indices()
+    b = np.random.default_rng(0).standard_normal(nx * ny)
+    solver = LinearSolver(name)
+    # column-major numbering: band nx -> ny
+    j, i = np.divmod(np.arange(nx * ny), nx)
+    solver.setup(A.indptr, A.indices, np.lexsort((j, i)))
+    x = solver.solve(A, b)
+    np.testing.assert_allclose(x, spla.spsolve(A.tocsc(), b), rtol=1e-9, atol=1e-12)
+    if name == "banded":
+        assert solver._band["w"] == ny
+        assert solver.indefinite == (1 if shift > 0 else 0)
+
+
+def test_fem_sparse_pattern_matches_coo_assembly():
+    rng = np.random.default_rng(2)
+    n = 40
+    free = np.ones(n, dtype=bool)
+    free[[0, 7, 39]] = False
+    blocks = [(rng.integers(0, n, 300), rng.integers(0, n, 300)) for _ in range(2)]
+    pattern = SparsePattern(n, free, blocks)
+    values = [rng.standard_normal(300) for _ in range(2)]
+    K = pattern.matrix(values).toarray()
+    rows = np.concatenate([r for r, _ in blocks])
+    cols = np.concatenate([c for _, c in blocks])
+    full = sp.coo_matrix((np.concatenate(values), (rows, cols)), shape=(n, n)).toarray()
+    np.testing.assert_allclose(K, full[np.ix_(free, free)], atol=1e-14)
