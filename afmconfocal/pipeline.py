@@ -255,8 +255,11 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
         summary.steps["fold_map"] = time.perf_counter() - t
         write_text(out / "fold_map.csv", fold_df.to_csv(index=False))
     t = time.perf_counter()
+    frames = _confocal_frames(table, out / "confocal", cli_main)
     data = _report_data(pl, out, table, scenes, made_for, rep, SceneStore(store_root),
                         prony_png)
+    data.confocal_frames = frames
+    _fem_snapshots(data.simulated, limit=int(pl.report.get("snapshots", 2)))
     if fold_df is not None:
         data.fold_map = fold_df
     summary.report = write_report(data, out / "report")
@@ -313,6 +316,35 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
                       measured=measured, simulated=simulated, prony_plot=prony_png,
                       fold_map=pd.DataFrame(fold_rows) if fold_rows else None,
                       notes=[f"pipeline {pl.path.name}, accuracy level {pl.level}"])
+
+
+def _confocal_frames(table, out: Path, cli_main, per_stack: int = 2) -> list[Path]:
+    """Overlay frames of the confocal stacks of the batch (``afmconfocal confocal``)."""
+    if table is None:
+        return []
+    frames: list[Path] = []
+    for _, row in table[(table.kind == "confocal") & table.error.isna()].iterrows():
+        dest = out / Path(row.file).stem
+        if not (dest / "frames.csv").is_file():
+            if cli_main(["confocal", str(row.file), "--out", str(dest), "--quiet"]) != 0:
+                continue
+        pngs = sorted(dest.glob("overlay_*.png"))
+        if pngs:
+            step = max(1, len(pngs) // per_stack)
+            frames += pngs[::step][:per_stack]
+    return frames
+
+
+def _fem_snapshots(simulated, limit: int) -> None:
+    """ε_xx snapshot figures (``fem plot``) of the first ``limit`` simulated scenes."""
+    from fem.plot import plot_run
+
+    for s in list(simulated)[:limit]:
+        if s.run_dir is not None and not (s.run_dir / "fig3.png").is_file():
+            try:
+                plot_run(s.run_dir, out=s.run_dir / "fig3.png")
+            except (OSError, ValueError, KeyError):
+                continue
 
 
 def _batch_alpha(path: Path) -> float | None:

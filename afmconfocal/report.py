@@ -243,7 +243,7 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
                       .is_file()]
     if frames or sims_with_runs:
         parts.append("<h2>Confocal frames and simulated ε<sub>xx</sub></h2><div class=frames>")
-        parts += [_img(p, f"confocal: {p.name}") for p in frames]
+        parts += [_img(p, f"confocal: {p.parent.name}/{p.name}") for p in frames]
         parts += [_img(s.run_dir / "fig3.png", f"simulated: {s.label}") for s in sims_with_runs]
         parts.append("</div>")
     parts.append(_table(_sim_table(data), "Simulated scenes"))
