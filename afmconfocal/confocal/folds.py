@@ -125,10 +125,10 @@ def _tip_along(resp: np.ndarray, r0: float, c0: float, ur: float, uc: float, ste
 
 def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_m: float,
                 xc_m: float, *, half_width_m: float = 12e-6, max_depth_m: float = 8e-6,
-                line_sigma_m: float = 0.3e-6, low_sigma: float = 3.0, high_sigma: float = 6.0,
+                line_sigma_m: float = 0.3e-6, low_sigma: float = 3.0, high_sigma: float = 5.0,
                 min_length_m: float = 0.6e-6, min_contrast: float = 0.12,
                 attach_m: float = 2.5e-6, mouth_median_m: float = 2e-6,
-                min_score: float = 4.5, refine: bool = False, blur_sigma_z_m: float = 0.6e-6,
+                min_score: float = 3.5, refine: bool = False, blur_sigma_z_m: float = 0.6e-6,
                 blur_sigma_x_m: float = 0.24e-6,
                 contact_x_m: tuple[float, float] = (np.inf, -np.inf)) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
@@ -153,7 +153,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         Shorter lines are not reported.
     min_contrast : float, default 0.12
         Minimum high threshold, fraction of the plateau.
-    min_score : float, default 4.5
+    min_score : float, default 3.5
         Minimum line contrast over the response's robust sd.
     refine : bool, default False
         Fit a blurred-segment model to the line (:mod:`.fold_refine`, the ``precise``
