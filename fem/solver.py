@@ -30,6 +30,9 @@ __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run
 class SolverOptions:
     """Increment and Newton controls (times in s).
 
+    The line search accepts the full Newton step if the potential decreases (Armijo) or
+    the residual grows by less than ``full_step_growth``; shorter steps must decrease
+    the potential or the residual.
     ``predictor`` is ``"tangent"`` (solve with the converged tangent for the load change,
     as a code with the probe as a prescribed DOF linearises its motion) or ``"none"``.
 
@@ -49,6 +52,7 @@ class SolverOptions:
     growth: float = 1.5
     cutback: float = 0.25
     line_search: bool = True
+    full_step_growth: float = 100.0
     max_backtracks: int = 10
     predictor: str = "tangent"
     linear_solver: str = "auto"
@@ -187,7 +191,10 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
                     e_t = np.inf
                 if np.isfinite(e_t):
                     armijo = slope < 0 and e_t <= energy + 1e-4 * alpha * slope
-                    decrease = np.linalg.norm(r_t[free]) < (1 - 1e-4 * alpha) * norm
+                    # the full step may raise the residual a little (contact-set changes
+                    # of a semi-smooth Newton); shorter steps must decrease it
+                    limit = opts.full_step_growth if k == 0 else 1 - 1e-4 * alpha
+                    decrease = np.linalg.norm(r_t[free]) < limit * norm
                     if not opts.line_search or armijo or decrease:
                         accepted = True
                         break
