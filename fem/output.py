@@ -6,7 +6,16 @@ line force times the probe diameter (2R = 17 um), reported in N.
 ``history.csv`` columns: ``time_s``, ``x_m`` (lateral probe travel), ``z_m``
 (indentation depth of the probe's lowest point below the undeformed surface, positive
 into the substrate), ``F_normal_N``, ``F_lateral_N`` (total forces), the line forces
-``F_normal_line_N_per_m``, ``F_lateral_line_N_per_m`` and ``iterations``.
+``F_normal_line_N_per_m``, ``F_lateral_line_N_per_m``, ``fold_size_m`` (largest
+self-contact run, any size; 0 without self-contact) and ``iterations``. Forces are the
+probe's contact plus, when present, its cohesive bonds.
+
+With the physics items, ``summary.json`` also has ``fold_detected``,
+``fold_size_max_m``, ``fold_nucleation_x_m``, ``fold_release_x_m``, ``fold_events``
+(see :mod:`fem.folds`), ``damping_energy_fraction`` (damping dissipation over the
+external work; 0 without damping), ``cohesive_dissipation_J_per_m`` and ``W_ad_J_per_m2``;
+``F_peak_N`` is then the peak before the first fold release. All files are written
+atomically (temporary file beside the target, then ``os.replace``).
 
 ``result.h5``: ``/mesh/points`` (m), ``/mesh/cells``, ``/mesh/top``, and one group per
 snapshot ``/snapshots/NNNN`` with ``displacement`` (n_nodes, 2) m, ``log_strain_xx``
@@ -17,17 +26,45 @@ snapshot ``/snapshots/NNNN`` with ``displacement`` (n_nodes, 2) m, ``log_strain_
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
+import os
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Recorder", "write_outputs"]
+__all__ = ["Recorder", "atomic_path", "write_outputs"]
 
 HISTORY_COLUMNS = ["time_s", "x_m", "z_m", "F_normal_N", "F_lateral_N",
-                   "F_normal_line_N_per_m", "F_lateral_line_N_per_m", "iterations"]
+                   "F_normal_line_N_per_m", "F_lateral_line_N_per_m", "fold_size_m",
+                   "iterations"]
+
+
+@contextlib.contextmanager
+def atomic_path(target: str | Path):
+    """Yield a temporary path beside ``target``; ``os.replace`` it onto ``target`` on success."""
+    target = Path(target)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def line_forces(built, u: np.ndarray) -> tuple[float, float]:
+    """(lateral, normal) line forces of the probe (contact + cohesion) in N/m."""
+    fl, fn = built.probe.line_force(u)
+    coh = built.item("cohesive") if hasattr(built, "item") else None
+    if coh is not None:
+        cl, cn = coh.line_force(u)
+        fl, fn = fl + cl, fn + cn
+    return fl, fn
 
 
 @dataclass
@@ -47,6 +84,7 @@ class Recorder:
     rows: list = field(default_factory=list)
     snapshots: list = field(default_factory=list)
     _next_snap_x: float = 0.0
+    work: float = 0.0
 
     def __post_init__(self):
         self._next_snap_x = self.snapshot_interval
@@ -59,10 +97,15 @@ class Recorder:
     def __call__(self, t: float, u: np.ndarray, iterations: int) -> None:
         """Record a converged increment (the solver's ``on_converged`` hook)."""
         probe = self.built.probe
-        fl, fn = probe.line_force(u)
+        fl, fn = line_forces(self.built, u)
         x, z = self.kinematics(t)
         d = 2 * probe.radius
-        self.rows.append([t, x, z, fn * d, fl * d, fn, fl, iterations])
+        folds = getattr(self.built, "folds", None)
+        if folds is not None:
+            folds(t, u, iterations)
+        self._external_work(u, fl, fn)
+        fold = folds.sizes[-1] if folds is not None else 0.0
+        self.rows.append([t, x, z, fn * d, fl * d, fn, fl, fold, iterations])
         path = self.built.path
         ends = {ph.t1: ph.name for ph in path.phases}
         label = next((f"end of {name}" for t1, name in ends.items()
@@ -73,6 +116,16 @@ class Recorder:
             while self._next_snap_x <= x + 1e-12:
                 self._next_snap_x += self.snapshot_interval
             self.snapshot(t, u, label)
+
+    def _external_work(self, u: np.ndarray, fl: float, fn: float) -> None:
+        """Trapezoidal work of the probe force along its path (J/m)."""
+        c = self.built.path.position(self.rows[-1][0]) if self.rows else None
+        c1 = self.built.probe.centre.copy()
+        if c is not None:
+            f0 = np.array([self.rows[-1][6], -self.rows[-1][5]])
+            f1 = np.array([fl, -fn])
+            self.work += float(0.5 * (f0 + f1) @ (c1 - c))
+        self._last_c = c1
 
     def snapshot(self, t: float, u: np.ndarray, label: str) -> None:
         """Store the fields of state ``u`` at time ``t``."""
@@ -85,8 +138,14 @@ class Recorder:
             "displacement": uu.copy(),
             "log_strain_xx": f["log_strain_xx"], "pressure": f["pressure"],
             "surface": mesh.points[mesh.top] + uu[mesh.top],
+            "damage": self._damage(),
             "volume_error": float(np.abs(f["Jbar"] - 1).max()),
         })
+
+    def _damage(self) -> np.ndarray:
+        coh = self.built.item("cohesive") if hasattr(self.built, "item") else None
+        n = len(self.built.mesh.top)
+        return coh.state()["damage"] if coh is not None else np.zeros(n)
 
     def history(self) -> np.ndarray:
         return np.array(self.rows, dtype=float).reshape(-1, len(HISTORY_COLUMNS))
@@ -98,6 +157,10 @@ def summary(built, result, recorder: Recorder) -> dict:
     slide = np.array([built.path.phase_at(t).name == "slide" for t in h[:, 0]], dtype=bool)
     out = {"success": bool(result.success), "message": result.message,
            "scene": built.scene.source}
+    folds = getattr(built, "folds", None)
+    fs = folds.summary() if folds is not None else None
+    if fs is not None and fs["fold_release_x_m"] is not None:
+        slide &= h[:, 1] <= fs["fold_release_x_m"] + 1e-15  # peak before the first release
     if slide.any():
         k = np.flatnonzero(slide)[np.argmax(h[slide, 4])]
         out["F_peak_N"], out["x_peak_m"] = float(h[k, 4]), float(h[k, 1])
@@ -107,6 +170,17 @@ def summary(built, result, recorder: Recorder) -> dict:
     at = np.flatnonzero(np.isclose(h[:, 0], hold.t1, rtol=1e-9, atol=0)) if len(h) else []
     out["F_normal_end_of_hold_N"] = float(h[at[0], 3]) if len(at) else None
     out["F_normal_max_N"] = float(h[:, 3].max()) if len(h) else None
+    if fs is not None:
+        out.update(fs)
+    damp = built.item("damping") if hasattr(built, "item") else None
+    out["damping_energy_fraction"] = (float(damp.dissipated / recorder.work)
+                                      if damp is not None and recorder.work > 0 else 0.0)
+    coh = built.item("cohesive") if hasattr(built, "item") else None
+    if coh is not None:
+        out["W_ad_J_per_m2"] = coh.adhesion_energy
+        out["cohesive_dissipation_J_per_m"] = coh.dissipated
+    out["external_work_J_per_m"] = recorder.work
+    out["items"] = sorted((built.extras or {}).keys()) if hasattr(built, "extras") else []
     u = result.u
     out["volume_error_max"] = float(np.abs(built.solid.fields(u)["Jbar"] - 1).max())
     out.update(
@@ -129,14 +203,15 @@ def write_outputs(out_dir: str | Path, built, result, recorder: Recorder) -> dic
     if not recorder.snapshots or recorder.snapshots[-1]["time_s"] != result.time:
         recorder.snapshot(result.time, result.u, "final" if result.success else "last converged")
     s = summary(built, result, recorder)
-    (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
-    with open(out / "history.csv", "w", newline="") as fh:
+    with atomic_path(out / "summary.json") as tmp:
+        tmp.write_text(json.dumps(s, indent=2) + "\n")
+    with atomic_path(out / "history.csv") as tmp, open(tmp, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(HISTORY_COLUMNS)
         for row in recorder.history():
             w.writerow([f"{v:.9g}" for v in row[:-1]] + [int(row[-1])])
     mesh = built.mesh
-    with h5py.File(out / "result.h5", "w") as f:
+    with atomic_path(out / "result.h5") as tmp, h5py.File(tmp, "w") as f:
         f.attrs["radius_m"] = built.probe.radius
         f.attrs["summary"] = json.dumps(s)
         g = f.create_group("mesh")
@@ -144,7 +219,7 @@ def write_outputs(out_dir: str | Path, built, result, recorder: Recorder) -> dic
         snaps = f.create_group("snapshots")
         for i, sn in enumerate(recorder.snapshots):
             gi = snaps.create_group(f"{i:04d}")
-            for key in ("displacement", "log_strain_xx", "pressure", "surface"):
+            for key in ("displacement", "log_strain_xx", "pressure", "surface", "damage"):
                 gi.create_dataset(key, data=sn[key], compression="gzip")
             for key in ("time_s", "x_m", "z_m", "label", "volume_error"):
                 gi.attrs[key] = sn[key]

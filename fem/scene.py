@@ -13,7 +13,19 @@ A scene lists the tables below; missing optional keys take the defaults shown::
                 max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso"
     [output]    snapshot_interval = 1e-6 (m of probe travel)
 
-Later issues add tables (e.g. ``[cohesive]``, ``[viscoelastic]``); each maps to one item.
+Physics tables (each maps to one item; a table that is absent costs nothing)::
+
+    [material]  prony = "fit.json" (Prony material file, relative to the scene; the
+                substrate then has mu = G_inf of the file, the hold is split into
+                hold_increments = 12 geometrically growing increments)
+    [interface] sigma_max (Pa), delta_f (m), stiffness = 2e11 (N/m^3),
+                reversible = false, viscosity = 0 (s),
+                tangent = "consistent" | "secant"          -> fem.cohesive
+    [selfcontact] enabled = true when [interface] is given, penalty = 100 (mu / h_min)
+                                                            -> fem.selfcontact
+    [damping]   factor (c = factor mu / (slide_speed H)), off when absent -> fem.damping
+    [layer]     thickness (m), modulus_ratio                -> fem.layer
+    [folds]     min_size = 0.5e-6 (m), min_elements = 2     -> fem.folds
 """
 
 from __future__ import annotations
@@ -24,11 +36,18 @@ from pathlib import Path
 
 import numpy as np
 
+from .cohesive import CohesiveInterface
 from .contact import RigidCircleContact
+from .damping import ViscousDamping
+from .folds import FoldTracker
+from .layer import StiffLayer
+from .lowrank import CoupledModel
 from .mesh import Mesh, substrate_mesh
-from .path import ProbePath, indent_hold_slide
+from .path import Phase, ProbePath, indent_hold_slide
+from .selfcontact import SelfContact
 from .solid import NearlyIncompressibleSolid
 from .solver import Model, SolverOptions
+from .viscoelastic import PronyOverstress, read_prony
 
 __all__ = ["Built", "Scene", "build", "column_ordering", "fixed_dofs", "load_scene"]
 
@@ -52,6 +71,11 @@ class Scene:
     contact: dict
     solver: dict
     output: dict
+    interface: dict
+    selfcontact: dict
+    damping: dict
+    layer: dict
+    folds: dict
     source: str = ""
 
     @classmethod
@@ -132,13 +156,30 @@ def column_ordering(mesh: Mesh, fixed: np.ndarray) -> np.ndarray:
     return np.lexsort((dofs % 2, j, i))
 
 
-def make_path(scene: Scene) -> ProbePath:
-    """Approach, hold and slide of the probe centre."""
+def make_path(scene: Scene, hold_increments: int = 1) -> ProbePath:
+    """Approach, hold and slide of the probe centre.
+
+    With ``hold_increments > 1`` the hold is split into that many sub-phases of
+    geometrically growing length (ratio 2), so a viscoelastic hold relaxes in steps.
+    """
     ld = scene.loading
-    return indent_hold_slide(
+    path = indent_hold_slide(
         scene.radius, float(ld["depth"]), float(ld["approach_speed"]), float(ld["hold"]),
         float(ld["slide_speed"]), float(ld["slide_distance"]), float(ld.get("initial_gap", 0.0)),
     )
+    if hold_increments <= 1:
+        return path
+    phases = []
+    for ph in path.phases:
+        if ph.name != "hold":
+            phases.append(ph)
+            continue
+        w = 2.0 ** np.arange(hold_increments)
+        ends = ph.t0 + (ph.t1 - ph.t0) * np.cumsum(w) / w.sum()
+        starts = np.concatenate([[ph.t0], ends[:-1]])
+        phases += [Phase("hold", float(a), float(b), ph.start, ph.end)
+                   for a, b in zip(starts, ends, strict=True)]
+    return ProbePath(tuple(phases))
 
 
 def solver_options(scene: Scene) -> SolverOptions:
@@ -157,21 +198,65 @@ class Built:
     probe: RigidCircleContact
     model: Model
     options: SolverOptions
+    extras: dict = None  # optional items by name: cohesive, selfcontact, damping, ...
+    folds: FoldTracker | None = None
+
+    def item(self, name: str):
+        """The optional item ``name`` or None."""
+        return (self.extras or {}).get(name)
+
+
+def _prony(scene: Scene) -> dict | None:
+    name = scene.material.get("prony")
+    if not name:
+        return None
+    path = Path(name)
+    if not path.is_absolute() and scene.source:
+        path = Path(scene.source).parent / path
+    return read_prony(path)
 
 
 def build(scene: Scene) -> Built:
-    """Mesh, items (substrate, probe contact) and model of a scene."""
+    """Mesh, items (substrate, probe contact and the enabled effects) and model."""
     mesh = make_mesh(scene)
-    mu = scene.shear_modulus
-    solid = NearlyIncompressibleSolid(mesh, mu, mu * float(scene.material.get("bulk_ratio", 5000)))
-    path = make_path(scene)
+    prony = _prony(scene)
+    mu = prony["G_inf"] if prony else scene.shear_modulus
+    mu0 = mu + (prony["G"].sum() if prony else 0.0)
+    solid = NearlyIncompressibleSolid(mesh, mu, mu0 * float(scene.material.get("bulk_ratio", 5000)))
+    path = make_path(scene, int(scene.material.get("hold_increments", 12)) if prony else 1)
     c = scene.contact
     penalty = float(c.get("penalty", 100.0)) * mu / mesh.h_min
     probe = RigidCircleContact(mesh, scene.radius, path, penalty,
                                curvature=c.get("curvature", "converged"))
+    items, extras = [solid, probe], {}
+    if prony is not None and len(prony["G"]):
+        extras["viscoelastic"] = PronyOverstress(solid, prony["G"], prony["tau"])
+    ly = scene.layer
+    if ly and float(ly.get("thickness", 0)) > 0 and float(ly.get("modulus_ratio", 1)) != 1:
+        extras["layer"] = StiffLayer(mesh, mu, float(ly["thickness"]), float(ly["modulus_ratio"]))
+    itf = scene.interface
+    if itf:
+        extras["cohesive"] = CohesiveInterface(
+            probe, float(itf["sigma_max"]), float(itf["delta_f"]),
+            float(itf.get("stiffness", 2e11)), bool(itf.get("reversible", False)),
+            float(itf.get("viscosity", 0.0)), str(itf.get("tangent", "consistent")))
+    if scene.selfcontact.get("enabled", bool(itf)):
+        eps = float(scene.selfcontact.get("penalty", 100.0)) * mu / mesh.h_min
+        extras["selfcontact"] = SelfContact(mesh, eps)
+    if scene.damping:
+        ld, H = scene.loading, float(scene.geometry["substrate_thickness"])
+        coef = float(scene.damping["factor"]) * mu / (float(ld["slide_speed"]) * H)
+        extras["damping"] = ViscousDamping(mesh, coef)
+    items += list(extras.values())
     opts = solver_options(scene)
     fixed = fixed_dofs(mesh, scene.boundary)
-    model = Model([solid, probe], mesh.n_dofs, fixed, linear_solver=opts.linear_solver,
-                  ordering=column_ordering(mesh, fixed))
+    cls = CoupledModel if "selfcontact" in extras else Model
+    model = cls(items, mesh.n_dofs, fixed, linear_solver=opts.linear_solver,
+                ordering=column_ordering(mesh, fixed))
     model.length_scale = mesh.h_min
-    return Built(scene, mesh, path, solid, probe, model, opts)
+    folds = None
+    if "selfcontact" in extras:
+        f = scene.folds
+        folds = FoldTracker(extras["selfcontact"], path.position, mesh.h_min,
+                            float(f.get("min_size", 0.5e-6)), float(f.get("min_elements", 2)))
+    return Built(scene, mesh, path, solid, probe, model, opts, extras, folds)

@@ -1,0 +1,231 @@
+"""Cohesive item: contact-activated bilinear adhesion between the probe and the surface.
+
+Each top-surface node ``i`` bonds when it first touches the probe (gap ``<= 0`` in a
+converged state): its anchor ``s_i = R (x_i - c)/|x_i - c|`` is fixed in the probe frame.
+The separation ``delta = x_i - (c + s_i)`` splits into the normal part
+``delta_n = delta . n`` (``n = s_i / R``, opening > 0) and the shear part
+``delta_s = delta . t``. The traction (Pa) is ``T_n = (1 - D) K <delta_n>``,
+``T_s = (1 - D) K delta_s`` (compression is left to the probe contact), and the nodal
+force is the traction times the reference tributary length.
+
+Damage: max-stress initiation ``max(K <delta_n>, K |delta_s|) = sigma_max`` and linear
+softening in ``delta_m = sqrt(<delta_n>^2 + delta_s^2)`` to ``delta_f``::
+
+    D = delta_f (delta_max - delta_0) / (delta_max (delta_f - delta_0)),  0 <= D <= 1,
+
+with the mode-mix dependent onset ``delta_0 = (sigma_max/K) delta_m / max(<delta_n>, |delta_s|)``.
+``delta_max`` and ``D`` are history (committed only on convergence); ``D`` never decreases
+and normal compression alone never damages. Optional viscous regularisation
+(``eta`` in s): ``D_v = (eta D_v,n + dt D) / (eta + dt)`` is used in the traction. With
+``reversible = true`` a failed node (``D = 1``) that touches the probe again re-bonds
+with a fresh anchor. ``W_ad = sigma_max delta_f / 2``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .items import Evaluation
+
+__all__ = ["CohesiveInterface", "bilinear_traction"]
+
+
+def bilinear_traction(dn, ds, dmax_n, D_n, Dv_n, sigma, delta_f, K, eta=0.0, dt=0.0):
+    """Bilinear mixed-mode traction with irreversible damage (pure, vectorised).
+
+    Parameters
+    ----------
+    dn, ds : ndarray
+        Normal (opening > 0) and shear separations in m.
+    dmax_n, D_n, Dv_n : ndarray
+        Committed maximum effective separation (m), damage and viscous damage.
+    sigma, delta_f, K : float
+        Strength (Pa), final separation (m) and initial stiffness (N/m^3).
+    eta, dt : float
+        Viscous regularisation time and increment in s.
+
+    Returns
+    -------
+    Tn, Ts, psi, dmax, D, Dv : ndarray
+        Tractions (Pa), energy per area (J/m^2, loading potential), trial history.
+    """
+    dnp = np.maximum(dn, 0.0)
+    dm = np.hypot(dnp, ds)
+    lead = np.maximum(dnp, np.abs(ds))
+    d00 = sigma / K
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d0 = np.where(lead > 0, d00 * dm / np.where(lead > 0, lead, 1.0), d00)
+    df = np.maximum(delta_f, d0 * (1 + 1e-9))
+    dmax = np.maximum(dmax_n, dm)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        Dt = np.where(dmax > d0, df * (dmax - d0) / (np.where(dmax > 0, dmax, 1.0) * (df - d0)),
+                      0.0)
+    D = np.maximum(np.clip(Dt, 0.0, 1.0), D_n)
+    Dv = D if eta <= 0 or dt <= 0 else (eta * Dv_n + dt * D) / (eta + dt)
+    Tn = (1 - Dv) * K * dnp
+    Ts = (1 - Dv) * K * ds
+
+    # loading potential along the softening curve, continued by the secant on unloading
+    def phi(x):
+        soft = 0.5 * K * d0**2 + K * d0 * (df * (x - d0) - 0.5 * (x**2 - d0**2)) / (df - d0)
+        return np.where(x <= d0, 0.5 * K * x**2, np.where(x >= df, 0.5 * K * d0 * df, soft))
+
+    sec = 0.5 * (1 - D) * K
+    psi = np.where(dm >= dmax_n, phi(dm), phi(dmax_n) - sec * (dmax_n**2 - dm**2))
+    return Tn, Ts, psi, dmax, D, Dv
+
+
+class CohesiveInterface:
+    """Probe-substrate adhesion item (see the module docstring).
+
+    Parameters
+    ----------
+    probe : fem.contact.RigidCircleContact
+        The probe item (nodes, tributary lengths, gaps, path).
+    sigma_max, delta_f, stiffness : float
+        Strength in Pa, final separation in m, initial stiffness K in N/m^3.
+    reversible : bool
+        Re-bond failed nodes that touch the probe again.
+    viscosity : float
+        Damage regularisation time eta in s (0: none).
+    tangent : {"consistent", "secant"}
+        Per-node tangent: the consistent one (central differences of the law, includes
+        the mode-mix dependence of the onset) or the damaged secant ``(1 - D) K`` at
+        softening nodes (positive definite, linear convergence).
+    """
+
+    def __init__(self, probe, sigma_max: float, delta_f: float, stiffness: float = 2e11,
+                 reversible: bool = False, viscosity: float = 0.0,
+                 tangent: str = "consistent"):
+        self.probe = probe
+        self.sigma, self.delta_f, self.K = float(sigma_max), float(delta_f), float(stiffness)
+        self.reversible, self.eta = bool(reversible), float(viscosity)
+        if tangent not in ("consistent", "secant"):
+            raise ValueError(f"[interface] tangent must be 'consistent' or 'secant': {tangent!r}")
+        self.tangent = tangent
+        n = len(probe.nodes)
+        self.A = probe.length
+        self.dofs = probe.dofs
+        self.n_dofs = probe.n_dofs
+        self.bonded = np.zeros(n, dtype=bool)
+        self.anchor = np.zeros((n, 2))
+        self.dmax = np.zeros(n)
+        self.D = np.zeros(n)
+        self.Dv = np.zeros(n)
+        self.time = self.t_n = 0.0
+        self.dissipated = 0.0  # J/m, damage dissipation of committed increments
+        self._trial = None
+
+    @property
+    def adhesion_energy(self) -> float:
+        """W_ad = sigma_max delta_f / 2 in J/m^2."""
+        return 0.5 * self.sigma * self.delta_f
+
+    # -- item interface -------------------------------------------------------------
+    def pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.probe.pattern()
+
+    def update(self, time: float) -> None:
+        self.time = float(time)
+
+    def admissible(self, u: np.ndarray) -> bool:
+        return True
+
+    def revert(self) -> None:
+        self._trial = None
+
+    def _separation(self, u):
+        x = self.probe.X + u[self.dofs]
+        n = self.anchor / self.probe.radius
+        d = x - (self.probe.centre + self.anchor)
+        return d, n
+
+    def _law(self, dn, ds):
+        return bilinear_traction(dn, ds, self.dmax, self.D, self.Dv, self.sigma,
+                                 self.delta_f, self.K, self.eta, self.time - self.t_n)
+
+    def _traction(self, d, n):
+        """Traction vectors (n, 2) in Pa and the law's outputs for separations ``d``."""
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        dn, ds = (d * n).sum(1), (d * t).sum(1)
+        Tn, Ts, psi, dmax, D, Dv = self._law(dn, ds)
+        return Tn[:, None] * n + Ts[:, None] * t, psi, (dmax, D, Dv)
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
+        """Cohesive energy, nodal forces and per-node 2 x 2 tangents (finite differences)."""
+        vector = np.zeros(self.n_dofs)
+        b = self.bonded
+        nb = len(self.A)
+        if not b.any():
+            return Evaluation(0.0, vector, np.zeros(nb * 4) if matrix else None)
+        d, n = self._separation(u)
+        T, psi, _ = self._traction(d, n)
+        T[~b] = 0.0
+        f = self.A[:, None] * T
+        vector[self.dofs.ravel()] = f.ravel()
+        energy = float((self.A * psi)[b].sum())
+        reaction = float(np.hypot(*f.sum(axis=0)))
+        if not matrix:
+            return Evaluation(energy, vector, reaction=reaction)
+        eps = 1e-6 * max(self.sigma / self.K, 1e-3 * self.delta_f)
+        Kn = np.zeros((nb, 2, 2))
+        for k in range(2):
+            e = np.zeros(2)
+            e[k] = eps
+            Tp = self._traction(d + e, n)[0]
+            Tm = self._traction(d - e, n)[0]
+            Kn[:, :, k] = (Tp - Tm) / (2 * eps)
+        if self.tangent == "secant":  # damaged stiffness at softening nodes: positive
+            _, _, (_, D, Dv) = self._traction(d, n)
+            soft = D > self.D
+            t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+            dn = (d * n).sum(1)
+            sec = (1 - Dv)[:, None, None] * self.K * (
+                (dn > 0)[:, None, None] * n[:, :, None] * n[:, None, :]
+                + t[:, :, None] * t[:, None, :])
+            Kn[soft] = sec[soft]
+        Kn *= (self.A * b)[:, None, None]
+        Kn = 0.5 * (Kn + np.swapaxes(Kn, 1, 2))  # symmetric part (the banded Cholesky)
+        return Evaluation(energy, vector, Kn.ravel(), reaction)
+
+    def commit(self, u: np.ndarray) -> None:
+        """Commit damage history; bond nodes touching the probe (re-bond if reversible)."""
+        b = self.bonded
+        if b.any():
+            d, n = self._separation(u)
+            T, psi, (dmax, D, Dv) = self._traction(d, n)
+            dD = np.where(b, D - self.D, 0.0)
+            # energy released by the damage growth of this increment (secant estimate)
+            self.dissipated += float((self.A * dD * 0.5 * self.K * dmax**2).sum())
+            self.dmax = np.where(b, dmax, self.dmax)
+            self.D = np.where(b, D, self.D)
+            self.Dv = np.where(b, Dv, self.Dv)
+        g, nrm, _ = self.probe.gaps(u)
+        touching = g <= 0
+        new = touching & ~b
+        if self.reversible:
+            new |= touching & b & (self.D >= 1.0)
+        if new.any():
+            self.bonded[new] = True
+            self.anchor[new] = self.probe.radius * nrm[new]
+            self.dmax[new] = self.D[new] = self.Dv[new] = 0.0
+        self.t_n = self.time
+
+    # -- results ---------------------------------------------------------------------
+    def nodal_forces(self, u: np.ndarray) -> np.ndarray:
+        """Force of the probe on each top node through the cohesive bonds (N/m)."""
+        if not self.bonded.any():
+            return np.zeros((len(self.A), 2))
+        d, n = self._separation(u)
+        T = self._traction(d, n)[0]
+        T[~self.bonded] = 0.0
+        return -self.A[:, None] * T
+
+    def line_force(self, u: np.ndarray) -> tuple[float, float]:
+        """(lateral, normal) cohesive line forces on the substrate in N/m (as the probe's)."""
+        f = self.nodal_forces(u)
+        return float(f[:, 0].sum()), float(-f[:, 1].sum())
+
+    def state(self) -> dict:
+        """Committed per-node fields: ``bonded``, ``damage``."""
+        return {"bonded": self.bonded.copy(), "damage": np.where(self.bonded, self.D, 0.0)}

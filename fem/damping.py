@@ -1,0 +1,74 @@
+"""Damping item: viscous pseudo-dynamics that carries the solver through snaps.
+
+Abaqus ``STABILIZE``-style: a lumped viscous force ``c M_i (u_i - u_i,n) / dt`` on every
+node (``M_i`` the nodal share of the reference area, m^2 per m) with the potential
+``c M_i |u_i - u_i,n|^2 / (2 dt)`` and the diagonal tangent ``c M_i / dt``. The
+coefficient is ``c = factor mu / (v_ref H)`` (Pa s / m^2): at the reference speed
+``v_ref`` the damping body force is ``factor`` times the elastic stress gradient
+``mu / H`` of the substrate, so it is negligible in quasi-static sliding and large
+only in a snap, where velocities are orders of magnitude higher. The dissipated
+energy of every converged increment is accumulated; the run reports its fraction of
+the external work.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .items import Evaluation
+
+__all__ = ["ViscousDamping"]
+
+
+class ViscousDamping:
+    """Lumped viscous damping (see the module docstring).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Substrate mesh.
+    coefficient : float
+        ``c`` in Pa s / m^2.
+    fixed : ndarray, optional
+        Constrained DOFs (ignored in the tangent's pattern).
+    """
+
+    def __init__(self, mesh, coefficient: float):
+        area = np.zeros(mesh.n_nodes)
+        x, y = mesh.points[mesh.cells, 0], mesh.points[mesh.cells, 1]
+        cell_area = 0.5 * np.abs((x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y).sum(1))
+        np.add.at(area, mesh.cells.ravel(), np.repeat(cell_area / 4, 4))
+        self.m = np.repeat(area, 2)
+        self.c = float(coefficient)
+        self.n_dofs = mesh.n_dofs
+        self.u_n = np.zeros(self.n_dofs)
+        self.time = self.t_n = 0.0
+        self.dissipated = 0.0
+
+    def pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        d = np.arange(self.n_dofs)
+        return d, d
+
+    def update(self, time: float) -> None:
+        self.time = float(time)
+
+    def admissible(self, u: np.ndarray) -> bool:
+        return True
+
+    def revert(self) -> None:
+        """History changes only in :meth:`commit`."""
+
+    def _rate(self) -> float:
+        dt = self.time - self.t_n
+        return self.c / dt if dt > 0 else 0.0
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
+        w = self._rate() * self.m
+        du = u - self.u_n
+        return Evaluation(float(0.5 * (w * du**2).sum()), w * du, w.copy() if matrix else None)
+
+    def commit(self, u: np.ndarray) -> None:
+        """Accumulate ``c M |du|^2 / dt`` and store the converged state."""
+        self.dissipated += float((self._rate() * self.m * (u - self.u_n) ** 2).sum())
+        self.u_n = u.copy()
+        self.t_n = self.time

@@ -1,0 +1,130 @@
+"""Fold detection, fold size and fold events along the slide.
+
+A fold is a contiguous run of surface nodes in self-contact (slaves and the nodes of
+their master segments; gaps of up to two nodes are bridged). Its size is half the
+current contour length of the run, as in the paper ("half of the contour length from
+one end of the fold to the other"). A fold *counts* only when its size reaches
+``max(min_size, min_elements * h)`` (defaults 0.5 um and two elements): the crease
+nucleates at the singular contact line and its first slit is one element wide, and a
+0.35 um slit can appear at the force peak of a non-folding case (``fem.md`` section 9).
+
+Events (probe travel ``x`` in m): ``contact`` (first self-contact of any size),
+``nucleation`` (first counted fold), ``under_probe`` (a counted fold's centre passes
+behind the probe centre), ``release`` (a counted fold disappears; ``trailing`` tells
+whether it was behind the probe centre).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["FoldTracker", "fold_runs"]
+
+
+def fold_runs(idx: np.ndarray, x: np.ndarray, gap: int = 2) -> list[tuple[int, int, float]]:
+    """Contiguous runs of sorted surface indices: ``(first, last, half contour length)``.
+
+    Parameters
+    ----------
+    idx : ndarray of int
+        Surface indices in self-contact.
+    x : (n, 2) ndarray
+        Current surface node positions in m.
+    gap : int
+        Largest index step bridged inside one run.
+    """
+    if len(idx) == 0:
+        return []
+    idx = np.sort(idx)
+    breaks = np.flatnonzero(np.diff(idx) > gap)
+    starts = np.concatenate([[0], breaks + 1])
+    ends = np.concatenate([breaks, [len(idx) - 1]])
+    seg = np.hypot(*np.diff(x, axis=0).T)
+    csum = np.concatenate([[0.0], np.cumsum(seg)])
+    return [(int(idx[a]), int(idx[b]), 0.5 * float(csum[idx[b]] - csum[idx[a]]))
+            for a, b in zip(starts, ends, strict=True)]
+
+
+@dataclass
+class FoldTracker:
+    """Follows folds over converged increments (call it like a solver hook).
+
+    Parameters
+    ----------
+    selfcontact : fem.selfcontact.SelfContact
+        The self-contact item.
+    position : callable
+        ``position(t)`` -> probe centre (x, y) in m.
+    h : float
+        Surface element size in m.
+    """
+
+    selfcontact: object
+    position: object
+    h: float
+    min_size: float = 0.5e-6
+    min_elements: float = 2.0
+    sizes: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    max_size: float = 0.0
+    _counted: bool = False
+    _behind: bool = False
+    _contact: bool = False
+
+    @property
+    def threshold(self) -> float:
+        return max(self.min_size, self.min_elements * self.h)
+
+    def measure(self, u: np.ndarray) -> list[tuple[float, float]]:
+        """(size, centre x) of every fold run in state ``u`` (any size)."""
+        sc = self.selfcontact
+        idx = sc.contact_nodes(u)
+        x = sc.positions(u)
+        return [(size, float(x[a:b + 1, 0].mean())) for a, b, size in fold_runs(idx, x)]
+
+    def __call__(self, t: float, u: np.ndarray, iterations: int = 0) -> None:
+        c = self.position(t)
+        folds = self.measure(u)
+        size = max((f[0] for f in folds), default=0.0)
+        self.sizes.append(size)
+        travel = float(c[0])
+        if folds and not self._contact:
+            self._contact = True
+            self.events.append({"event": "contact", "x_m": travel, "t_s": t,
+                                "fold_x_m": folds[0][1], "size_m": size})
+        counted = [f for f in folds if f[0] >= self.threshold]
+        if counted:
+            self.max_size = max(self.max_size, max(f[0] for f in counted))
+            big = max(counted)
+            if not self._counted:
+                self.events.append({"event": "nucleation", "x_m": travel, "t_s": t,
+                                    "fold_x_m": big[1], "size_m": big[0]})
+                self._behind = False
+            if not self._behind and big[1] < c[0]:
+                self._behind = True
+                self.events.append({"event": "under_probe", "x_m": travel, "t_s": t,
+                                    "fold_x_m": big[1], "size_m": big[0]})
+            self._last = big
+        elif self._counted:
+            self.events.append({"event": "release", "x_m": travel, "t_s": t,
+                                "fold_x_m": self._last[1], "trailing": bool(self._behind)})
+        self._counted = bool(counted)
+
+    def first(self, name: str) -> dict | None:
+        """The first event called ``name`` (or None)."""
+        return next((e for e in self.events if e["event"] == name), None)
+
+    def summary(self) -> dict:
+        """``fold_detected``, ``fold_size_max_m``, nucleation/release travel, events."""
+        nuc, rel = self.first("nucleation"), self.first("release")
+        return {
+            "fold_detected": nuc is not None,
+            "fold_size_max_m": float(self.max_size),
+            "fold_size_raw_max_m": float(max(self.sizes, default=0.0)),
+            "fold_threshold_m": float(self.threshold),
+            "fold_nucleation_x_m": None if nuc is None else nuc["x_m"],
+            "fold_release_x_m": None if rel is None else rel["x_m"],
+            "fold_events": self.events,
+        }

@@ -1,0 +1,84 @@
+"""Stiff surface layer item (Supplementary Note 4): extra isochoric neo-Hookean stiffness.
+
+The isochoric neo-Hookean energy is linear in the shear modulus, so a layer of
+thickness ``t`` with modulus ``ratio * mu`` on a substrate of modulus ``mu`` is the
+substrate item plus this item with ``(ratio - 1) mu`` in the layer. Elements cut by the
+layer's lower boundary get the modulus times their volume fraction inside the layer
+(the mesh need not resolve ``t``; resolve it with ``surface_element <= t`` for accuracy).
+A ratio of 1 or a zero thickness adds nothing (and ``build`` leaves the item out).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .element import quad_geometry
+from .items import Evaluation
+from .material import neo_hooke_isochoric
+
+__all__ = ["StiffLayer", "layer_fraction"]
+
+
+def layer_fraction(mesh, thickness: float) -> np.ndarray:
+    """Fraction of each cell's height inside ``y > -thickness`` (top surface at y = 0)."""
+    y = mesh.points[mesh.cells, 1]
+    lo, hi = y.min(1), y.max(1)
+    return np.clip((hi - np.maximum(lo, -thickness)) / (hi - lo), 0.0, 1.0) * (hi > -thickness)
+
+
+class StiffLayer:
+    """Extra isochoric stiffness ``(ratio - 1) mu`` in the surface layer.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Substrate mesh.
+    shear_modulus : float
+        Substrate mu in Pa.
+    thickness : float
+        Layer thickness in m.
+    modulus_ratio : float
+        Layer modulus over substrate modulus.
+    """
+
+    def __init__(self, mesh, shear_modulus: float, thickness: float, modulus_ratio: float):
+        frac = layer_fraction(mesh, thickness)
+        self.cells = np.flatnonzero(frac > 0)
+        self.mu = ((modulus_ratio - 1.0) * shear_modulus * frac[self.cells])[:, None]
+        self.geometry = quad_geometry(mesh.points, mesh.cells[self.cells])
+        self.n_dofs = mesh.n_dofs
+
+    def pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        d = self.geometry.dofs
+        return (np.repeat(d[:, :, None], 8, axis=2).ravel(),
+                np.repeat(d[:, None, :], 8, axis=1).ravel())
+
+    def update(self, time: float) -> None:
+        """Elastic, history-free."""
+
+    def admissible(self, u: np.ndarray) -> bool:
+        return True
+
+    def commit(self, u: np.ndarray) -> None:
+        """No history."""
+
+    def revert(self) -> None:
+        """No history."""
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
+        geo = self.geometry
+        F = np.matmul(geo.G, u[geo.dofs][:, None, :, None])[..., 0]
+        F[..., 0] += 1.0
+        F[..., 3] += 1.0
+        psi, P, A = neo_hooke_isochoric(F, self.mu, tangent=matrix)
+        dV = geo.dV
+        GT = np.swapaxes(geo.G, -1, -2)
+        fe = np.einsum("egia,ega->ei", GT, P * dV[..., None])
+        vector = np.bincount(geo.dofs.ravel(), fe.ravel(), minlength=self.n_dofs)
+        energy = float((psi * dV).sum())
+        if not matrix:
+            return Evaluation(energy, vector)
+        ne = len(dV)
+        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, 16, 8)
+        Ke = np.matmul(geo.G.reshape(ne, 16, 8).transpose(0, 2, 1), AG)
+        return Evaluation(energy, vector, Ke.ravel())

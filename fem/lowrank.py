@@ -1,0 +1,80 @@
+"""A :class:`~fem.solver.Model` whose tangent may carry low-rank terms (self-contact).
+
+Self-contact couples surface DOFs far apart in the band ordering; adding those entries
+to the sparse pattern would widen the band by orders of magnitude. Instead the items
+return ``Evaluation.lowrank`` (``sum_p k_p v_p v_p^T``) and each linear solve uses the
+Woodbury identity with the banded (or sparse) factorisation of the rest::
+
+    (A + V D V^T)^-1 b = y - Z (D^-1 + V^T Z)^-1 V^T y,   y = A^-1 b,  Z = A^-1 V,
+
+i.e. one factorisation and ``1 + p`` back-substitutions for ``p`` active pairs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .solver import Model
+
+__all__ = ["CoupledModel", "CoupledTangent"]
+
+
+@dataclass
+class CoupledTangent:
+    """Sparse part ``A`` (reduced CSR) plus ``V diag(k) V^T`` (``V`` reduced, CSC)."""
+
+    A: sp.csr_matrix
+    V: sp.csc_matrix | None
+    k: np.ndarray | None
+
+
+class CoupledModel(Model):
+    """Model with Woodbury-coupled low-rank tangent terms (same constructor)."""
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True):
+        t0 = time.perf_counter()
+        evs = [it.evaluate(u, matrix=matrix) for it in self.items]
+        energy = sum(e.energy for e in evs)
+        r = np.sum([e.vector for e in evs], axis=0)
+        self.reaction = float(np.hypot.reduce([e.reaction for e in evs]))
+        if not matrix:
+            self.timings.assembly += time.perf_counter() - t0
+            return energy, r, None
+        A = self.pattern.matrix([e.matrix for e in evs])
+        low = [lr for e in evs if (lr := getattr(e, "lowrank", None)) is not None
+               and len(lr.k)]
+        V = k = None
+        if low:
+            dofs = np.concatenate([lr.dofs for lr in low])
+            vals = np.concatenate([lr.values for lr in low])
+            k = np.concatenate([lr.k for lr in low])
+            red = self._reduced_index()[dofs]
+            keep = red >= 0
+            cols = np.repeat(np.arange(len(k)), dofs.shape[1]).reshape(dofs.shape)
+            V = sp.csc_matrix((vals[keep], (red[keep], cols[keep])),
+                              shape=(A.shape[0], len(k)))
+        self.timings.assembly += time.perf_counter() - t0
+        return energy, r, CoupledTangent(A, V, k)
+
+    def _reduced_index(self) -> np.ndarray:
+        if not hasattr(self, "_red"):
+            red = np.full(self.n_dofs, -1, dtype=np.int64)
+            red[self.pattern.free_dofs] = np.arange(len(self.pattern.free_dofs))
+            self._red = red
+        return self._red
+
+    def solve(self, K, b: np.ndarray) -> np.ndarray:
+        if not isinstance(K, CoupledTangent):
+            return super().solve(K, b)
+        if K.V is None:
+            return super().solve(K.A, b)
+        Vd = K.V.toarray()
+        X = super().solve(K.A, np.column_stack([b, Vd]))
+        y, Z = X[:, 0], X[:, 1:]
+        M = np.diag(1.0 / K.k) + K.V.T @ Z
+        w = np.linalg.solve(M, K.V.T @ y)
+        return y - Z @ w

@@ -1,0 +1,177 @@
+"""Self-contact item: frictionless node-to-segment penalty contact of the top surface.
+
+The surface is the polyline of the top nodes inside the fine band (left to right; the
+outward normal of segment ``(x_1, x_2)`` is ``(-a_y, a_x)/|a|``, ``a = x_2 - x_1``).
+Every node is a slave against every segment that does not contain it (two passes), with
+the signed gap ``g = a x (x_s - x_1) / |a|`` and projection ``xi in [0, 1]``; the energy is
+``k/2 <-g>^2`` with ``k = eps_s A_s`` (``A_s`` the slave's reference tributary length).
+
+Spurious contact at convex corners (``fem.md`` section 9, pitfall 3) is excluded: a pair
+may become active only if the slave was outside the segment (``g > -0.1 h``) in the last
+converged state, or the pair was active then; and the slave's normal must face the
+segment (``n_s . n_seg < -0.5``), which excludes the kinks at the adhesive contact edge.
+Each slave keeps its least-penetrated active segment.
+
+The tangent ``k grad g grad g^T`` of a pair couples distant surface DOFs, which would
+destroy the band of the solid's tangent; it is returned as a low-rank term
+(:class:`LowRank`) that :class:`fem.lowrank.CoupledModel` adds by the Woodbury identity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .items import Evaluation
+
+__all__ = ["LowRank", "SelfContact", "gap_gradient"]
+
+
+@dataclass
+class LowRank:
+    """Tangent term ``sum_p k_p v_p v_p^T``: ``dofs`` (p, 6), ``values`` (p, 6), ``k`` (p,)."""
+
+    dofs: np.ndarray
+    values: np.ndarray
+    k: np.ndarray
+
+
+def gap_gradient(xs, x1, x2):
+    """Signed gap of slave points to segment lines and its gradient (pure, vectorised).
+
+    Returns ``g`` (p,), ``xi`` (p,) and ``dg`` (p, 6) with respect to
+    ``(xs, x1, x2)`` flattened.
+    """
+    a = x2 - x1
+    d = xs - x1
+    L2 = (a * a).sum(1)
+    L = np.sqrt(L2)
+    c = a[:, 0] * d[:, 1] - a[:, 1] * d[:, 0]
+    g = c / L
+    xi = (a * d).sum(1) / L2
+    dc_s = np.stack([-a[:, 1], a[:, 0]], 1)
+    dc_2 = np.stack([d[:, 1], -d[:, 0]], 1)
+    dc_1 = -dc_s - dc_2
+    dL_2 = a / L[:, None]
+    dg = np.concatenate([dc_s / L[:, None], dc_1 / L[:, None] + (c / L2)[:, None] * dL_2,
+                         dc_2 / L[:, None] - (c / L2)[:, None] * dL_2], axis=1)
+    return g, xi, dg
+
+
+class SelfContact:
+    """Node-to-segment self-contact of the top surface (see the module docstring).
+
+    Parameters
+    ----------
+    mesh : Mesh
+        Substrate mesh (its ``fine_x`` band selects the surface nodes).
+    penalty : float
+        ``eps_s`` in N/m^3.
+    """
+
+    def __init__(self, mesh, penalty: float):
+        top = mesh.top
+        X = mesh.points[top]
+        lo, hi = mesh.info.get("fine_x", (-np.inf, np.inf))
+        h = mesh.h_min
+        keep = (X[:, 0] >= lo - 0.5 * h) & (X[:, 0] <= hi + 0.5 * h)
+        self.nodes = top[keep]
+        self.X = X[keep]
+        self.A = mesh.top_tributary()[keep]
+        self.k = penalty * self.A
+        self.h = h
+        self.dofs = np.stack([2 * self.nodes, 2 * self.nodes + 1], axis=1)
+        self.n_dofs = mesh.n_dofs
+        self.radius = 3.0 * h
+        n = len(self.nodes)
+        self._x_conv = self.X.copy()
+        self._active_keys = np.zeros(0, dtype=np.int64)
+        self.n = n
+
+    # -- geometry ---------------------------------------------------------------------
+    def positions(self, u: np.ndarray) -> np.ndarray:
+        return self.X + u[self.dofs]
+
+    @staticmethod
+    def node_normals(x: np.ndarray) -> np.ndarray:
+        """Unit outward normals of the surface nodes (mean of the adjacent segments')."""
+        t = np.diff(x, axis=0)
+        ns = np.stack([-t[:, 1], t[:, 0]], 1) / np.hypot(*t.T)[:, None]
+        nn = np.zeros_like(x)
+        nn[:-1] += ns
+        nn[1:] += ns
+        return nn / np.maximum(np.hypot(*nn.T), 1e-300)[:, None]
+
+    def _candidates(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(slave, segment) candidate pairs near each other."""
+        pairs = cKDTree(x).query_pairs(self.radius, output_type="ndarray")
+        if len(pairs) == 0:
+            return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+        i, j = pairs[:, 0], pairs[:, 1]
+        s = np.concatenate([i, i, j, j])
+        m = np.concatenate([j - 1, j, i - 1, i])
+        ok = (m >= 0) & (m < self.n - 1) & (m != s) & (m != s - 1)
+        key = np.unique(s[ok] * self.n + m[ok])
+        return key // self.n, key % self.n
+
+    def active_pairs(self, u: np.ndarray):
+        """Active (slave, segment, g, xi, dg) of state ``u``."""
+        x = self.positions(u)
+        s, m = self._candidates(x)
+        if len(s) == 0:
+            return s, m, np.zeros(0), np.zeros(0), np.zeros((0, 6))
+        g, xi, dg = gap_gradient(x[s], x[m], x[m + 1])
+        gc, xic, _ = gap_gradient(self._x_conv[s], self._x_conv[m], self._x_conv[m + 1])
+        key = s * self.n + m
+        allowed = (gc > -0.1 * self.h) | np.isin(key, self._active_keys)
+        nrm = self.node_normals(x)
+        a = x[m + 1] - x[m]
+        facing = (nrm[s, 0] * -a[:, 1] + nrm[s, 1] * a[:, 0]) < -0.5 * np.hypot(*a.T)
+        act = (g < 0) & (xi >= 0) & (xi <= 1) & allowed & facing & (g > -2 * self.h)
+        s, m, g, xi, dg = s[act], m[act], g[act], xi[act], dg[act]
+        if len(s):  # one segment per slave: the least penetrated
+            order = np.lexsort((-g, s))
+            first = np.concatenate([[True], np.diff(s[order]) != 0])
+            sel = order[first]
+            s, m, g, xi, dg = s[sel], m[sel], g[sel], xi[sel], dg[sel]
+        return s, m, g, xi, dg
+
+    # -- item interface -------------------------------------------------------------
+    def pattern(self) -> tuple[np.ndarray, np.ndarray]:
+        """No fixed-pattern values: the whole tangent is a low-rank term."""
+        e = np.zeros(0, dtype=np.int64)
+        return e, e
+
+    def update(self, time: float) -> None:
+        """No prescribed loading."""
+
+    def admissible(self, u: np.ndarray) -> bool:
+        return True
+
+    def revert(self) -> None:
+        """History changes only in :meth:`commit`."""
+
+    def commit(self, u: np.ndarray) -> None:
+        s, m, *_ = self.active_pairs(u)
+        self._active_keys = np.sort(s * self.n + m)
+        self._x_conv = self.positions(u)
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
+        s, m, g, xi, dg = self.active_pairs(u)
+        vector = np.zeros(self.n_dofs)
+        k = self.k[s]
+        energy = float(0.5 * (k * g**2).sum())
+        nodes3 = np.stack([s, m, m + 1], axis=1)
+        dofs = self.dofs[nodes3].reshape(-1, 6)
+        np.add.at(vector, dofs.ravel(), ((k * g)[:, None] * dg).ravel())
+        ev = Evaluation(energy, vector, np.zeros(0) if matrix else None)
+        ev.lowrank = LowRank(dofs, dg, k) if matrix else None
+        return ev
+
+    # -- results ---------------------------------------------------------------------
+    def contact_nodes(self, u: np.ndarray) -> np.ndarray:
+        """Surface indices (into :attr:`nodes`) of slaves and masters in self-contact."""
+        s, m, *_ = self.active_pairs(u)
+        return np.unique(np.concatenate([s, m, m + 1])) if len(s) else s
