@@ -12,6 +12,12 @@ at each SNR, analysed with the known radius in the fast and the precise mode. Er
 are |measured − true|: median, 95th percentile and maximum. Fold recall counts folds
 ≥ 1 µm; false positives are detections in frames without a fold.
 
+Stacks (``--stack-frames N``): drag stacks from :func:`afmconfocal.synth.confocal_stacks.
+drag_states` stretched to N frames (rest, then the sphere drifts at constant velocity, the
+trailing contact widens, a fold forms at the leading edge and passes under the probe), at
+d = 1.2, 2.2 and 3.4 µm, analysed with :func:`afmconfocal.confocal.pipeline.analyse_record`
+per frame (``track="none"``) and with the stack-level track (``track="smooth"``).
+
 Speed: frames per second of ``analyse_frame`` on 512 × 256 frames (0.1 µm pixels),
 one process, OpenCV limited to one thread.
 """
@@ -33,8 +39,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from afmconfocal.confocal.frames import analyse_frame  # noqa: E402
+from afmconfocal.confocal.pipeline import analyse_record  # noqa: E402
+from afmconfocal.io.stack import Stack  # noqa: E402
 from afmconfocal.synth.confocal_render import Scene, render_frame  # noqa: E402
-from afmconfocal.synth.confocal_stacks import random_states  # noqa: E402
+from afmconfocal.synth.confocal_stacks import (  # noqa: E402
+    drag_states,
+    make_stack,
+    random_states,
+)
 
 R = 8.5e-6
 
@@ -71,6 +83,38 @@ def evaluate(snr: float, mode: str, n: int, seed: int = 1) -> dict:
             "ms": 1e3 * t_an / n}
 
 
+STACK_DEPTHS_M = (1.2e-6, 2.2e-6, 3.4e-6)
+
+
+def evaluate_stacks(snr: float, mode: str, n_frames: int, seed: int = 5) -> dict:
+    """Centre and depth errors on drag stacks, per frame and tracked."""
+    scene = replace(Scene(), snr=snr)
+    err: dict[str, list[np.ndarray]] = {"none": [], "smooth": []}
+    off = 0
+    t_an = 0.0
+    for k, d in enumerate(STACK_DEPTHS_M):
+        frames, truth = make_stack(scene, drag_states(n_frames, depth_m=d), seed + k)
+        st = Stack(frames, scene.dx_m, scene.dz_m, np.arange(n_frames) * 0.5)
+        true = np.array([[t["center_x_m"], t["center_z_m"], t["depth_m"]] for t in truth])
+        for track in ("none", "smooth"):
+            t0 = time.perf_counter()
+            tab = analyse_record(st, radius=R, axial_scale=scene.axial_scale, mode=mode,
+                                 track=track, lead_sign=1).table
+            t_an += time.perf_counter() - t0
+            meas = tab[["center_x_m", "center_z_m", "depth_m"]].to_numpy(float)
+            err[track].append(meas - true)
+            if track == "smooth":
+                off += int(tab["flags"].str.contains("off_track").sum())
+    stats = lambda v: (np.nanmedian(np.abs(v)), np.nanpercentile(np.abs(v), 95),  # noqa: E731
+                       np.nanmax(np.abs(v)))
+    out = {"snr": snr, "mode": mode, "n": n_frames * len(STACK_DEPTHS_M), "off_track": off,
+           "ms": 1e3 * t_an / (2 * n_frames * len(STACK_DEPTHS_M))}
+    for track, e in err.items():
+        a = np.concatenate(e)
+        out[track] = {"cx": stats(a[:, 0]), "cz": stats(a[:, 1]), "d": stats(a[:, 2])}
+    return out
+
+
 def speed(n: int, mode: str) -> float:
     import cv2
 
@@ -98,17 +142,35 @@ def main() -> int:
     ap.add_argument("--snr", type=float, nargs="+", default=[4.0, 8.0, 16.0])
     ap.add_argument("--modes", nargs="+", default=["fast", "precise"])
     ap.add_argument("--speed-frames", type=int, default=100)
+    ap.add_argument("--stack-frames", type=int, default=0,
+                    help="frames per drag stack for the tracking table (0: skip)")
+    ap.add_argument("--skip-frames", action="store_true",
+                    help="skip the independent-frame accuracy table")
     args = ap.parse_args()
     print(f"# bench_confocal  {datetime.now(UTC):%Y-%m-%d %H:%M} UTC  {platform.machine()} "
           f"{platform.processor() or ''} cpus={os.cpu_count()} python {platform.python_version()}")
-    print("\n| SNR | mode | centre x err (µm) med / p95 / max | centre z err | depth err | "
-          "fold recall (≥1 µm) | false pos. | fold size err (µm) med / p95 / max | "
-          "size within 0.3 µm | ms/frame |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    for snr in args.snr:
+    f3 = lambda s: " / ".join(um(v) for v in s)  # noqa: E731
+    if args.stack_frames:
+        print(f"\n| SNR | mode | track | centre x err (µm) med / p95 / max | centre z err | "
+              f"depth err | off_track frames | ms/frame |  ({len(STACK_DEPTHS_M)} stacks × "
+              f"{args.stack_frames} frames)")
+        print("|---|---|---|---|---|---|---|---|")
+        for snr in args.snr:
+            for mode in args.modes:
+                e = evaluate_stacks(snr, mode, args.stack_frames)
+                for track in ("none", "smooth"):
+                    g = e[track]
+                    extra = f"{e['off_track']} of {e['n']}" if track == "smooth" else ""
+                    print(f"| {snr:g} | {mode} | {track} | {f3(g['cx'])} | {f3(g['cz'])} | "
+                          f"{f3(g['d'])} | {extra} | {e['ms']:.1f} |", flush=True)
+    if not args.skip_frames:
+        print("\n| SNR | mode | centre x err (µm) med / p95 / max | centre z err | depth err | "
+              "fold recall (≥1 µm) | false pos. | fold size err (µm) med / p95 / max | "
+              "size within 0.3 µm | ms/frame |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+    for snr in args.snr if not args.skip_frames else ():
         for mode in args.modes:
             e = evaluate(snr, mode, args.frames)
-            f3 = lambda s: " / ".join(um(v) for v in s)  # noqa: E731
             print(f"| {snr:g} | {mode} | {f3(e['cx'])} | {f3(e['cz'])} | {f3(e['d'])} | "
                   f"{e['recall']:.0%} of {e['n_big']} | {e['fp']:.0%} of {e['n_none']} | "
                   f"{f3(e['dl'])} | {e['dl_ok']:.0%} | {e['ms']:.1f} |", flush=True)

@@ -2,7 +2,9 @@
 
 Writes ``DIR/frames.csv`` (columns ``frame, t_s, center_x_m, center_z_m, radius_m,
 depth_m, d_over_R, fold_detected, fold_size_m, flags``, then diagnostics; SI
-units), ``DIR/summary.json`` (axial scale used and self-calibrated, leading
+units; with ``--track smooth``, the default in the precise mode, the centre and depth
+are the stack-level track and each frame's own fit is in ``*_frame_m`` columns),
+``DIR/summary.json`` (axial scale used and self-calibrated, leading
 side, counts, and ``fold_size_m``: the first fold's largest size before it is
 pulled under the probe, the paper's definition) and overlay images
 ``DIR/overlay_NNNN.png`` plus ``DIR/overlay.gif`` showing the fitted sphere,
@@ -38,6 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--axial-scale", type=float, metavar="S",
                    help="actual/nominal z factor (default 1.642: PDMS n=1.41, NA 0.85, Lyakin)")
     p.add_argument("--mode", choices=("fast", "precise"), default="fast")
+    p.add_argument("--track", choices=("none", "smooth"), default=None,
+                   help="stack-level sphere tracking: 'smooth' reports a robust "
+                   "piecewise-linear track of the centre and depth through the per-frame "
+                   "fits (per-frame values kept in *_frame_m columns, departing frames "
+                   "flagged off_track); default: smooth in the precise mode, none in fast")
     p.add_argument("--pixel-size-x", type=float, metavar="M", help="lateral pixel size in m")
     p.add_argument("--pixel-size-z", type=float, metavar="M", help="nominal z step in m")
     p.add_argument("--frame-interval", type=float, metavar="S", help="frame interval in s")
@@ -76,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
                     disable=args.quiet, file=sys.stderr)
 
     res = analyse_record(stack, radius=args.radius, axial_scale=args.axial_scale,
-                         mode=args.mode, progress=progress)
+                         mode=args.mode, progress=progress, track=args.track)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     table = res.table
@@ -85,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
     cal = res.calibration
     summary = {
         "file": str(args.stack), "n_frames": stack.n_frames, "mode": args.mode,
+        "track": args.track or ("smooth" if args.mode == "precise" else "none"),
         "pixel_size_x_m": stack.pixel_size_x_m, "pixel_size_z_m": stack.pixel_size_z_m,
         "axial_scale": res.axial_scale, "radius_m": args.radius,
         "axial_scale_estimate": _json_num(cal.estimated) if cal else None,

@@ -4,6 +4,7 @@ Numerical modules only (no plotting): :mod:`.axial` (axial scale factor and its
 self-calibration), :mod:`.sphere` (robust circle fits), :mod:`.surface` (levels,
 sub-pixel surface, far field), :mod:`.folds` (fold detection and size),
 :mod:`.frames` (per-frame pipeline), :mod:`.pipeline` (stacks, :func:`analyse_stack`),
+:mod:`.track` (stack-level sphere track through the per-frame fits),
 :mod:`.sync` (join with a lateral force record). :mod:`.overlay` draws check images
 (imports OpenCV drawing and Pillow only when called).
 """

@@ -48,6 +48,7 @@ FLAGS = {
     "no_surface": "no PDMS surface found",
     "far_field_fallback": "too little free surface for the 1/r far-field fit (mean used)",
     "axial_scale_mismatch": "free-radius fits disagree with the known radius (stack level)",
+    "off_track": "the frame's own sphere fit departs from the stack-level track (stack level)",
 }
 
 

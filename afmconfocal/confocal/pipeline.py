@@ -10,6 +10,14 @@ fold_detected, fold_size_m, flags``), then diagnostics (free radius, far-field
 level, contact-line heights and positions, fold mouth / tip / side / contrast,
 SNR, axial scale used and estimated). ``flags`` joins the frame's quality flags
 (:data:`afmconfocal.confocal.frames.FLAGS`) with ``|``.
+
+With ``track="smooth"`` (the default in the precise mode) ``center_x_m``,
+``center_z_m``, ``depth_m`` and ``d_over_R`` are the stack-level track
+(:mod:`afmconfocal.confocal.track`: a robust piecewise-linear trajectory through
+the per-frame fits, ~√N less noise when the probe is still or moves smoothly);
+each frame's own fit stays in ``center_x_frame_m``, ``center_z_frame_m`` and
+``depth_frame_m``, and frames whose own fit departs from the track by more than
+4 robust sd (and 0.05 µm) get the flag ``off_track``.
 """
 
 from __future__ import annotations
@@ -24,10 +32,14 @@ import pandas as pd
 
 from afmconfocal.confocal.axial import DEFAULT_AXIAL_SCALE, AxialCalibration, calibrate_axial_scale
 from afmconfocal.confocal.frames import FrameResult, analyse_frame
+from afmconfocal.confocal.track import DEFAULT_TRACK_LAMBDA, track_series
 from afmconfocal.io.stack import Stack, load_stack
 
 __all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", "FRAME_COLUMNS",
-           "fold_size_before_pull_under"]
+           "fold_size_before_pull_under", "apply_track", "TRACK_MODES"]
+
+#: Stack-level sphere tracking modes (:func:`apply_track`).
+TRACK_MODES = ("none", "smooth")
 
 #: Required leading columns of the per-frame table.
 FRAME_COLUMNS = ("frame", "t_s", "center_x_m", "center_z_m", "radius_m", "depth_m", "d_over_R",
@@ -114,9 +126,55 @@ def fold_size_before_pull_under(table: pd.DataFrame) -> float:
     return float(out["fold_size_m"].max()) if len(out) else float("nan")
 
 
+def apply_track(table: pd.DataFrame, radius_m: float | None, *,
+                lam: float = DEFAULT_TRACK_LAMBDA, k_sigma: float = 4.0,
+                floor_m: float = 0.05e-6) -> pd.DataFrame:
+    """Replace the per-frame centre and depth by their stack-level track.
+
+    Parameters
+    ----------
+    table : DataFrame
+        Per-frame table (:func:`results_table`), frames in order, equally spaced.
+    radius_m : float or None
+        Known radius for ``d_over_R`` (None: the per-frame radius).
+    lam : float
+        Kink penalty of :func:`afmconfocal.confocal.track.track_series`.
+    k_sigma, floor_m : float
+        ``off_track`` when a frame's own fit departs from the track by more than
+        ``max(k_sigma · robust sd, floor_m)`` in x, z or depth.
+
+    Returns
+    -------
+    DataFrame
+        A copy: ``center_x_m``, ``center_z_m``, ``depth_m``, ``d_over_R`` tracked
+        (frames without a sphere keep NaN); the frame's own values in
+        ``center_x_frame_m``, ``center_z_frame_m``, ``depth_frame_m``; track
+        residuals in ``track_dx_m``, ``track_dz_m``, ``track_dd_m``.
+    """
+    out = table.copy()
+    if out.empty:
+        return out
+    flags = out["flags"].astype(str)
+    have = ~flags.str.contains("no_sphere", regex=False).to_numpy()
+    off = np.zeros(len(out), bool)
+    for col, short in (("center_x_m", "dx"), ("center_z_m", "dz"), ("depth_m", "dd")):
+        v = out[col].to_numpy(float)
+        tr = track_series(v, lam=lam, k_sigma=k_sigma, floor=floor_m, valid=have)
+        out[col.replace("_m", "_frame_m")] = v
+        out[f"track_{short}_m"] = tr.residual
+        out[col] = np.where(have & np.isfinite(tr.value), tr.value, v)
+        off |= tr.off_track & have
+    R = radius_m if radius_m is not None else out["radius_m"].to_numpy(float)
+    out["d_over_R"] = out["depth_m"].to_numpy(float) / R
+    out["flags"] = ["|".join([f for f in (s, "off_track" if o else "") if f])
+                    for s, o in zip(flags, off, strict=True)]
+    return out
+
+
 def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: float | None = None,
                    mode: str = "fast", lead_sign: int | None = None,
-                   progress: Callable[[Iterable], Iterable] | None = None) -> StackAnalysis:
+                   progress: Callable[[Iterable], Iterable] | None = None,
+                   track: str | None = None) -> StackAnalysis:
     """Analyse every frame of a loaded stack.
 
     Parameters
@@ -132,6 +190,9 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         Leading edge towards +x / −x; default from the drift of the sphere centre.
     progress : callable, optional
         Wraps the frame iterator (e.g. ``tqdm``).
+    track : {"none", "smooth"}, optional
+        Stack-level sphere tracking (:func:`apply_track`); default ``"smooth"`` in
+        the precise mode, ``"none"`` in the fast mode.
 
     Returns
     -------
@@ -139,6 +200,9 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     """
     if mode not in ("fast", "precise"):
         raise ValueError(f"mode must be 'fast' or 'precise', not {mode!r}")
+    track = track if track is not None else ("smooth" if mode == "precise" else "none")
+    if track not in TRACK_MODES:
+        raise ValueError(f"track must be one of {TRACK_MODES}, not {track!r}")
     f = axial_scale if axial_scale is not None else float(
         stack.metadata.get("axial_scale", DEFAULT_AXIAL_SCALE))
     it: Iterable[int] = range(stack.n_frames)
@@ -156,11 +220,14 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         good = [r.axial_ratio * radius for r in results if "no_sphere" not in r.flags]
         cal = calibrate_axial_scale(np.array(good, float), radius, f)
     table = results_table(results, stack.frame_times_s, radius, f, cal)
+    if track == "smooth":
+        table = apply_track(table, radius)
     return StackAnalysis(table, results, cal, f, sign, stack)
 
 
 def analyse_stack(path: str | Path, *, radius: float | None = None,
-                  axial_scale: float | None = None, mode: str = "fast") -> pd.DataFrame:
+                  axial_scale: float | None = None, mode: str = "fast",
+                  track: str | None = None) -> pd.DataFrame:
     """Load a stack file and return the per-frame table.
 
     Parameters
@@ -172,6 +239,8 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
     axial_scale : float, optional
         Actual / nominal z (default 1.642, see :mod:`afmconfocal.confocal.axial`).
     mode : {"fast", "precise"}
+    track : {"none", "smooth"}, optional
+        Stack-level sphere tracking (default ``"smooth"`` in the precise mode).
 
     Returns
     -------
@@ -184,4 +253,4 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
         Unreadable file, empty stack, missing pixel size.
     """
     return analyse_record(load_stack(path), radius=radius, axial_scale=axial_scale,
-                          mode=mode).table
+                          mode=mode, track=track).table
