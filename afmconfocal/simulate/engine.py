@@ -73,6 +73,7 @@ class SweepReport:
     summaries: dict[str, dict] = field(default_factory=dict)
     simulated: int = 0
     reused: int = 0
+    #: scenes that raised, or whose run stopped before the end of its path (hash → message)
     failed: dict[str, str] = field(default_factory=dict)
     wall_time_s: float = 0.0
 
@@ -125,6 +126,8 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
         else:
             rep.simulated += 1
             rep.summaries[h] = s
+            if s.get("success") is False:  # stored (it would stop again), but reported
+                rep.failed[h] = s.get("message", "stopped early")
         if progress:
             progress(done, total)
 

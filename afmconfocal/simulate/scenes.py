@@ -63,7 +63,8 @@ class Effects:
     layer : tuple of float or None
         (thickness m, modulus ratio) of a stiff surface layer.
     damping : float or None
-        Numerical damping coefficient of the solver (snap handling), fem's units.
+        Viscous damping factor for snap handling (fem's ``[damping] factor``:
+        c = factor·μ/(v·H)).
     """
 
     prony: str | None = None
@@ -142,19 +143,19 @@ def make_scene(*, d_over_R: float, v: float, effects: Effects = Effects(),
                  "delta_f_m": effects.delta_f if effects.sigma_max is not None else None},
     }
     if effects.prony:
-        scene["material"]["prony"] = str(effects.prony)
+        scene["material"]["prony"] = str(Path(effects.prony).resolve())
     if effects.sigma_max is not None:
         scene["interface"] = {"sigma_max": float(effects.sigma_max),
                               "delta_f": float(effects.delta_f),
                               "stiffness": float(effects.stiffness),
                               "reversible": bool(effects.reversible)}
     if effects.self_contact in ("on", "off"):
-        scene["self_contact"] = {"enabled": effects.self_contact == "on"}
+        scene["selfcontact"] = {"enabled": effects.self_contact == "on"}
     if effects.layer is not None:
         scene["layer"] = {"thickness": float(effects.layer[0]),
                           "modulus_ratio": float(effects.layer[1])}
     if effects.damping:
-        scene["damping"] = {"coefficient": float(effects.damping)}
+        scene["damping"] = {"factor": float(effects.damping)}
     return scene
 
 
