@@ -97,8 +97,10 @@ def fem_indentation(h: float, rtol: float, increments: int | None = None) -> tup
     return built, np.array(depths), np.array(forces), out
 
 
-def full_indentation(h: float, rtol: float, felupe: bool, increments: int) -> dict:
-    """fem adaptive; then fem and FElupe on the same uniform schedule."""
+def full_indentation(h: float, rtol: float, felupe: bool, increments: int,
+                     repeat: int = 1) -> dict:
+    """fem adaptive; then fem and FElupe on the same uniform schedule (best of ``repeat``
+    alternating runs of each)."""
     built, _, _, adaptive = fem_indentation(h, rtol)
     out = {"h_m": h, "dofs": built.mesh.n_dofs, "mesh": built.mesh.describe(),
            "fem_adaptive": adaptive}
@@ -118,10 +120,19 @@ def full_indentation(h: float, rtol: float, felupe: bool, increments: int) -> di
             print(f"FElupe failed with {n_inc} uniform increments; refining", flush=True)
     else:
         return out
+    fem_times, felupe_times = [fixed["wall_time_s"]], [ref.wall_time]
+    for _ in range(repeat - 1):  # alternate the two codes: the machine's load varies
+        fem_times.append(fem_indentation(h, rtol, n_inc)[3]["wall_time_s"])
+        felupe_times.append(felupe_indentation(built, depths, tol=rtol).wall_time)
+    fixed = out["fem_uniform"]
+    fixed["wall_time_s_runs"], fixed["wall_time_s"] = fem_times, min(fem_times)
+    fixed["per_increment_s"] = fixed["wall_time_s"] / fixed["increments"]
+    ref.wall_time = min(felupe_times)
     n = len(ref.iterations)
     out["felupe_uniform"] = {
         "increments": n, "newton_iterations": int(sum(ref.iterations)),
-        "wall_time_s": ref.wall_time, "per_increment_s": ref.wall_time / n,
+        "wall_time_s": ref.wall_time, "wall_time_s_runs": felupe_times,
+        "per_increment_s": ref.wall_time / n,
         "normal_force_end_N_per_m": float(ref.normal_force[-1]),
         "max_rel_force_difference": float(np.max(np.abs(ref.normal_force / forces - 1)))}
     out["ratio_per_increment"] = out["felupe_uniform"]["per_increment_s"] / fixed[
@@ -138,6 +149,8 @@ def main(argv=None) -> int:
     p.add_argument("--rtol", type=float, default=1e-8, help="relative residual tolerance")
     p.add_argument("--increments", type=int, default=20,
                    help="uniform increments to 0.4R for the fem/FElupe comparison")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="alternating fem/FElupe runs of the uniform schedule (best of)")
     p.add_argument("--skip-felupe", action="store_true")
     p.add_argument("--json", help="write the results to this file")
     args = p.parse_args(argv)
@@ -162,7 +175,7 @@ def main(argv=None) -> int:
         print(f"{h * 1e6:7.2f} {s['dofs']:7d} {s['assembly_s']:9.3f} {s['factorisation_s']:8.3f} "
               f"{s['solve_s']:7.3f} {s['iteration_s']:7.3f}", flush=True)
     full = full_indentation(args.surface_element, args.rtol, not args.skip_felupe,
-                            args.increments)
+                            args.increments, args.repeat)
     print(json.dumps(full, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps({"info": info, "split": split, "full": full},

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .linsolve import single_threaded_blas
+
 __all__ = ["FelupeRun", "felupe_indentation"]
 
 _L, _F = 1e-6, 1e-9  # um, nN in SI
@@ -94,9 +96,10 @@ def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8) -> FelupeRu
     forces, iterations = [], []
     t0 = time.perf_counter()
     try:
-        for res in step.generate(x0=field, tol=tol, verbose=0):
-            iterations.append(int(res.iterations))
-            forces.append(-res.fun.reshape(-1, 2)[cp, 1] * _F / _L)
+        with single_threaded_blas():  # the same BLAS setting as fem's runs
+            for res in step.generate(x0=field, tol=tol, verbose=0):
+                iterations.append(int(res.iterations))
+                forces.append(-res.fun.reshape(-1, 2)[cp, 1] * _F / _L)
     except Exception as exc:
         k = len(iterations)
         raise RuntimeError(f"FElupe did not converge in increment {k + 1} of {len(depths)} "

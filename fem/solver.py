@@ -19,7 +19,7 @@ import numpy as np
 
 from .assembly import SparsePattern
 from .items import Item
-from .linsolve import LinearSolver
+from .linsolve import LinearSolver, single_threaded_blas
 from .path import ProbePath
 
 __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run",
@@ -287,6 +287,11 @@ def run(
     RunResult
         With the last converged state when the run stopped early.
     """
+    with single_threaded_blas():  # small dense kernels: BLAS threads only cost on 2 cores
+        return _run(model, path, opts, on_converged, progress)
+
+
+def _run(model, path, opts, on_converged, progress) -> RunResult:
     t_wall = time.perf_counter()
     u = np.zeros(model.n_dofs)
     t, dt = 0.0, opts.initial_increment
