@@ -128,7 +128,7 @@ def fold_size_before_pull_under(table: pd.DataFrame) -> float:
 
 def apply_track(table: pd.DataFrame, radius_m: float | None, *,
                 lam: float = DEFAULT_TRACK_LAMBDA, k_sigma: float = 4.0,
-                floor_m: float = 0.05e-6) -> pd.DataFrame:
+                floor_m: float = 0.05e-6, fold_weight: float = 1.0) -> pd.DataFrame:
     """Replace the per-frame centre and depth by their stack-level track.
 
     Parameters
@@ -142,6 +142,8 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
     k_sigma, floor_m : float
         ``off_track`` when a frame's own fit departs from the track by more than
         ``max(k_sigma · robust sd, floor_m)`` in x, z or depth.
+    fold_weight : float
+        Weight of frames with a detected fold in the track's data term.
 
     Returns
     -------
@@ -157,9 +159,11 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
     flags = out["flags"].astype(str)
     have = ~flags.str.contains("no_sphere", regex=False).to_numpy()
     off = np.zeros(len(out), bool)
+    w = np.where(out["fold_detected"].to_numpy(bool), fold_weight, 1.0) if (
+        "fold_detected" in out) else None
     for col, short in (("center_x_m", "dx"), ("center_z_m", "dz"), ("depth_m", "dd")):
         v = out[col].to_numpy(float)
-        tr = track_series(v, lam=lam, k_sigma=k_sigma, floor=floor_m, valid=have)
+        tr = track_series(v, lam=lam, k_sigma=k_sigma, floor=floor_m, valid=have, weights=w)
         out[col.replace("_m", "_frame_m")] = v
         out[f"track_{short}_m"] = tr.residual
         out[col] = np.where(have & np.isfinite(tr.value), tr.value, v)

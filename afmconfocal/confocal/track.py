@@ -60,8 +60,9 @@ class TrackedSeries:
     off_track: np.ndarray
 
 
-def _trend_l1(x: np.ndarray, ok: np.ndarray, lam: float) -> np.ndarray:
-    """Solve the L1-L1 trend filter on frames ``0..n-1`` (data where ``ok``)."""
+def _trend_l1(x: np.ndarray, ok: np.ndarray, lam: float, w: np.ndarray | None = None
+              ) -> np.ndarray:
+    """Solve the L1-L1 trend filter on frames ``0..n-1`` (data where ``ok``, weights ``w``)."""
     n = x.size
     idx = np.nonzero(ok)[0]
     m = idx.size
@@ -75,7 +76,8 @@ def _trend_l1(x: np.ndarray, ok: np.ndarray, lam: float) -> np.ndarray:
     nk = n - 2
     # variables: y (n, free) | r+ (m) | r- (m) | k+ (nk) | k- (nk)
     nv = n + 2 * m + 2 * nk
-    c = np.concatenate([np.zeros(n), np.ones(2 * m), np.full(2 * nk, lam)])
+    wd = np.ones(m) if w is None else np.asarray(w, float)[idx]
+    c = np.concatenate([np.zeros(n), wd, wd, np.full(2 * nk, lam)])
     rows_d = sparse.csr_matrix((np.ones(m), (np.arange(m), idx)), shape=(m, n))
     eye_m = sparse.identity(m, format="csr")
     a_data = sparse.hstack([rows_d, eye_m, -eye_m, sparse.csr_matrix((m, 2 * nk))])
@@ -93,7 +95,8 @@ def _trend_l1(x: np.ndarray, ok: np.ndarray, lam: float) -> np.ndarray:
 
 
 def track_series(values: np.ndarray, *, lam: float = DEFAULT_TRACK_LAMBDA, k_sigma: float = 4.0,
-                 floor: float = 0.0, valid: np.ndarray | None = None) -> TrackedSeries:
+                 floor: float = 0.0, valid: np.ndarray | None = None,
+                 weights: np.ndarray | None = None) -> TrackedSeries:
     """Robust piecewise-linear track of a per-frame series (see the module docstring).
 
     Parameters
@@ -108,6 +111,9 @@ def track_series(values: np.ndarray, *, lam: float = DEFAULT_TRACK_LAMBDA, k_sig
         Minimum departure for ``off_track`` (same unit as ``values``).
     valid : ndarray of bool, optional
         Frames allowed to inform the track (default: all finite values).
+    weights : ndarray, optional
+        Per-frame weights of the data term (default 1), e.g. lower for frames whose
+        fit is known to be less reliable.
 
     Returns
     -------
@@ -122,7 +128,7 @@ def track_series(values: np.ndarray, *, lam: float = DEFAULT_TRACK_LAMBDA, k_sig
     if ok.sum() < 3:
         y = np.full(n, float(np.median(x[ok])))
     else:
-        y = _trend_l1(x, ok, lam)
+        y = _trend_l1(x, ok, lam, weights)
     resid = np.where(np.isfinite(x), x - y, np.nan)
     r_ok = resid[ok]
     scale = float(1.4826 * np.median(np.abs(r_ok - np.median(r_ok)))) if r_ok.size else np.nan
