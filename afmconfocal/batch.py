@@ -73,8 +73,8 @@ class BatchSummary:
 def find_files(root: str | Path) -> list[Path]:
     """Force files and confocal stacks under ``root`` (recursive, sorted).
 
-    ``.txt`` files count only when they are JPK text exports; outputs of
-    afmconfocal (``*.truth.json``, ``OUT`` folders with ``curves.csv``) are skipped.
+    ``.txt`` files count only when they are JPK text exports; other files (truth
+    JSON, plots, tables) are not picked up.
     """
     from afmconfocal.io.registry import detect_format
 
@@ -83,7 +83,7 @@ def find_files(root: str | Path) -> list[Path]:
         return [root]
     out = []
     for p in sorted(root.rglob("*")):
-        if not p.is_file() or (p.parent / "curves.csv").exists() and p.suffix == ".png":
+        if not p.is_file():
             continue
         name = p.name.lower()
         if name.endswith(FORCE_SUFFIXES):
