@@ -16,7 +16,9 @@ Stacks (``--stack-frames N``): drag stacks from :func:`afmconfocal.synth.confoca
 drag_states` stretched to N frames (rest, then the sphere drifts at constant velocity, the
 trailing contact widens, a fold forms at the leading edge and passes under the probe), at
 d = 1.2, 2.2 and 3.4 µm, analysed with :func:`afmconfocal.confocal.pipeline.analyse_record`
-per frame (``track="none"``) and with the stack-level track (``track="smooth"``).
+per frame (``track="none"``), with the stack-level track of the sphere (``"smooth"``), and
+with the fold size tracked too (``apply_track(..., track_folds=True)``); ms/frame is the
+per-frame analysis.
 
 Speed: frames per second of ``analyse_frame`` on 512 × 256 frames (0.1 µm pixels),
 one process, OpenCV limited to one thread.
@@ -39,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from afmconfocal.confocal.frames import analyse_frame  # noqa: E402
-from afmconfocal.confocal.pipeline import analyse_record  # noqa: E402
+from afmconfocal.confocal.pipeline import analyse_record, apply_track  # noqa: E402
 from afmconfocal.io.stack import Stack  # noqa: E402
 from afmconfocal.synth.confocal_render import Scene, render_frame  # noqa: E402
 from afmconfocal.synth.confocal_stacks import (  # noqa: E402
@@ -87,31 +89,47 @@ STACK_DEPTHS_M = (1.2e-6, 2.2e-6, 3.4e-6)
 
 
 def evaluate_stacks(snr: float, mode: str, n_frames: int, seed: int = 5) -> dict:
-    """Centre and depth errors on drag stacks, per frame and tracked."""
+    """Centre, depth and fold errors on drag stacks: per frame, tracked, tracked + folds."""
     scene = replace(Scene(), snr=snr)
-    err: dict[str, list[np.ndarray]] = {"none": [], "smooth": []}
+    variants = {"none": None, "smooth": {}, "smooth+folds": {"track_folds": True}}
+    err: dict[str, list[np.ndarray]] = {k: [] for k in variants}
+    fold_err: dict[str, list[np.ndarray]] = {k: [] for k in variants}
+    rec: dict[str, list[tuple]] = {k: [] for k in variants}
     off = 0
     t_an = 0.0
     for k, d in enumerate(STACK_DEPTHS_M):
         frames, truth = make_stack(scene, drag_states(n_frames, depth_m=d), seed + k)
         st = Stack(frames, scene.dx_m, scene.dz_m, np.arange(n_frames) * 0.5)
         true = np.array([[t["center_x_m"], t["center_z_m"], t["depth_m"]] for t in truth])
-        for track in ("none", "smooth"):
-            t0 = time.perf_counter()
-            tab = analyse_record(st, radius=R, axial_scale=scene.axial_scale, mode=mode,
-                                 track=track, lead_sign=1).table
-            t_an += time.perf_counter() - t0
+        L = np.array([t["fold"]["length_m"] if t["fold"] else 0.0 for t in truth])
+        big = L >= 1e-6
+        t0 = time.perf_counter()
+        base = analyse_record(st, radius=R, axial_scale=scene.axial_scale, mode=mode,
+                              track="none", lead_sign=1).table
+        t_an += time.perf_counter() - t0
+        for name, kw in variants.items():
+            tab = base if kw is None else apply_track(base, R, **kw)
             meas = tab[["center_x_m", "center_z_m", "depth_m"]].to_numpy(float)
-            err[track].append(meas - true)
-            if track == "smooth":
+            err[name].append(meas - true)
+            det = tab["fold_detected"].to_numpy(bool)
+            fold_err[name].append(np.where(big & det, tab["fold_size_m"].to_numpy(float)
+                                           - L, np.nan))
+            rec[name].append((det[big].sum(), big.sum(), det[L == 0].sum(), (L == 0).sum()))
+            if name == "smooth":
                 off += int(tab["flags"].str.contains("off_track").sum())
     stats = lambda v: (np.nanmedian(np.abs(v)), np.nanpercentile(np.abs(v), 95),  # noqa: E731
                        np.nanmax(np.abs(v)))
     out = {"snr": snr, "mode": mode, "n": n_frames * len(STACK_DEPTHS_M), "off_track": off,
-           "ms": 1e3 * t_an / (2 * n_frames * len(STACK_DEPTHS_M))}
-    for track, e in err.items():
+           "ms": 1e3 * t_an / (n_frames * len(STACK_DEPTHS_M))}
+    for name, e in err.items():
         a = np.concatenate(e)
-        out[track] = {"cx": stats(a[:, 0]), "cz": stats(a[:, 1]), "d": stats(a[:, 2])}
+        fe = np.concatenate(fold_err[name])
+        r = np.array(rec[name]).sum(axis=0)
+        out[name] = {"cx": stats(a[:, 0]), "cz": stats(a[:, 1]), "d": stats(a[:, 2]),
+                     "dl": stats(fe), "dl_ok": float(np.mean(np.abs(fe[np.isfinite(fe)])
+                                                            <= 0.3e-6)),
+                     "recall": r[0] / max(r[1], 1), "fp": r[2] / max(r[3], 1),
+                     "n_big": int(r[1]), "n_none": int(r[3])}
     return out
 
 
@@ -152,17 +170,20 @@ def main() -> int:
     f3 = lambda s: " / ".join(um(v) for v in s)  # noqa: E731
     if args.stack_frames:
         print(f"\n| SNR | mode | track | centre x err (µm) med / p95 / max | centre z err | "
-              f"depth err | off_track frames | ms/frame |  ({len(STACK_DEPTHS_M)} stacks × "
-              f"{args.stack_frames} frames)")
-        print("|---|---|---|---|---|---|---|---|")
+              f"depth err | fold recall (≥1 µm) | false pos. | fold size err med / p95 / max | "
+              f"size within 0.3 µm | off_track frames | ms/frame |  ({len(STACK_DEPTHS_M)} "
+              f"stacks × {args.stack_frames} frames)")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for snr in args.snr:
             for mode in args.modes:
                 e = evaluate_stacks(snr, mode, args.stack_frames)
-                for track in ("none", "smooth"):
+                for track in ("none", "smooth", "smooth+folds"):
                     g = e[track]
                     extra = f"{e['off_track']} of {e['n']}" if track == "smooth" else ""
                     print(f"| {snr:g} | {mode} | {track} | {f3(g['cx'])} | {f3(g['cz'])} | "
-                          f"{f3(g['d'])} | {extra} | {e['ms']:.1f} |", flush=True)
+                          f"{f3(g['d'])} | {g['recall']:.0%} of {g['n_big']} | "
+                          f"{g['fp']:.0%} of {g['n_none']} | {f3(g['dl'])} | {g['dl_ok']:.0%} | "
+                          f"{extra} | {e['ms']:.1f} |", flush=True)
     if not args.skip_frames:
         print("\n| SNR | mode | centre x err (µm) med / p95 / max | centre z err | depth err | "
               "fold recall (≥1 µm) | false pos. | fold size err (µm) med / p95 / max | "

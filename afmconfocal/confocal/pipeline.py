@@ -126,9 +126,18 @@ def fold_size_before_pull_under(table: pd.DataFrame) -> float:
     return float(out["fold_size_m"].max()) if len(out) else float("nan")
 
 
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """``[start, stop)`` of each run of True."""
+    m = np.concatenate([[False], np.asarray(mask, bool), [False]])
+    d = np.diff(m.astype(np.int8))
+    return list(zip(np.nonzero(d == 1)[0].tolist(), np.nonzero(d == -1)[0].tolist(),
+                    strict=True))
+
+
 def apply_track(table: pd.DataFrame, radius_m: float | None, *,
                 lam: float = DEFAULT_TRACK_LAMBDA, k_sigma: float = 4.0,
-                floor_m: float = 0.05e-6, fold_weight: float = 1.0) -> pd.DataFrame:
+                floor_m: float = 0.05e-6, fold_weight: float = 1.0, track_folds: bool = False,
+                min_fold_run: int = 5) -> pd.DataFrame:
     """Replace the per-frame centre and depth by their stack-level track.
 
     Parameters
@@ -144,6 +153,15 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
         ``max(k_sigma · robust sd, floor_m)`` in x, z or depth.
     fold_weight : float
         Weight of frames with a detected fold in the track's data term.
+    track_folds : bool, default False
+        Also track the fold size through each run of consecutive frames with a fold
+        (at least ``min_fold_run`` frames): a fold grows, then keeps its size while
+        it travels under the probe, so its size is piecewise linear in time; the
+        frame's own size stays in ``fold_size_frame_m``. Off by default: on 150-frame
+        drag stacks it helps (SNR 8, precise: 79 → 86 % of sizes within 0.3 µm), on a
+        60-frame stack with an 11-frame growth phase it made the sizes worse
+        (docs/benchmarks.md).
+    min_fold_run : int, default 5
 
     Returns
     -------
@@ -168,6 +186,15 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
         out[f"track_{short}_m"] = tr.residual
         out[col] = np.where(have & np.isfinite(tr.value), tr.value, v)
         off |= tr.off_track & have
+    if track_folds and "fold_size_m" in out:
+        det = out["fold_detected"].to_numpy(bool)
+        size = out["fold_size_m"].to_numpy(float)
+        out["fold_size_frame_m"] = size
+        tracked = size.copy()
+        for i0, i1 in _runs(det):
+            if i1 - i0 >= min_fold_run:
+                tracked[i0:i1] = track_series(size[i0:i1], lam=lam).value
+        out["fold_size_m"] = np.where(det, tracked, 0.0)
     R = radius_m if radius_m is not None else out["radius_m"].to_numpy(float)
     out["d_over_R"] = out["depth_m"].to_numpy(float) / R
     out["flags"] = ["|".join([f for f in (s, "off_track" if o else "") if f])

@@ -143,3 +143,17 @@ def test_cli_track_flag_and_sample_stack(tmp_path) -> None:
     assert np.percentile(np.abs(err["center_x_m"]), 90) < 0.03e-6
     assert np.abs(err["center_x_m"]).max() < 0.07e-6
     assert {"center_x_frame_m", "depth_frame_m", "track_dx_m"} <= set(df.columns)
+
+
+def test_fold_size_tracking_is_opt_in_and_keeps_frame_sizes(drag_stack) -> None:
+    st, _ = drag_stack
+    base = analyse_record(st, radius=R, axial_scale=1.642, mode="fast", track="none").table
+    plain = apply_track(base, R)
+    assert "fold_size_frame_m" not in plain
+    np.testing.assert_allclose(plain["fold_size_m"], base["fold_size_m"])
+    fl = apply_track(base, R, track_folds=True)
+    np.testing.assert_allclose(fl["fold_size_frame_m"], base["fold_size_m"])
+    det = base["fold_detected"].to_numpy(bool)
+    assert det.sum() >= 20
+    assert (fl["fold_size_m"].to_numpy()[~det] == 0).all()
+    assert (fl["fold_size_m"].to_numpy()[det] > 0.5e-6).all()
