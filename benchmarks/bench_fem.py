@@ -11,7 +11,8 @@ for several surface element sizes (DOF counts). Part 2 indents the paper's geome
 (200 x 50 um, R = 8.5 um, mu = 1.89 kPa, kappa = 5000 mu) to 0.4R with fem's adaptive
 increments (the "whole indentation" time), then with a uniform schedule (default 20
 increments) in fem and in FElupe on the same mesh, material, penalty and relative residual
-tolerance, and reports the time per converged increment of both.
+tolerance, and reports the time per converged increment of both (best of ``--repeat``
+alternating runs; FElupe with its default BLAS threading, fem single-threaded as it runs).
 """
 
 from __future__ import annotations

@@ -7,6 +7,7 @@ so that its absolute ``eps = 1e-3`` in the relative residual check is negligible
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -41,7 +42,8 @@ class FelupeRun:
     wall_time: float
 
 
-def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8) -> FelupeRun:
+def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8,
+                       single_thread: bool = False) -> FelupeRun:
     """Indent FElupe's model of ``built`` (same mesh, material, penalty) to ``depths``.
 
     Parameters
@@ -53,6 +55,8 @@ def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8) -> FelupeRu
         Probe depths in m (one increment each, from an initial touch at depth 0).
     tol : float
         FElupe's relative residual tolerance.
+    single_thread : bool
+        Run FElupe with single-threaded BLAS (as fem runs); default: FElupe as shipped.
 
     Returns
     -------
@@ -96,7 +100,7 @@ def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8) -> FelupeRu
     forces, iterations = [], []
     t0 = time.perf_counter()
     try:
-        with single_threaded_blas():  # the same BLAS setting as fem's runs
+        with single_threaded_blas() if single_thread else contextlib.nullcontext():
             for res in step.generate(x0=field, tol=tol, verbose=0):
                 iterations.append(int(res.iterations))
                 forces.append(-res.fun.reshape(-1, 2)[cp, 1] * _F / _L)
