@@ -6,10 +6,12 @@ Every node is a slave against every segment that does not contain it (two passes
 the signed gap ``g = a x (x_s - x_1) / |a|`` and projection ``xi in [0, 1]``; the energy is
 ``k/2 <-g>^2`` with ``k = eps_s A_s`` (``A_s`` the slave's reference tributary length).
 
-Spurious contact at convex corners (``fem.md`` section 9, pitfall 3) is excluded: a pair
-may become active only if the slave was outside the segment (``g > -0.1 h``) in the last
-converged state, or the pair was active then; and the slave's normal must face the
-segment (``n_s . n_seg < -0.5``), which excludes the kinks at the adhesive contact edge.
+Spurious contact at convex corners (``fem.md`` section 9, pitfall 3) is excluded: the
+slave must face the segment (one of the slave's two segments has a normal opposing the
+master's, ``n . n_m < -0.25``; at a convex corner or the kink of the adhesive contact edge
+the normals are nearly parallel), the penetration must
+be below one element, and the slave must have been outside the segment
+(``g > -0.1 h``) in the last converged state, or in contact then.
 Each slave keeps its least-penetrated active segment.
 
 The tangent ``k grad g grad g^T`` of a pair couples distant surface DOFs, which would
@@ -95,6 +97,12 @@ class SelfContact:
         return self.X + u[self.dofs]
 
     @staticmethod
+    def segment_normals(x: np.ndarray) -> np.ndarray:
+        """Unit outward normals of the surface segments, (n - 1, 2)."""
+        t = np.diff(x, axis=0)
+        return np.stack([-t[:, 1], t[:, 0]], 1) / np.hypot(*t.T)[:, None]
+
+    @staticmethod
     def node_normals(x: np.ndarray) -> np.ndarray:
         """Unit outward normals of the surface nodes (mean of the adjacent segments')."""
         t = np.diff(x, axis=0)
@@ -125,11 +133,14 @@ class SelfContact:
         g, xi, dg = gap_gradient(x[s], x[m], x[m + 1])
         gc, xic, _ = gap_gradient(self._x_conv[s], self._x_conv[m], self._x_conv[m + 1])
         key = s * self.n + m
+        # came from outside, or was in contact already
         allowed = (gc > -0.1 * self.h) | np.isin(key, self._active_keys)
-        nrm = self.node_normals(x)
-        a = x[m + 1] - x[m]
-        facing = (nrm[s, 0] * -a[:, 1] + nrm[s, 1] * a[:, 0]) < -0.5 * np.hypot(*a.T)
-        act = (g < 0) & (xi >= 0) & (xi <= 1) & allowed & facing & (g > -2 * self.h)
+        ns = self.segment_normals(x)
+        # facing if either segment next to the slave opposes the master segment
+        left, right = ns[np.maximum(s - 1, 0)], ns[np.minimum(s, self.n - 2)]
+        dot = np.minimum((left * ns[m]).sum(1), (right * ns[m]).sum(1))
+        facing = dot < -0.25
+        act = (g < 0) & (xi >= 0) & (xi <= 1) & allowed & facing & (g > -self.h)
         s, m, g, xi, dg = s[act], m[act], g[act], xi[act], dg[act]
         if len(s):  # one segment per slave: the least penetrated
             order = np.lexsort((-g, s))
