@@ -140,7 +140,8 @@ def _effects(spec: dict, prony: Path | None, **over) -> Effects:
     return Effects(prony=str(prony) if visco else None,
                    sigma_max=None if sigma is None else float(sigma), delta_f=delta_f,
                    self_contact=s.get("self_contact", "auto"),
-                   reversible=bool(s.get("reversible", False)))
+                   reversible=bool(s.get("reversible", False)),
+                   damping=None if s.get("damping") is None else float(s["damping"]))
 
 
 def expand_sweep(sweep: dict, *, prony: Path | None, level: str) -> list[dict]:
@@ -205,6 +206,9 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
     if sim and table is not None and sim.get("from", "lateral") == "lateral":
         lat = table[(table.kind == "lateral") & table.error.isna()].dropna(
             subset=["d_over_R", "v_m_per_s"])
+        # distinct (d/R, v) first: the scenes the experiments call for, without repeats
+        key = lat.d_over_R.round(2).astype(str) + "@" + lat.v_m_per_s.map("{:.3g}".format)
+        lat = lat.assign(_key=key).drop_duplicates("_key")
         lat = lat.head(int(sim.get("max_scenes", len(lat))))
         eff = _effects(sim, prony_json)
         for _, row in lat.iterrows():
