@@ -197,7 +197,11 @@ def _sim_table(data: ReportData) -> pd.DataFrame | None:
                      "v_m_per_s": s.meta.get("v_m_per_s"),
                      "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
                      "W_ad_J_m2": s.meta.get("W_ad_J_m2"), "F_peak_N": sm.get("F_peak_N"),
-                     "x_peak_m": sm.get("x_peak_m"), "fold_detected": sm.get("fold_detected"),
+                     "x_peak_m": sm.get("x_peak_m"),
+                     # a maximum at the end of the slide is a lower bound, not a peak
+                     "peak_reached": (sm.get("x_peak_m") is not None and len(s.x_m) > 0
+                                      and sm["x_peak_m"] < 0.95 * float(np.max(s.x_m))),
+                     "fold_detected": sm.get("fold_detected"),
                      "fold_size_max_m": sm.get("fold_size_max_m"), "dofs": sm.get("dofs"),
                      "wall_time_s": sm.get("wall_time_s")})
     return pd.DataFrame(rows)
