@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from afmconfocal.atomic import atomic_path
+from afmconfocal.io.errors import LoaderError
 
 __all__ = ["plot_lateral", "plot_calibration", "plot_adhesion_curve", "save_figure"]
 
@@ -84,7 +85,7 @@ def plot_adhesion_curve(curve, path: str | Path, *, title: str = "",
             continue
         try:
             f = seg.channels["vDeflection"]
-        except Exception:  # noqa: BLE001 - uncalibrated: plot nothing for it
+        except LoaderError:  # uncalibrated or damaged: plot nothing for it
             continue
         h = seg.channels["height"]
         ax.plot(h * 1e6, f * 1e9, lw=0.8, label=seg.kind)

@@ -17,6 +17,8 @@ from typing import Protocol
 
 import numpy as np
 
+from afmconfocal.io.errors import LoaderError
+
 __all__ = [
     "SegmentSettings",
     "CurveMetadata",
@@ -282,7 +284,7 @@ class Segment:
         if names:
             try:
                 m = len(self.channel(names[0]))
-            except Exception:  # noqa: BLE001 - fall back to the header count
+            except LoaderError:  # damaged or truncated data: fall back to the header count
                 m = n
         return (np.arange(m) + 0.5) * (d / n)
 
