@@ -56,6 +56,23 @@ class QuadGeometry:
     volume: np.ndarray
     dofs: np.ndarray
 
+    def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
+        """Flattened F at all Gauss points, shape (n_cells, 4, 4), from nodal ``u`` (m)."""
+        F = np.matmul(self.G, u[self.dofs][:, None, :, None])[..., 0]
+        F[..., 0] += 1.0
+        F[..., 3] += 1.0
+        return F
+
+    def element_forces(self, P: np.ndarray) -> np.ndarray:
+        """Element force vectors ∫ Gᵀ P dV, shape (n_cells, 8), from the flattened first
+        Piola-Kirchhoff stress ``P`` (n_cells, 4, 4) at the Gauss points."""
+        GT = np.swapaxes(self.G, -1, -2)
+        return np.einsum("egia,ega->ei", GT, P * self.dV[..., None])
+
+    def assemble(self, fe: np.ndarray, n_dofs: int) -> np.ndarray:
+        """Global vector from element vectors ``fe`` (n_cells, 8)."""
+        return np.bincount(self.dofs.ravel(), fe.ravel(), minlength=n_dofs)
+
 
 def quad_geometry(points: np.ndarray, cells: np.ndarray) -> QuadGeometry:
     """Precompute Gauss-point gradients, weights and the F operator for Q1 cells.

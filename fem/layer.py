@@ -67,14 +67,10 @@ class StiffLayer:
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         geo = self.geometry
-        F = np.matmul(geo.G, u[geo.dofs][:, None, :, None])[..., 0]
-        F[..., 0] += 1.0
-        F[..., 3] += 1.0
+        F = geo.deformation_gradient(u)
         psi, P, A = neo_hooke_isochoric(F, self.mu, tangent=matrix)
         dV = geo.dV
-        GT = np.swapaxes(geo.G, -1, -2)
-        fe = np.einsum("egia,ega->ei", GT, P * dV[..., None])
-        vector = np.bincount(geo.dofs.ravel(), fe.ravel(), minlength=self.n_dofs)
+        vector = geo.assemble(geo.element_forces(P), self.n_dofs)
         energy = float((psi * dV).sum())
         if not matrix:
             return Evaluation(energy, vector)

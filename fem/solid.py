@@ -85,11 +85,7 @@ class NearlyIncompressibleSolid:
 
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
         """Flattened F at all Gauss points, shape (n_cells, 4, 4)."""
-        ue = u[self.geometry.dofs]
-        F = np.matmul(self.geometry.G, ue[:, None, :, None])[..., 0]
-        F[..., 0] += 1.0
-        F[..., 3] += 1.0
-        return F
+        return self.geometry.deformation_gradient(u)
 
     def admissible(self, u: np.ndarray) -> bool:
         """Always True: the det F > 0 guard is inside :meth:`evaluate` (raises
@@ -112,11 +108,10 @@ class NearlyIncompressibleSolid:
         Jbar = (J * dV).sum(axis=1) / geo.volume
         U, p, dp = volumetric(Jbar, self.kappa)
         cof = cofactor(F)
-        GT = np.swapaxes(geo.G, -1, -2)  # (e, g, 8, 4)
-        b = np.einsum("egia,ega->ei", GT, cof * dV[..., None])  # dv/du
-        fe = np.einsum("egia,ega->ei", GT, P * dV[..., None]) + p[:, None] * b
+        b = geo.element_forces(cof)  # dv/du
+        fe = geo.element_forces(P) + p[:, None] * b
         energy = float((psi * dV).sum() + (U * geo.volume).sum())
-        vector = np.bincount(geo.dofs.ravel(), fe.ravel(), minlength=self.n_dofs)
+        vector = geo.assemble(fe, self.n_dofs)
         if not matrix:
             return Evaluation(energy, vector)
         ue = u[geo.dofs]

@@ -118,9 +118,7 @@ class PronyOverstress:
         psi = 0.5 * (Sh * C).sum(-1) + mu_g * psi1
         P = FS + mu_g * P1
         dV = geo.dV
-        GT = np.swapaxes(geo.G, -1, -2)
-        fe = np.einsum("egia,ega->ei", GT, P * dV[..., None])
-        vector = np.bincount(geo.dofs.ravel(), fe.ravel(), minlength=self.n_dofs)
+        vector = geo.assemble(geo.element_forces(P), self.n_dofs)
         energy = float((psi * dV).sum())
         if not matrix:
             return Evaluation(energy, vector)
