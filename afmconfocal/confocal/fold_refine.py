@@ -24,17 +24,24 @@ __all__ = ["refine_line"]
 
 
 def _segment(rr: np.ndarray, cc: np.ndarray, r0: float, c0: float, ur: float, uc: float,
-             length: float, half_w: float) -> np.ndarray:
+             length: float, half_w: float, taper: float = 0.0) -> np.ndarray:
     pr, pc = rr - r0, cc - c0
-    s = np.clip(pr * ur + pc * uc, 0, length)
+    s_raw = pr * ur + pc * uc
+    s = np.clip(s_raw, 0, length)
     dist = np.hypot(pr - s * ur, pc - s * uc)
-    # anti-aliased edge (one subpixel wide) keeps the model smooth in its parameters
+    if taper > 0:
+        # cusp: the slit closes as (distance from the tip)^(3/2) and ends at the tip
+        hw = half_w * np.clip((length - s) / taper, 0.0, 1.0) ** 1.5
+        along = np.clip(length - s_raw + 0.5, 0.0, 1.0)
+        # anti-aliased edges (one subpixel wide) keep the model smooth in its parameters
+        return np.clip(hw - dist + 0.5, 0.0, 1.0) * along
     return np.clip(half_w - dist + 0.5, 0.0, 1.0)
 
 
 def refine_line(iso: np.ndarray, surf: np.ndarray, mouth_col: float, ur: float, uc: float,
                 length_px: float, *, sigma_z_px: float, sigma_x_px: float,
-                width_px: float = 2.0, supersample: int = 2, mouth_surf: np.ndarray | None = None
+                width_px: float = 2.0, supersample: int = 2, mouth_surf: np.ndarray | None = None,
+                tip_taper_px: float = 0.0
                 ) -> tuple[float, float, float, float, float, float] | None:
     """Fit the line model; returns ``(mouth_row, mouth_col, ur, uc, length_px, cost)`` or None.
 
@@ -54,8 +61,13 @@ def refine_line(iso: np.ndarray, surf: np.ndarray, mouth_col: float, ur: float, 
     supersample : int, default 2
         Rendering subsampling per pixel.
     mouth_surf : ndarray, optional
-        Surface the mouth is placed on (default ``surf``); e.g. the upper envelope
-        when a thin flap between the fold and the probe hides the free surface.
+        Surface the mouth is placed on (default ``surf``); e.g. the undisturbed
+        surface (the sphere inside the contact, the free surface extrapolated from
+        beyond the mouth outside it).
+    tip_taper_px : float, default 0
+        Length over which the model line closes to zero width at its tip
+        (``(u / taper)^{3/2}`` at a distance u from the tip: the cusp of a
+        self-contact slit), px; 0: a constant-width band with a round end.
     """
     ms = surf if mouth_surf is None else mouth_surf
     n_r, n_c = iso.shape
@@ -87,7 +99,8 @@ def refine_line(iso: np.ndarray, surf: np.ndarray, mouth_col: float, ur: float, 
         dm, th, length, c = p
         mc = mouth_col + dm
         mr = float(np.interp(mc, np.arange(n_c), ms))
-        seg = _segment(RR, CC, mr, mc, np.cos(th), np.sin(th), length, width_px / 2)
+        seg = _segment(RR, CC, mr, mc, np.cos(th), np.sin(th), length, width_px / 2,
+                       tip_taper_px)
         seg = gaussian_filter(seg, (sigma_z_px * k, sigma_x_px * k), mode="constant")
         seg = seg.reshape(r_hi - r_lo, k, c_hi - c_lo, k).mean(axis=(1, 3))
         return bg * (1 - c * seg)

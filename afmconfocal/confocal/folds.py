@@ -80,17 +80,25 @@ def dark_line_response(image: np.ndarray, sigma_px: float) -> np.ndarray:
     return np.maximum(lam, 0) * (2.0 * sigma_px * sigma_px)
 
 
-def _line_direction(rr: np.ndarray, cc: np.ndarray, w: np.ndarray, trim_px: float = 3.0
+def _line_direction(rr: np.ndarray, cc: np.ndarray, w: np.ndarray, trim_px: float = 3.0,
+                    trim_top_px: float | None = None, trim_bottom_px: float | None = None
                     ) -> tuple[float, float]:
     """Unit direction (into the PDMS) of a blurred line from its per-row centroids.
 
     The axial PSF elongates the blob along z, so its principal axis is biased
     towards the vertical; the weighted centroid of each row (or column, for
     flat lines) is not shifted by a blur symmetric in z, so a straight-line fit
-    through the centroids gives an unbiased slope.
+    through the centroids gives an unbiased slope, away from the ends: near the
+    mouth the response leans towards the dark sphere and air, and below the tip
+    the axial blur continues the line straight down. ``trim_top_px`` and
+    ``trim_bottom_px`` (default ``trim_px``) rows are left out at the two ends of a
+    steep line when at least three rows remain.
     """
-    def fit(a: np.ndarray, b: np.ndarray) -> float:
-        trim = np.abs(a - 0.5 * (a.min() + a.max())) <= 0.5 * (a.max() - a.min()) - trim_px
+    top = trim_px if trim_top_px is None else trim_top_px
+    bottom = trim_px if trim_bottom_px is None else trim_bottom_px
+
+    def fit(a: np.ndarray, b: np.ndarray, t0: float, t1: float) -> float:
+        trim = (a >= a.min() + t0) & (a <= a.max() - t1)
         if np.unique(a[trim]).size >= 3:   # the blurred ends pull the slope to the axis
             a, b, ww = a[trim], b[trim], w[trim]
         else:
@@ -102,11 +110,11 @@ def _line_direction(rr: np.ndarray, cc: np.ndarray, w: np.ndarray, trim_px: floa
             return 0.0
         return float(np.polyfit(keys.astype(float), cb, 1, w=np.sqrt(sw))[0])
 
-    beta = fit(rr, cc)                                    # d col / d row
+    beta = fit(rr, cc, top, bottom)                       # d col / d row
     if abs(beta) <= 1:
         v = np.array([1.0, beta])
     else:
-        v = np.array([fit(cc, rr), 1.0])                  # d row / d col
+        v = np.array([fit(cc, rr, trim_px, trim_px), 1.0])  # d row / d col
     v /= np.hypot(*v)
     if v[0] < 0:
         v = -v
@@ -123,6 +131,53 @@ def _tip_along(resp: np.ndarray, r0: float, c0: float, ur: float, uc: float, ste
     return s, prof.reshape(rr.shape).mean(axis=1)
 
 
+def _undisturbed_surface(surf_iso: np.ndarray, surf_med: np.ndarray, mouth_col: float, c0: int,
+                         r0: int, row_scale: float, dx_m: float, dz_act_m: float,
+                         circle_m: tuple[float, float, float], contact_half_m: float,
+                         window_m: tuple[float, float]) -> np.ndarray:
+    """The surface a fold's mouth lies on, in iso rows per column of the fold ROI.
+
+    Inside the contact (``|x − xc| ≤ contact_half_m``) the PDMS surface is the
+    sphere: the circle. Outside, between the contact and ``window_m[0]`` beyond
+    the mouth estimate ``mouth_col``, a straight line fitted to the column surface
+    ``surf_iso`` over ``window_m`` beyond the mouth (on the side away from the
+    sphere); elsewhere ``surf_med``. The dark line, the notch and the flap between
+    fold and probe pull the column surface down at the mouth itself.
+    """
+    xc, zc, R = circle_m
+    n = surf_med.size
+    x = (c0 + np.arange(n)) * dx_m
+    out = surf_med.astype(float).copy()
+    inside = np.abs(x - xc) <= contact_half_m
+    zcirc = zc + np.sqrt(np.clip(R * R - (x - xc) ** 2, 0.0, None))
+    out[inside] = (zcirc[inside] / dz_act_m - r0 + 0.5) / row_scale - 0.5
+    mx = (c0 + mouth_col) * dx_m
+    side = 1.0 if mx >= xc else -1.0
+    rel = (x - mx) * side
+    use = (rel >= window_m[0]) & (rel <= window_m[1]) & np.isfinite(surf_iso)
+    if use.sum() >= 4:
+        slope, icpt = np.polyfit(x[use], surf_iso[use], 1)
+        fill = ~inside & (rel < window_m[0]) & ((x - xc) * side > 0)
+        out[fill] = icpt + slope * x[fill]
+    return out
+
+
+def _walk_to_surface(mean: np.ndarray, ur: float, uc: float, surface: np.ndarray
+                     ) -> tuple[float, float] | None:
+    """Deepest point of the line's axis through ``mean`` that lies above ``surface``."""
+    t = np.arange(-40.0, 40.0, 0.25)
+    pr, pc = mean[0] + t * ur, mean[1] + t * uc
+    inside = (pc >= 0) & (pc <= len(surface) - 1)
+    if not inside.any():
+        return None
+    s_at = np.interp(pc, np.arange(len(surface)), surface)
+    above = inside & (pr <= s_at)
+    if not above.any():
+        return None
+    t_m = t[np.nonzero(above)[0].max()]
+    return float(mean[0] + t_m * ur), float(mean[1] + t_m * uc)
+
+
 def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_m: float,
                 xc_m: float, *, half_width_m: float = 12e-6, max_depth_m: float = 8e-6,
                 line_sigma_m: float = 0.3e-6, low_sigma: float = 3.0, high_sigma: float = 5.0,
@@ -130,7 +185,11 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 attach_m: float = 2.5e-6, mouth_median_m: float = 2e-6,
                 min_score: float = 3.5, refine: bool = False, blur_sigma_z_m: float = 0.6e-6,
                 blur_sigma_x_m: float = 0.24e-6,
-                contact_x_m: tuple[float, float] = (np.inf, -np.inf)) -> FoldResult:
+                contact_x_m: tuple[float, float] = (np.inf, -np.inf),
+                circle_m: tuple[float, float, float] | None = None,
+                contact_half_m: float = 0.0, refine_all: bool = False,
+                tip_taper_m: float = 0.0, free_window_m: tuple[float, float] = (0.6e-6, 2.1e-6)
+                ) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
     Parameters
@@ -172,6 +231,19 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         A line must come this close to the surface. Near the mouth, next to the dark
         sphere and air, the line merges with the dark region the closing cannot fill,
         so only its deeper part is seen; the mouth is found by extending its axis.
+    circle_m : (float, float, float), optional
+        Fitted sphere ``(xc, zc, R)`` in frame coordinates (z downward), m. With it
+        the mouth is placed where the line's axis meets the *undisturbed* surface:
+        the sphere inside the contact (``|x − xc| ≤ contact_half_m``: there the
+        PDMS surface is the sphere), else the free surface extrapolated by a
+        straight line from the columns ``free_window_m`` beyond the mouth on the side
+        away from the probe (the dark line, the notch and the flap between fold and
+        probe pull the column surface down at the mouth itself, which put the mouth
+        0.3-0.7 µm down the line). Without it: the opened column surface.
+    contact_half_m : float
+        Contact half-width for ``circle_m``, m.
+    free_window_m : (float, float)
+        Distances beyond the mouth of the free-surface columns, m.
 
     Returns
     -------
@@ -227,17 +299,18 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         if ur < 0.2:                                     # lying along the surface: not a fold
             continue
         # mouth: walk back along the axis until it meets the (median) surface
-        t = np.arange(-40.0, 40.0, 0.25)
-        pr, pc = mean[0] + t * ur, mean[1] + t * uc
-        inside = (pc >= 0) & (pc <= len(surf_med) - 1)
-        if not inside.any():
+        m0 = _walk_to_surface(mean, ur, uc, surf_med)
+        if m0 is None:
             continue
-        s_at = np.interp(pc, np.arange(len(surf_med)), surf_med)
-        above = inside & (pr <= s_at)
-        if not above.any():
-            continue
-        t_m = t[np.nonzero(above)[0].max()]
-        mr, mc = mean[0] + t_m * ur, mean[1] + t_m * uc
+        mr, mc = m0
+        mouth_surf = surf_med
+        if circle_m is not None:
+            mouth_surf = _undisturbed_surface(surf_iso, surf_med, mc, c0, r0, row_scale, dx_m,
+                                              dz_act_m, circle_m, contact_half_m,
+                                              free_window_m)
+            m1 = _walk_to_surface(mean, ur, uc, mouth_surf)
+            if m1 is not None:
+                mr, mc = m1
         s, prof = _tip_along(resp, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
         span = (pts - [mr, mc]) @ np.array([ur, uc])
         core = (s >= max(span.min(), 0.0)) & (s <= span.max())
@@ -256,9 +329,11 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
             s_tip = s[-1]
         score = (plateau - med) / sd
         mouth_x = (c0 + mc) * dx_m
-        if refine and score >= min_score and contact_x_m[0] < mouth_x < contact_x_m[1]:
+        if refine and score >= min_score and (refine_all
+                                              or contact_x_m[0] < mouth_x < contact_x_m[1]):
             out = refine_line(iso, surf_med, mc, ur, uc, s_tip,
-                              sigma_z_px=blur_sigma_z_m / dx_m, sigma_x_px=blur_sigma_x_m / dx_m)
+                              sigma_z_px=blur_sigma_z_m / dx_m, sigma_x_px=blur_sigma_x_m / dx_m,
+                              mouth_surf=mouth_surf, tip_taper_px=tip_taper_m / dx_m)
             if out is not None:
                 mr, mc, ur, uc, s_tip, _ = out
         length = float(s_tip * dx_m)

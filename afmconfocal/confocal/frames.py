@@ -8,9 +8,10 @@ surface, m (negative below it).
 Modes: ``"fast"`` (column-wise sub-pixel surface, 150 RANSAC trials, the fold
 detector's geometric estimate) and ``"precise"`` (the marching-squares contour,
 which follows overhangs and folds back on itself, for the sphere fit and in the
-result; 600 trials; a blurred-segment model fit for folds under the probe). The
-far field and the fold search use the column surface in both (accuracy and timing
-in ``docs/benchmarks.md``).
+result; 600 trials). The far field and the fold search use the column surface in
+both; the fold's mouth is placed on the undisturbed surface (the fitted sphere
+inside the contact, the free surface extrapolated from beyond the mouth outside).
+Accuracy and timing in ``docs/benchmarks.md``.
 """
 
 from __future__ import annotations
@@ -123,7 +124,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                   axial_scale: float, radius_m: float | None, mode: str = "fast",
                   lead_sign: int = 1, saturation: float | None = None,
                   min_depth_m: float = 0.1e-6, rng: np.random.Generator | None = None,
-                  rim_thickness_m: float = 0.0, psf_sigma_x_m: float = 0.13e-6) -> FrameResult:
+                  rim_thickness_m: float = 0.0, psf_sigma_x_m: float = 0.13e-6,
+                  fold_refine: bool = False) -> FrameResult:
     """Analyse one x-z frame.
 
     Parameters
@@ -152,7 +154,12 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
         then meets the rim's inner side, so the arc is fitted with ``R − t``.
     psf_sigma_x_m : float, default 0.13 µm
         Lateral PSF (Gaussian σ), m; with the axial blur measured on the surface edge
-        it sets the line model of the ``precise`` fold fit.
+        it sets the line model of the optional fold model fit (``fold_refine``).
+    fold_refine : bool, default False
+        Fit a blurred, tapered segment model to folds under the probe
+        (:mod:`afmconfocal.confocal.fold_refine`). Off in both modes: since the mouth
+        is placed on the undisturbed surface (:func:`.folds.detect_fold`) the fit
+        sized fewer folds within 0.3 µm than the detector (docs/benchmarks.md).
 
     Returns
     -------
@@ -259,14 +266,15 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     fold = FoldResult()
     a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
     if "no_sphere" not in flags:
-        kw = {}
         a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
-        if mode == "precise":
-            kw = {"refine": True, "blur_sigma_z_m": _edge_sigma(norm, rows, far) * dz_act,
-                  "blur_sigma_x_m": float(np.hypot(psf_sigma_x_m, dx_m)),
-                  # under the probe: within the Hertz contact radius sqrt(R d) (the
-                  # measured contact edges stop at a fold's mouth)
-                  "contact_x_m": (fit.xc - a_hz + 0.6e-6, fit.xc + a_hz - 0.6e-6)}
+        kw: dict = {"circle_m": (fit.xc, fit.zc, fit.radius), "contact_half_m": a_hz}
+        if fold_refine:
+            kw |= {"refine": True, "blur_sigma_z_m": _edge_sigma(norm, rows, far) * dz_act,
+                   "blur_sigma_x_m": float(np.hypot(psf_sigma_x_m, dx_m)),
+                   "tip_taper_m": 0.25e-6,
+                   # under the probe: within the Hertz contact radius sqrt(R d) (the
+                   # measured contact edges stop at a fold's mouth)
+                   "contact_x_m": (fit.xc - a_hz + 0.6e-6, fit.xc + a_hz - 0.6e-6)}
         fold = detect_fold(norm, rows, dx_m, dz_act, fit.xc, **kw)
     side = ""
     under = False

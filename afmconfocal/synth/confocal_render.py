@@ -12,8 +12,13 @@ The free surface far from the probe is at ``z = surface_z_m``.
   and climbing the sphere; the tail keeps the 1/r far field).
 * Fold: a dark self-contact line of width ``fold_width_m`` and contrast
   ``fold_contrast`` from the mouth (on the surface) along ``fold_angle_deg`` from
-  the vertical toward −x, of length ``fold_length_m``; a small V notch at the mouth
-  when the mouth is on the free surface.
+  the vertical toward −x, of length ``fold_length_m`` (the centre line from mouth
+  to tip, the issue's fold size); a small V notch at the mouth when the mouth is on
+  the free surface. A self-contact slit closes to zero width at its tip (a cusp,
+  width ∝ u^{3/2} at a distance u from the tip; Karpitschka et al., arXiv
+  1705.01630), so over the last ``fold_tip_taper_m`` the line's width falls as
+  ``(u / taper)^{3/2}`` and ends at the tip (``fold_tip_taper_m = 0``: the earlier
+  band with a round end half a width beyond the tip).
 * Sphere dark, optionally with a thin bright reflective rim.
 * Depth attenuation, bleaching ``exp(−t/τ)``, anisotropic Gaussian PSF in nominal
   coordinates on a 4× supersampled grid, pixel integration, Poisson photon noise,
@@ -56,6 +61,7 @@ class Scene:
     rim_brightness: float = 1.2
     fold_width_m: float = 0.5e-6
     fold_contrast: float = 0.9
+    fold_tip_taper_m: float = 0.25e-6
     supersample: int = 4
 
 
@@ -158,9 +164,17 @@ def render_frame(scene: Scene, st: FrameState, rng: np.random.Generator, frame: 
     g = _geometry(scene, st) if st.sphere else None
     if fold is not None:
         px, pz = xs[None, :] - fold["mouth_x_m"], Z - fold["mouth_z_m"]
-        s = np.clip(px * fold["ux"] + pz * fold["uz"], 0, fold["length_m"])
+        s_raw = px * fold["ux"] + pz * fold["uz"]
+        s = np.clip(s_raw, 0, fold["length_m"])
         dist = np.hypot(px - s * fold["ux"], pz - s * fold["uz"])
-        img[dist <= scene.fold_width_m / 2] *= 1 - scene.fold_contrast
+        half = np.full_like(s, scene.fold_width_m / 2)
+        if scene.fold_tip_taper_m > 0:   # cusp: the width closes to zero at the tip
+            u = (fold["length_m"] - s) / scene.fold_tip_taper_m
+            half *= np.clip(u, 0, 1) ** 1.5
+            band = (dist <= half) & (s_raw <= fold["length_m"])
+        else:
+            band = dist <= half
+        img[band] *= 1 - scene.fold_contrast
     if g is not None:
         rr = np.hypot(xs[None, :] - st.center_x_m, Z - g["zc"])
         img[rr < g["R"]] = 0.0
