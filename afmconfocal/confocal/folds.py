@@ -10,16 +10,21 @@ depletion). Per frame, in a region of interest around the sphere:
 3. keep PDMS pixels (below the surface, at most ``max_depth_m`` deep);
    hysteresis between ``low_sigma`` and ``high_sigma`` times the robust
    spread of the response in the PDMS; keep components attached to the surface;
-4. per component: the principal axis; the mouth is where the axis meets the
-   surface (median-filtered so the mouth's notch does not shorten the line);
-   the tip is where the response profile along the axis falls below half of its
-   plateau (half-maximum of a blurred line end lies at the end);
+4. per component: the axis from per-row centroids; with the fitted sphere
+   (``circle_m``) the mouth is where the column surface leaves the undisturbed
+   surface (the sphere inside the contact, the extrapolated free surface outside)
+   and the axis runs from it through the line; the tip is the end of a blurred
+   cusp-ended line fitted to the image deficit along the axis. Without the sphere:
+   the axis meets the opened column surface, the tip at the half-maximum of the
+   response along it;
 5. fold size = mouth-to-tip distance along the line, m.
 
 Validated on synthetic folds only (see ``docs/benchmarks.md``): a line about
-0.5 µm wide with 90 % contrast is found at SNR 4-16; thin (0.1 µm), inclined,
-low-contrast lines are not. Check the overlays; what a lab traces by hand as
-"fold size" must be settled on real annotated frames.
+0.5 µm wide with 90 % contrast, closing to a cusp over its last 0.25 µm, is found
+at SNR 8-16 (folds ≥ 1 µm) and sized within 0.3 µm for ~95 % of them at SNR 8;
+thin (0.1 µm), inclined, low-contrast lines are not found. Check the overlays;
+what a lab traces by hand as "fold size" (and how a real slit ends) must be
+settled on real annotated frames.
 """
 
 from __future__ import annotations
@@ -121,10 +126,69 @@ def _line_direction(rr: np.ndarray, cc: np.ndarray, w: np.ndarray, trim_px: floa
     return float(v[0]), float(v[1])
 
 
+def _profile_tip(resp: np.ndarray, pts: np.ndarray, mr: float, mc: float, ur: float, uc: float,
+                 s_max: float) -> tuple[float, float] | None:
+    """Tip of the line along the axis from the mouth ``(mr, mc)``: where the response
+    profile falls below half of its plateau (75th percentile over the component's span)
+    after its maximum; returns ``(s_tip, plateau)`` in iso px, or None."""
+    s, prof = _tip_along(resp, mr, mc, ur, uc, 0.25, s_max)
+    span = (pts - [mr, mc]) @ np.array([ur, uc])
+    core = (s >= max(span.min(), 0.0)) & (s <= span.max())
+    if core.sum() < 2:
+        return None
+    plateau = float(np.percentile(prof[core], 75))
+    j_max = int(np.argmax(np.where(s <= span.max(), prof, -np.inf)))
+    below = np.nonzero((prof < 0.5 * plateau) & (s > s[j_max]))[0]
+    if below.size:
+        j = below[0]
+        s_tip = s[j - 1] + (prof[j - 1] - 0.5 * plateau) / (prof[j - 1] - prof[j] + 1e-12) * (
+            s[j] - s[j - 1])
+    else:
+        s_tip = s[-1]
+    return float(s_tip), plateau
+
+
+def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_from: float,
+              taper: float) -> float | None:
+    """Tip ``L`` of a blurred cusp-ended line fitted to a deficit profile along it.
+
+    Model (mouth at ``s = 0``): ``A · (G_σ ⊛ f)(s)`` with ``f(s) = min(1, (L − s) /
+    taper)^{3/2}`` on ``0 ≤ s ≤ L`` (the slit's width, to which a line narrower than
+    the PSF owes its deficit; zero at the tip) and ``G_σ`` the blur along the line.
+    A by linear least squares for each L on a 0.1 px grid, over
+    ``s_from ≤ s ≤ L + 3σ``; None when it fails. The half-maximum of the profile lies
+    at the end of a line only when the line is much longer than the blur along it
+    (σ ≈ 0.55 µm at 30° from the vertical here): half the peak of a 1.2 µm line lies
+    0.2-0.4 µm beyond its tip.
+    """
+    if sigma <= 0 or s.size < 5 or not np.isfinite(s_guess):
+        return None
+    ds = float(s[1] - s[0])
+    half = int(np.ceil(4 * sigma / ds))
+    ker = np.exp(-0.5 * (np.arange(-half, half + 1) * ds / sigma) ** 2)
+    ker /= ker.sum()
+    best, best_l = np.inf, None
+    for length in np.arange(max(1.0, 0.4 * s_guess), 1.3 * s_guess + 2.0, 0.1):
+        use = (s >= s_from) & (s <= length + 3 * sigma)
+        if use.sum() < 4:
+            continue
+        u = np.clip(length - s, 0.0, None)
+        f = np.where(s <= length, np.minimum(1.0, u / taper) ** 1.5 if taper > 0 else 1.0, 0.0)
+        # the line continues above s = 0 into the mouth: pad with ones there
+        fp = np.concatenate([np.ones(half), f, np.zeros(half)])
+        m = np.convolve(fp, ker, "same")[half:half + s.size][use]
+        y = prof[use]
+        a = float(m @ y / max(float(m @ m), 1e-12))
+        cost = float(np.mean((y - a * m) ** 2))
+        if cost < best:
+            best, best_l = cost, float(length)
+    return best_l
+
+
 def _tip_along(resp: np.ndarray, r0: float, c0: float, ur: float, uc: float, step: float,
-               s_max: float) -> tuple[np.ndarray, np.ndarray]:
+               s_max: float, half_width: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     s = np.arange(0.0, s_max, step)
-    off = np.array([-1.0, 0.0, 1.0])
+    off = np.arange(-half_width, half_width + 0.5, 1.0)
     rr = r0 + s[:, None] * ur + off[None, :] * (-uc)
     cc = c0 + s[:, None] * uc + off[None, :] * ur
     prof = map_coordinates(resp, [rr.ravel(), cc.ravel()], order=1, mode="constant", cval=0.0)
@@ -134,14 +198,17 @@ def _tip_along(resp: np.ndarray, r0: float, c0: float, ur: float, uc: float, ste
 def _undisturbed_surface(surf_iso: np.ndarray, surf_med: np.ndarray, mouth_col: float, c0: int,
                          r0: int, row_scale: float, dx_m: float, dz_act_m: float,
                          circle_m: tuple[float, float, float], contact_half_m: float,
-                         window_m: tuple[float, float]) -> np.ndarray:
+                         window_m: tuple[float, float], side: float = 0.0,
+                         robust_m: float = 0.1e-6) -> np.ndarray:
     """The surface a fold's mouth lies on, in iso rows per column of the fold ROI.
 
     Inside the contact (``|x − xc| ≤ contact_half_m``) the PDMS surface is the
     sphere: the circle. Outside, between the contact and ``window_m[0]`` beyond
     the mouth estimate ``mouth_col``, a straight line fitted to the column surface
-    ``surf_iso`` over ``window_m`` beyond the mouth (on the side away from the
-    sphere); elsewhere ``surf_med``. The dark line, the notch and the flap between
+    ``surf_iso`` over ``window_m`` beyond the mouth (on the side ``side``, default
+    away from the sphere; points more than ``robust_m`` below the line are dropped
+    and the line refitted: the notch and the line lie below the free surface);
+    elsewhere ``surf_med``. The dark line, the notch and the flap between
     fold and probe pull the column surface down at the mouth itself.
     """
     xc, zc, R = circle_m
@@ -152,14 +219,61 @@ def _undisturbed_surface(surf_iso: np.ndarray, surf_med: np.ndarray, mouth_col: 
     zcirc = zc + np.sqrt(np.clip(R * R - (x - xc) ** 2, 0.0, None))
     out[inside] = (zcirc[inside] / dz_act_m - r0 + 0.5) / row_scale - 0.5
     mx = (c0 + mouth_col) * dx_m
-    side = 1.0 if mx >= xc else -1.0
+    side = side or (1.0 if mx >= xc else -1.0)
     rel = (x - mx) * side
     use = (rel >= window_m[0]) & (rel <= window_m[1]) & np.isfinite(surf_iso)
     if use.sum() >= 4:
-        slope, icpt = np.polyfit(x[use], surf_iso[use], 1)
-        fill = ~inside & (rel < window_m[0]) & ((x - xc) * side > 0)
+        xu, zu = x[use], surf_iso[use]
+        keep = np.ones(xu.size, bool)
+        for _ in range(3):
+            # the fold's notch and line lie *below* the free surface: drop points deeper
+            # than the fit (rows increase downwards) and refit
+            slope, icpt = np.polyfit(xu[keep], zu[keep], 1)
+            res = zu - (icpt + slope * xu)
+            new = res < max(robust_m / dx_m, 1.5 * float(np.std(res[keep])))
+            if new.sum() < 4 or (new == keep).all():
+                break
+            keep = new
+        fill = ~inside & (rel < window_m[0]) & (rel > -window_m[1])
         out[fill] = icpt + slope * x[fill]
     return out
+
+
+def _free_surface_mouth(surf_iso: np.ndarray, mouth_surf: np.ndarray, mouth_col: float, c0: int,
+                        dx_m: float, circle_m: tuple[float, float, float],
+                        contact_half_m: float, dip_m: float, window_m: tuple[float, float],
+                        side: float = 0.0, reach_m: float = 2.0e-6
+                        ) -> tuple[float, float] | None:
+    """Mouth of a fold outside the contact: where the free surface ends.
+
+    Walking from ``window_m[1]`` beyond the mouth estimate towards the sphere, the
+    first column where the column surface ``surf_iso`` lies more than ``dip_m``
+    below the undisturbed surface ``mouth_surf`` (3-column mean, linearly
+    interpolated): there the notch and the dark line take over. Returns
+    ``(row, col)`` on ``mouth_surf`` or None.
+    """
+    xc = circle_m[0]
+    n = surf_iso.size
+    x = (c0 + np.arange(n)) * dx_m
+    mx = (c0 + mouth_col) * dx_m
+    side = side or (1.0 if mx >= xc else -1.0)
+    res = surf_iso - mouth_surf
+    res = np.convolve(np.where(np.isfinite(res), res, 0.0), np.ones(3) / 3, "same")
+    start = int(np.clip(np.rint(mouth_col + side * window_m[1] / dx_m), 0, n - 1))
+    stop = int(np.clip(np.rint(mouth_col - side * reach_m / dx_m), 0, n - 1))
+    idx = np.arange(start, stop - int(side), -int(side))
+    if idx.size < 3:
+        return None
+    thr = dip_m / dx_m                      # iso rows are dx_m apart
+    over = np.nonzero(res[idx] > thr)[0]
+    if over.size == 0 or over[0] == 0:
+        return None
+    j1, j0 = idx[over[0]], idx[over[0] - 1]
+    f = (thr - res[j0]) / (res[j1] - res[j0] + 1e-12)
+    col = float(j0 + f * (j1 - j0))
+    if abs(x[0] + col * dx_m - mx) > reach_m:
+        return None
+    return float(np.interp(col, np.arange(n), mouth_surf)), col
 
 
 def _walk_to_surface(mean: np.ndarray, ur: float, uc: float, surface: np.ndarray
@@ -188,7 +302,8 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 contact_x_m: tuple[float, float] = (np.inf, -np.inf),
                 circle_m: tuple[float, float, float] | None = None,
                 contact_half_m: float = 0.0, refine_all: bool = False,
-                tip_taper_m: float = 0.0, free_window_m: tuple[float, float] = (0.6e-6, 2.1e-6)
+                tip_taper_m: float = 0.25e-6, free_window_m: tuple[float, float] = (0.6e-6, 2.5e-6),
+                mouth_dip_m: float = 0.35e-6, tip_from_m: float = 0.5e-6
                 ) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
@@ -233,17 +348,41 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         so only its deeper part is seen; the mouth is found by extending its axis.
     circle_m : (float, float, float), optional
         Fitted sphere ``(xc, zc, R)`` in frame coordinates (z downward), m. With it
-        the mouth is placed where the line's axis meets the *undisturbed* surface:
-        the sphere inside the contact (``|x − xc| ≤ contact_half_m``: there the
-        PDMS surface is the sphere), else the free surface extrapolated by a
-        straight line from the columns ``free_window_m`` beyond the mouth on the side
-        away from the probe (the dark line, the notch and the flap between fold and
-        probe pull the column surface down at the mouth itself, which put the mouth
-        0.3-0.7 µm down the line). Without it: the opened column surface.
+        the mouth is placed on the *undisturbed* surface and the tip is fitted (the
+        ``fast`` and ``precise`` modes; without it the detector's geometric estimate
+        on the opened column surface, which put the mouth 0.3-0.7 µm down the line):
+
+        * undisturbed surface: the sphere inside the contact (``|x − xc| ≤
+          contact_half_m``: there the PDMS surface is the sphere), outside it the
+          free surface extrapolated by a straight line fitted (robustly, see
+          ``_undisturbed_surface``) to the column surface ``free_window_m`` beyond
+          the mouth; the dark line, the notch and the flap between fold and probe
+          pull the column surface down at the mouth itself;
+        * mouth: walking from beyond the mouth towards the line, the first column
+          whose surface lies more than ``mouth_dip_m`` below the undisturbed
+          surface; the axis then runs from the mouth through the line's centroid
+          (three passes). The Hessian blob of a short inclined line is smeared
+          along z by the axial PSF, so its own axis is 15-20° too vertical;
+        * tip: a blurred cusp-ended line (:func:`_cusp_end`; blur from
+          ``blur_sigma_z_m``, ``blur_sigma_x_m``, the slit closing over
+          ``tip_taper_m``) fitted to the image deficit along the axis from
+          ``tip_from_m`` below the mouth.
     contact_half_m : float
         Contact half-width for ``circle_m``, m.
-    free_window_m : (float, float)
+    free_window_m : (float, float), default (0.6, 2.5) µm
         Distances beyond the mouth of the free-surface columns, m.
+    mouth_dip_m : float, default 0.35 µm
+        Depth below the undisturbed surface that marks the mouth, m.
+    tip_from_m : float, default 0.5 µm
+        The tip model is fitted from this far below the mouth (above it the surface
+        edge adds to the deficit), m.
+    tip_taper_m : float, default 0.25 µm
+        Length over which the slit is assumed to close to zero width at its tip
+        (width ∝ distance^{3/2}, a cusp), m: the visible end of the dark line lies
+        short of the tip by about half of it. Sub-resolution, so an assumption,
+        the one the synthetic stacks make (:mod:`afmconfocal.synth.confocal_render`).
+    refine_all : bool, default False
+        With ``refine``, fit the line model to every fold, not only under the probe.
 
     Returns
     -------
@@ -303,30 +442,57 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         if m0 is None:
             continue
         mr, mc = m0
+        geo0 = (mr, mc, ur, uc)
         mouth_surf = surf_med
         if circle_m is not None:
-            mouth_surf = _undisturbed_surface(surf_iso, surf_med, mc, c0, r0, row_scale, dx_m,
-                                              dz_act_m, circle_m, contact_half_m,
-                                              free_window_m)
-            m1 = _walk_to_surface(mean, ur, uc, mouth_surf)
-            if m1 is not None:
-                mr, mc = m1
-        s, prof = _tip_along(resp, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
-        span = (pts - [mr, mc]) @ np.array([ur, uc])
-        core = (s >= max(span.min(), 0.0)) & (s <= span.max())
-        if core.sum() < 2:
+            # the mouth on the undisturbed surface; the free surface beyond it lies away
+            # from the sphere (outside the contact) or on the side the line leans away from
+            mx0 = (c0 + mc) * dx_m - circle_m[0]
+            away = (float(np.sign(mx0)) if abs(mx0) > contact_half_m - 0.5e-6
+                    else (-1.0 if uc > 0 else 1.0)) or 1.0
+            for _ in range(3):
+                mouth_surf = _undisturbed_surface(surf_iso, surf_med, mc, c0, r0, row_scale,
+                                                  dx_m, dz_act_m, circle_m, contact_half_m,
+                                                  free_window_m, away)
+                m1 = _walk_to_surface(mean, ur, uc, mouth_surf)
+                if m1 is not None:
+                    mr, mc = m1
+                m2 = _free_surface_mouth(surf_iso, mouth_surf, mc, c0, dx_m, circle_m,
+                                         contact_half_m, mouth_dip_m, free_window_m, away)
+                if m2 is None:
+                    break
+                moved = abs(m2[1] - mc)
+                mr, mc = m2
+                v = mean - np.array([mr, mc])
+                if v[0] > 0:
+                    ur, uc = (float(q) for q in v / np.hypot(*v))
+                if moved < 0.5:
+                    break
+        # detection on the detector's own axis
+        t0 = _profile_tip(resp, pts, *geo0, max_depth_m / dx_m)
+        if t0 is None or t0[1] < lo:
             continue
-        plateau = float(np.percentile(prof[core], 75))
-        if plateau < lo:
-            continue
-        j_max = int(np.argmax(np.where(s <= span.max(), prof, -np.inf)))
-        below = np.nonzero((prof < 0.5 * plateau) & (s > s[j_max]))[0]
-        if below.size:
-            j = below[0]
-            s_tip = s[j - 1] + (prof[j - 1] - 0.5 * plateau) / (prof[j - 1] - prof[j] + 1e-12) * (
-                s[j] - s[j - 1])
-        else:
-            s_tip = s[-1]
+        plateau = t0[1]
+        tip = None
+        if circle_m is not None:
+            # the tip along the refined axis, from the image deficit (linear in the line's
+            # darkness, unlike the Hessian response whose end the axial blur drags down):
+            # half-maximum first, then the blurred cusp model
+            t1 = _profile_tip(1.0 - iso, pts, mr, mc, ur, uc, max_depth_m / dx_m)
+            if t1 is not None:
+                sig = float(np.sqrt(blur_sigma_z_m ** 2 * ur * ur + blur_sigma_x_m ** 2 * uc * uc))
+                sp, dp = _tip_along(1.0 - iso, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
+                end = _cusp_end(sp, dp, sig / dx_m, t1[0], tip_from_m / dx_m,
+                                tip_taper_m / dx_m)
+                tip = (end if end is not None else t1[0], plateau)
+        if tip is None:
+            # the tip found on the detector's axis, seen from the (moved) mouth
+            v = np.array([geo0[0] + t0[0] * geo0[2] - mr, geo0[1] + t0[0] * geo0[3] - mc])
+            if v[0] <= 0:
+                continue
+            ur, uc = (float(q) for q in v / np.hypot(*v))
+            tip = (float(np.hypot(*v)), plateau)
+        s_tip = tip[0]
         score = (plateau - med) / sd
         mouth_x = (c0 + mc) * dx_m
         if refine and score >= min_score and (refine_all

@@ -267,11 +267,11 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
     if "no_sphere" not in flags:
         a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
-        kw: dict = {"circle_m": (fit.xc, fit.zc, fit.radius), "contact_half_m": a_hz}
+        kw: dict = {"circle_m": (fit.xc, fit.zc, fit.radius), "contact_half_m": a_hz,
+                    "blur_sigma_z_m": _edge_sigma(norm, rows, far) * dz_act,
+                    "blur_sigma_x_m": float(np.hypot(psf_sigma_x_m, dx_m))}
         if fold_refine:
-            kw |= {"refine": True, "blur_sigma_z_m": _edge_sigma(norm, rows, far) * dz_act,
-                   "blur_sigma_x_m": float(np.hypot(psf_sigma_x_m, dx_m)),
-                   "tip_taper_m": 0.25e-6,
+            kw |= {"refine": True, "tip_taper_m": 0.25e-6,
                    # under the probe: within the Hertz contact radius sqrt(R d) (the
                    # measured contact edges stop at a fold's mouth)
                    "contact_x_m": (fit.xc - a_hz + 0.6e-6, fit.xc + a_hz - 0.6e-6)}
