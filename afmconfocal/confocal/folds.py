@@ -445,11 +445,17 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         geo0 = (mr, mc, ur, uc)
         mouth_surf = surf_med
         if circle_m is not None:
-            # the mouth on the undisturbed surface; the free surface beyond it lies away
-            # from the sphere (outside the contact) or on the side the line leans away from
+            # the mouth on the undisturbed surface; the undisturbed surface beyond it lies
+            # on the side the line leans away from
             mx0 = (c0 + mc) * dx_m - circle_m[0]
-            away = (float(np.sign(mx0)) if abs(mx0) > contact_half_m - 0.5e-6
-                    else (-1.0 if uc > 0 else 1.0)) or 1.0
+            lean = -1.0 if uc > 0 else 1.0
+            if abs(mx0) > contact_half_m - 0.5e-6:
+                # near or outside the contact: away from the sphere, unless the line
+                # clearly leans away from it (a fold at the trailing edge folding outwards)
+                away = lean if (abs(uc) > 0.2 and lean * mx0 < 0) else (float(np.sign(mx0))
+                                                                         or 1.0)
+            else:
+                away = lean
             for _ in range(3):
                 mouth_surf = _undisturbed_surface(surf_iso, surf_med, mc, c0, r0, row_scale,
                                                   dx_m, dz_act_m, circle_m, contact_half_m,
@@ -479,6 +485,8 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
             # darkness, unlike the Hessian response whose end the axial blur drags down):
             # half-maximum first, then the blurred cusp model
             t1 = _profile_tip(1.0 - iso, pts, mr, mc, ur, uc, max_depth_m / dx_m)
+            if t1 is not None and t1[0] >= max_depth_m / dx_m - 1.0:
+                t1 = None     # the deficit never falls (a faint line over attenuated PDMS)
             if t1 is not None:
                 sig = float(np.sqrt(blur_sigma_z_m ** 2 * ur * ur + blur_sigma_x_m ** 2 * uc * uc))
                 sp, dp = _tip_along(1.0 - iso, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
