@@ -137,7 +137,7 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 def apply_track(table: pd.DataFrame, radius_m: float | None, *,
                 lam: float = DEFAULT_TRACK_LAMBDA, k_sigma: float = 4.0,
                 floor_m: float = 0.05e-6, fold_weight: float = 1.0, track_folds: bool = False,
-                min_fold_run: int = 5) -> pd.DataFrame:
+                min_fold_run: int = 5, fold_lam: float = 1.5) -> pd.DataFrame:
     """Replace the per-frame centre and depth by their stack-level track.
 
     Parameters
@@ -157,11 +157,15 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
         Also track the fold size through each run of consecutive frames with a fold
         (at least ``min_fold_run`` frames): a fold grows, then keeps its size while
         it travels under the probe, so its size is piecewise linear in time; the
-        frame's own size stays in ``fold_size_frame_m``. Off by default: on 150-frame
-        drag stacks it helps (SNR 8, precise: 79 → 86 % of sizes within 0.3 µm), on a
-        60-frame stack with an 11-frame growth phase it made the sizes worse
+        frame's own size stays in ``fold_size_frame_m``. Off by default: on 40-150-frame
+        drag stacks at SNR 8 it brings 85-94 % of the frame sizes within 0.3 µm to
+        94-100 %, on 20-frame stacks (5-7 frames with a fold) it does not help
         (docs/benchmarks.md).
     min_fold_run : int, default 5
+    fold_lam : float, default 1.5
+        Kink penalty of the fold-size track (a growth phase of a few frames needs
+        kinks to be cheap; 20, the sphere's value, cut the corners of 11-frame growth
+        phases by up to 1 µm).
 
     Returns
     -------
@@ -193,7 +197,7 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
         tracked = size.copy()
         for i0, i1 in _runs(det):
             if i1 - i0 >= min_fold_run:
-                tracked[i0:i1] = track_series(size[i0:i1], lam=lam).value
+                tracked[i0:i1] = track_series(size[i0:i1], lam=fold_lam).value
         out["fold_size_m"] = np.where(det, tracked, 0.0)
     R = radius_m if radius_m is not None else out["radius_m"].to_numpy(float)
     out["d_over_R"] = out["depth_m"].to_numpy(float) / R

@@ -5,8 +5,10 @@ false positives ≤ 5 % for folds ≥ 1 µm, fold size within 0.3 µm. The accep
 are measured on larger sets by benchmarks/bench_confocal.py (docs/benchmarks.md). This
 40-frame regression set asserts what holds on it: medians within the targets, depth and
 centre z within 0.05 µm for 90 % of frames; the centre x is noise-limited at SNR 8
-(sd ≈ 0.04 µm even at d = 3 µm, so its 90th percentile is ~0.07 µm: NOT within 0.05 µm),
-and fold sizes scatter beyond 0.3 µm for a minority of folds (see the benchmark).
+(sd ≈ 0.04 µm even at d = 3 µm, so its 90th percentile is ~0.06-0.07 µm: NOT within
+0.05 µm per frame; the stack-level track is, docs/benchmarks.md). Fold sizes: 14 of the
+16 detected folds ≥ 1 µm within 0.3 µm here (median 0.16 µm, max 0.37 µm); 94 % on
+the benchmark's 150 frames.
 """
 
 from __future__ import annotations
@@ -55,5 +57,6 @@ def test_fold_recall_false_positives_and_size(errors) -> None:
     assert big.sum() >= 10 and none.sum() >= 10
     assert det[big].mean() >= 0.9             # 16 of 17 here; ≥ 95 % on the benchmark sets
     assert det[none].mean() <= 0.05
-    assert np.median(np.abs(dl[big & det])) < 0.3e-6
-    assert np.max(np.abs(dl[big & det])) < 0.8e-6
+    e = np.abs(dl[big & det])
+    assert e.size == 16 and np.median(e) < 0.2e-6
+    assert np.sum(e <= 0.3e-6) >= 14 and np.max(e) < 0.45e-6
