@@ -19,6 +19,16 @@ and normal compression alone never damages. Optional viscous regularisation
 (``eta`` in s): ``D_v = (eta D_v,n + dt D) / (eta + dt)`` is used in the traction. With
 ``reversible = true`` a failed node (``D = 1``) that touches the probe again re-bonds
 with a fresh anchor. ``W_ad = sigma_max delta_f / 2``.
+
+Tangent options: ``consistent`` (central differences of the law, quadratic convergence
+but a corner where a node starts to soften, which Newton may jump across back and
+forth), ``secant`` (the damaged stiffness, positive but converging only linearly:
+with ``K h / mu`` of 20-100 the rate is near 1) and ``implex`` (Oliver, Huespe and
+Cante, CMAME 197 (2008) 1865: within an increment the damage is frozen at its linear
+extrapolation from the last two committed increments, so the law is a smooth
+potential with an exact, positive tangent; the implicit damage of the converged state
+is committed as history, and an increment whose implicit damage differs from the
+extrapolated one by more than ``implex_tolerance`` is rejected and cut back).
 """
 
 from __future__ import annotations
@@ -96,13 +106,15 @@ class CohesiveInterface:
 
     def __init__(self, probe, sigma_max: float, delta_f: float, stiffness: float = 2e11,
                  reversible: bool = False, viscosity: float = 0.0,
-                 tangent: str = "consistent"):
+                 tangent: str = "consistent", implex_tolerance: float = 0.05):
         self.probe = probe
         self.sigma, self.delta_f, self.K = float(sigma_max), float(delta_f), float(stiffness)
         self.reversible, self.eta = bool(reversible), float(viscosity)
-        if tangent not in ("consistent", "secant"):
-            raise ValueError(f"[interface] tangent must be 'consistent' or 'secant': {tangent!r}")
+        if tangent not in ("consistent", "secant", "implex"):
+            raise ValueError("[interface] tangent must be 'consistent', 'secant' or "
+                             f"'implex': {tangent!r}")
         self.tangent = tangent
+        self.implex_tolerance = float(implex_tolerance)
         n = len(probe.nodes)
         self.A = probe.length
         self.dofs = probe.dofs
@@ -112,6 +124,9 @@ class CohesiveInterface:
         self.dmax = np.zeros(n)
         self.D = np.zeros(n)
         self.Dv = np.zeros(n)
+        self.D_prev = np.zeros(n)  # damage one commit earlier (implex extrapolation)
+        self.D_ex = np.zeros(n)
+        self.dt_prev = 0.0
         self.time = self.t_n = 0.0
         self.dissipated = 0.0  # J/m, damage dissipation of committed increments
         self._trial = None
@@ -127,6 +142,18 @@ class CohesiveInterface:
 
     def update(self, time: float) -> None:
         self.time = float(time)
+        if self.tangent == "implex":
+            dt = self.time - self.t_n
+            rate = dt / self.dt_prev if self.dt_prev > 0 else 0.0
+            self.D_ex = np.clip(self.D + (self.D - self.D_prev) * rate, self.D, 1.0)
+
+    def acceptable(self, u: np.ndarray) -> bool:
+        """Implex: the converged state's implicit damage is near the extrapolated one."""
+        if self.tangent != "implex" or not self.bonded.any():
+            return True
+        d, n = self._separation(u)
+        D = self._law(*self._components(d, n))[4]
+        return float(np.abs(D - self.D_ex)[self.bonded].max()) <= self.implex_tolerance
 
     def admissible(self, u: np.ndarray) -> bool:
         return True
@@ -144,11 +171,20 @@ class CohesiveInterface:
         return bilinear_traction(dn, ds, self.dmax, self.D, self.Dv, self.sigma,
                                  self.delta_f, self.K, self.eta, self.time - self.t_n)
 
+    @staticmethod
+    def _components(d, n):
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        return (d * n).sum(1), (d * t).sum(1)
+
     def _traction(self, d, n):
         """Traction vectors (n, 2) in Pa and the law's outputs for separations ``d``."""
         t = np.stack([-n[:, 1], n[:, 0]], axis=1)
         dn, ds = (d * n).sum(1), (d * t).sum(1)
         Tn, Ts, psi, dmax, D, Dv = self._law(dn, ds)
+        if self.tangent == "implex":  # frozen extrapolated damage: a smooth potential
+            k = (1 - self.D_ex) * self.K
+            dnp = np.maximum(dn, 0.0)
+            Tn, Ts, psi = k * dnp, k * ds, 0.5 * k * (dnp**2 + ds**2)
         return Tn[:, None] * n + Ts[:, None] * t, psi, (dmax, D, Dv)
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
@@ -167,8 +203,16 @@ class CohesiveInterface:
         reaction = float(np.hypot(*f.sum(axis=0)))
         if not matrix:
             return Evaluation(energy, vector, reaction=reaction)
-        eps = 1e-6 * max(self.sigma / self.K, 1e-3 * self.delta_f)
         Kn = np.zeros((nb, 2, 2))
+        if self.tangent == "implex":  # exact: (1 - D_ex) K (H(dn) n n + t t)
+            t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+            dn = (d * n).sum(1)
+            Kn = ((1 - self.D_ex) * self.K)[:, None, None] * (
+                (dn > 0)[:, None, None] * n[:, :, None] * n[:, None, :]
+                + t[:, :, None] * t[:, None, :])
+            Kn *= (self.A * b)[:, None, None]
+            return Evaluation(energy, vector, Kn.ravel(), reaction)
+        eps = 1e-6 * max(self.sigma / self.K, 1e-3 * self.delta_f)
         for k in range(2):
             e = np.zeros(2)
             e[k] = eps
@@ -198,6 +242,7 @@ class CohesiveInterface:
             # energy released by the damage growth of this increment (secant estimate)
             self.dissipated += float((self.A * dD * 0.5 * self.K * dmax**2).sum())
             self.dmax = np.where(b, dmax, self.dmax)
+            self.D_prev = self.D.copy()
             self.D = np.where(b, D, self.D)
             self.Dv = np.where(b, Dv, self.Dv)
         g, nrm, _ = self.probe.gaps(u)
@@ -208,7 +253,8 @@ class CohesiveInterface:
         if new.any():
             self.bonded[new] = True
             self.anchor[new] = self.probe.radius * nrm[new]
-            self.dmax[new] = self.D[new] = self.Dv[new] = 0.0
+            self.dmax[new] = self.D[new] = self.Dv[new] = self.D_prev[new] = 0.0
+        self.dt_prev = self.time - self.t_n
         self.t_n = self.time
 
     # -- results ---------------------------------------------------------------------

@@ -77,6 +77,14 @@ class Recorder:
         The model being run.
     snapshot_interval : float
         Probe travel between slide snapshots in m.
+
+    Notes
+    -----
+    The scene's ``[loading] stop`` may end a run early (the call then returns the
+    reason, which the solver reports): ``"end"`` (default) runs the whole path;
+    ``"release"`` stops at the first fold release; ``"peak"`` also stops once the
+    lateral force during the slide has fallen ``peak_drop`` (``[loading]``, default
+    0.25) below its running maximum, i.e. when the static-friction peak has passed.
     """
 
     built: object
@@ -88,14 +96,23 @@ class Recorder:
 
     def __post_init__(self):
         self._next_snap_x = self.snapshot_interval
+        ld = getattr(getattr(self.built, "scene", None), "loading", {}) or {}
+        self.stop = str(ld.get("stop", "end"))
+        if self.stop not in ("end", "peak", "release"):
+            raise ValueError(f"[loading] stop must be 'end', 'peak' or 'release': {self.stop!r}")
+        self.peak_drop = float(ld.get("peak_drop", 0.25))
+        self._fl_max = 0.0
 
     def kinematics(self, t: float) -> tuple[float, float]:
         """Lateral travel and indentation depth of the probe (m) at time ``t``."""
         c = self.built.path.position(t)
         return float(c[0]), float(self.built.probe.radius - c[1])
 
-    def __call__(self, t: float, u: np.ndarray, iterations: int) -> None:
-        """Record a converged increment (the solver's ``on_converged`` hook)."""
+    def __call__(self, t: float, u: np.ndarray, iterations: int) -> str | None:
+        """Record a converged increment (the solver's ``on_converged`` hook).
+
+        Returns the reason to stop the run early (see the class notes), else None.
+        """
         probe = self.built.probe
         fl, fn = line_forces(self.built, u)
         x, z = self.kinematics(t)
@@ -116,6 +133,18 @@ class Recorder:
             while self._next_snap_x <= x + 1e-12:
                 self._next_snap_x += self.snapshot_interval
             self.snapshot(t, u, label)
+        return self._stop_reason(folds, path.phase_at(t).name == "slide", fl)
+
+    def _stop_reason(self, folds, sliding: bool, fl: float) -> str | None:
+        if self.stop == "end":
+            return None
+        if folds is not None and folds.first("release") is not None:
+            return "first fold released"
+        if self.stop == "peak" and sliding:
+            self._fl_max = max(self._fl_max, fl)
+            if self._fl_max > 0 and fl < (1 - self.peak_drop) * self._fl_max:
+                return f"lateral force {self.peak_drop:.0%} below its peak"
+        return None
 
     def _external_work(self, u: np.ndarray, fl: float, fn: float) -> None:
         """Trapezoidal work of the probe force along its path (J/m)."""

@@ -16,7 +16,7 @@ class Phase:
     Attributes
     ----------
     name : str
-        ``approach``, ``hold`` or ``slide``.
+        ``approach``, ``hold``, ``slide`` or ``retract``.
     t0, t1 : float
         Start and end times in s.
     start, end : (float, float)
@@ -66,10 +66,14 @@ def indent_hold_slide(
     slide_speed: float,
     slide_distance: float,
     initial_gap: float = 0.0,
+    retract_distance: float = 0.0,
+    retract_speed: float | None = None,
 ) -> ProbePath:
-    """Approach to ``depth`` below the undeformed surface (y = 0), hold, slide along +x.
+    """Approach to ``depth`` below the undeformed surface (y = 0), hold, slide along +x,
+    then optionally retract (pull off) vertically by ``retract_distance``.
 
-    All lengths in m, speeds in m/s, ``hold`` in s. Zero-length phases are dropped.
+    All lengths in m, speeds in m/s (``retract_speed`` defaults to ``approach_speed``),
+    ``hold`` in s. Zero-length phases are dropped.
     """
     z0 = radius + initial_gap
     z1 = radius - depth
@@ -84,4 +88,10 @@ def indent_hold_slide(
     if slide_distance > 0:
         t_sl = slide_distance / slide_speed
         phases.append(Phase("slide", t, t + t_sl, (0.0, z1), (slide_distance, z1)))
+        t += t_sl
+    if retract_distance > 0:
+        v = approach_speed if retract_speed is None else retract_speed
+        x = max(slide_distance, 0.0)
+        phases.append(Phase("retract", t, t + retract_distance / v, (x, z1),
+                            (x, z1 + retract_distance)))
     return ProbePath(tuple(phases))

@@ -4,7 +4,11 @@ A scene lists the tables below; missing optional keys take the defaults shown::
 
     [geometry]  radius, substrate_width, substrate_thickness
     [material]  shear_modulus, bulk_ratio = 5000 (kappa / mu)
-    [loading]   depth, approach_speed, hold, slide_speed, slide_distance, initial_gap = 0
+    [loading]   depth, approach_speed, hold, slide_speed, slide_distance, initial_gap = 0,
+                retract_distance = 0 (pull-off after the slide), retract_speed =
+                approach_speed, stop = "end" | "peak" | "release" (end the run at the
+                first fold release, or also once F_L fell peak_drop = 0.25 below its
+                peak; see fem.output.Recorder)
     [mesh]      surface_element, growth = 1.15, max_element = thickness / 12,
                 fine_margin = 4e-6, fine_depth = depth + 1e-6
     [boundary]  bottom = "fixed" | "roller" ; sides = "roller" | "fixed" | "free"
@@ -20,7 +24,8 @@ Physics tables (each maps to one item; a table that is absent costs nothing)::
                 hold_increments = 12 geometrically growing increments)
     [interface] sigma_max (Pa), delta_f (m), stiffness = 2e11 (N/m^3),
                 reversible = false, viscosity = 0 (s),
-                tangent = "consistent" | "secant"          -> fem.cohesive
+                tangent = "consistent" | "secant" | "implex",
+                implex_tolerance = 0.05                     -> fem.cohesive
     [selfcontact] enabled = true when [interface] is given, penalty = 100 (mu / h_min)
                                                             -> fem.selfcontact
     [damping]   factor (c = factor mu / (slide_speed H)), off when absent -> fem.damping
@@ -166,6 +171,8 @@ def make_path(scene: Scene, hold_increments: int = 1) -> ProbePath:
     path = indent_hold_slide(
         scene.radius, float(ld["depth"]), float(ld["approach_speed"]), float(ld["hold"]),
         float(ld["slide_speed"]), float(ld["slide_distance"]), float(ld.get("initial_gap", 0.0)),
+        float(ld.get("retract_distance", 0.0)),
+        float(ld["retract_speed"]) if "retract_speed" in ld else None,
     )
     if hold_increments <= 1:
         return path
@@ -239,7 +246,8 @@ def build(scene: Scene) -> Built:
         extras["cohesive"] = CohesiveInterface(
             probe, float(itf["sigma_max"]), float(itf["delta_f"]),
             float(itf.get("stiffness", 2e11)), bool(itf.get("reversible", False)),
-            float(itf.get("viscosity", 0.0)), str(itf.get("tangent", "consistent")))
+            float(itf.get("viscosity", 0.0)), str(itf.get("tangent", "consistent")),
+            float(itf.get("implex_tolerance", 0.05)))
     if scene.selfcontact.get("enabled", bool(itf)):
         eps = float(scene.selfcontact.get("penalty", 100.0)) * mu / mesh.h_min
         extras["selfcontact"] = SelfContact(mesh, eps)

@@ -111,8 +111,13 @@ class Model:
         for it in self.items:
             it.revert()
 
+
     def admissible(self, u: np.ndarray) -> bool:
         return np.all(np.isfinite(u)) and all(it.admissible(u) for it in self.items)
+
+    def acceptable(self, u: np.ndarray) -> bool:
+        """Items' optional check of a converged state (e.g. an explicit law's error)."""
+        return all(it.acceptable(u) for it in self.items if hasattr(it, "acceptable"))
 
     def evaluate(self, u: np.ndarray, matrix: bool = True):
         """Total energy, residual and (reduced CSR) tangent."""
@@ -278,7 +283,8 @@ def run(
     opts : SolverOptions
         Increment and Newton controls.
     on_converged : callable, optional
-        ``on_converged(t, u, iterations)`` after each converged increment.
+        ``on_converged(t, u, iterations)`` after each converged increment; a truthy
+        return value (a reason) ends the run there, successfully.
     progress : callable, optional
         ``progress(t)`` after each converged increment.
 
@@ -318,6 +324,8 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 trial = tangent_predictor(model, u, t, t_new, K=last[0], r0=last[1])
             res = newton(model, trial, opts)
             n_it += res.iterations
+            if res.success and step > 4 * opts.min_increment and not model.acceptable(res.u):
+                res.success, res.message = False, "converged state not acceptable to an item"
             if not res.success:
                 n_cut += 1
                 dt = step * opts.cutback
@@ -337,10 +345,11 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
             if res.iterations <= opts.easy_iterations:
                 dt = max(dt, step) * opts.growth if step >= 0.999 * dt else dt
             dt = min(dt, opts.max_increment)
-            if on_converged is not None:
-                on_converged(t, u, res.iterations)
             if progress is not None:
                 progress(t)
+            if on_converged is not None and (reason := on_converged(t, u, res.iterations)):
+                message = f"stopped at t = {t:.6g} s: {reason}"
+                break
     except KeyboardInterrupt:
         success, message = False, f"interrupted at t = {t:.6g} s"
     return RunResult(u=u, time=t, success=success, message=message, increments=n_inc,
