@@ -6,7 +6,8 @@ Usage::
 
 Accuracy: independent random synthetic frames (:func:`afmconfocal.synth.confocal_stacks.
 random_states`: d = 1-3.5 µm, R = 8.5 µm, trailing contact up to 12 % wider, half of the
-frames with a fold 0.5-4 µm long, 0.5 µm wide, 90 % contrast, 20-40° from vertical;
+frames with a fold 0.5-4 µm long, 0.5 µm wide, 90 % contrast, closing to a cusp over its
+last 0.25 µm, 20-40° from vertical;
 256 × 128 px of 0.2 µm, nominal z step 0.2 µm, axial scale 1.642, PSF σ 0.13 / 0.33 µm)
 at each SNR, analysed with the known radius in the fast and the precise mode. Errors
 are |measured − true|: median, 95th percentile and maximum. Fold recall counts folds
@@ -17,8 +18,8 @@ drag_states` stretched to N frames (rest, then the sphere drifts at constant vel
 trailing contact widens, a fold forms at the leading edge and passes under the probe), at
 d = 1.2, 2.2 and 3.4 µm, analysed with :func:`afmconfocal.confocal.pipeline.analyse_record`
 per frame (``track="none"``), with the stack-level track of the sphere (``"smooth"``), and
-with the fold size tracked too (``apply_track(..., track_folds=True)``); ms/frame is the
-per-frame analysis.
+with the fold size tracked too (``apply_track(..., track_folds=True)``, kink penalty 1.5);
+ms/frame is the per-frame analysis.
 
 Speed: frames per second of ``analyse_frame`` on 512 × 256 frames (0.1 µm pixels),
 one process, OpenCV limited to one thread.

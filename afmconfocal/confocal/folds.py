@@ -152,37 +152,37 @@ def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_f
               taper: float) -> float | None:
     """Tip ``L`` of a blurred cusp-ended line fitted to a deficit profile along it.
 
-    Model (mouth at ``s = 0``): ``A · (G_σ ⊛ f)(s)`` with ``f(s) = min(1, (L − s) /
-    taper)^{3/2}`` on ``0 ≤ s ≤ L`` (the slit's width, to which a line narrower than
-    the PSF owes its deficit; zero at the tip) and ``G_σ`` the blur along the line.
-    A by linear least squares for each L on a 0.1 px grid, over
-    ``s_from ≤ s ≤ L + 3σ``; None when it fails. The half-maximum of the profile lies
-    at the end of a line only when the line is much longer than the blur along it
-    (σ ≈ 0.55 µm at 30° from the vertical here): half the peak of a 1.2 µm line lies
-    0.2-0.4 µm beyond its tip.
+    Model (the line runs up through the mouth at ``s = 0``): ``A · T(s − L)``, with
+    ``T = G_σ ⊛ f`` and ``f(u) = min(1, −u / taper)^{3/2}`` for ``u ≤ 0``, 0 beyond
+    the tip (the slit's width, to which a line narrower than the PSF owes its
+    deficit; zero at the tip), ``G_σ`` the blur along the line. A by linear least
+    squares for each L on a 0.1 px grid, over ``s_from ≤ s ≤ L + 3σ``; None when it
+    fails. The half-maximum of the profile lies at the end of a line only when the
+    line is much longer than the blur along it (σ ≈ 0.55 µm at 30° from the vertical
+    here): half the peak of a 1.2 µm line lies 0.2-0.4 µm beyond its tip.
     """
     if sigma <= 0 or s.size < 5 or not np.isfinite(s_guess):
         return None
-    ds = float(s[1] - s[0])
-    half = int(np.ceil(4 * sigma / ds))
-    ker = np.exp(-0.5 * (np.arange(-half, half + 1) * ds / sigma) ** 2)
-    ker /= ker.sum()
-    best, best_l = np.inf, None
-    for length in np.arange(max(1.0, 0.4 * s_guess), 1.3 * s_guess + 2.0, 0.1):
-        use = (s >= s_from) & (s <= length + 3 * sigma)
-        if use.sum() < 4:
-            continue
-        u = np.clip(length - s, 0.0, None)
-        f = np.where(s <= length, np.minimum(1.0, u / taper) ** 1.5 if taper > 0 else 1.0, 0.0)
-        # the line continues above s = 0 into the mouth: pad with ones there
-        fp = np.concatenate([np.ones(half), f, np.zeros(half)])
-        m = np.convolve(fp, ker, "same")[half:half + s.size][use]
-        y = prof[use]
-        a = float(m @ y / max(float(m @ m), 1e-12))
-        cost = float(np.mean((y - a * m) ** 2))
-        if cost < best:
-            best, best_l = cost, float(length)
-    return best_l
+    # template T(u) on a fine grid (px)
+    du = 0.05
+    u = np.arange(-6 * sigma - taper - 2.0, 6 * sigma + 2.0, du)
+    f = np.clip(-u / taper, 0.0, 1.0) ** 1.5 if taper > 0 else (u <= 0).astype(float)
+    k = np.arange(-int(np.ceil(4 * sigma / du)), int(np.ceil(4 * sigma / du)) + 1) * du
+    ker = np.exp(-0.5 * (k / sigma) ** 2)
+    t_u = np.convolve(f, ker / ker.sum(), "same")
+    t_u[u < -4 * sigma - taper] = 1.0              # the line continues (no edge effect)
+    lengths = np.arange(max(1.0, 0.4 * s_guess), 1.3 * s_guess + 2.0, 0.1)
+    m = np.interp(s[None, :] - lengths[:, None], u, t_u, left=1.0, right=0.0)
+    use = (s[None, :] >= s_from) & (s[None, :] <= lengths[:, None] + 3 * sigma)
+    n_use = use.sum(axis=1)
+    mm = np.where(use, m, 0.0)
+    y = np.where(use, prof[None, :], 0.0)
+    a = (mm * y).sum(axis=1) / np.maximum((mm * mm).sum(axis=1), 1e-12)
+    cost = np.where(use, (y - a[:, None] * mm) ** 2, 0.0).sum(axis=1) / np.maximum(n_use, 1)
+    cost = np.where(n_use >= 4, cost, np.inf)
+    if not np.isfinite(cost).any():
+        return None
+    return float(lengths[int(np.argmin(cost))])
 
 
 def _tip_along(resp: np.ndarray, r0: float, c0: float, ur: float, uc: float, step: float,
