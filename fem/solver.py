@@ -263,6 +263,7 @@ class RunResult:
     newton_iterations: int
     cutbacks: int
     wall_time: float
+    failures: dict = field(default_factory=dict)  # cutbacks by Newton message
 
 
 def run(
@@ -305,6 +306,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
     model.update(t)
     model.commit(u)
     n_inc = n_it = n_cut = 0
+    failures: dict[str, int] = {}
     last = (None, None)
     success, message = True, "completed"
     try:
@@ -328,6 +330,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 res.success, res.message = False, "converged state not acceptable to an item"
             if not res.success:
                 n_cut += 1
+                failures[res.message] = failures.get(res.message, 0) + 1
                 dt = step * opts.cutback
                 model.update(t)
                 model.revert()
@@ -354,4 +357,4 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
         success, message = False, f"interrupted at t = {t:.6g} s"
     return RunResult(u=u, time=t, success=success, message=message, increments=n_inc,
                      newton_iterations=n_it, cutbacks=n_cut,
-                     wall_time=time.perf_counter() - t_wall)
+                     wall_time=time.perf_counter() - t_wall, failures=failures)

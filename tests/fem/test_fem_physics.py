@@ -126,3 +126,32 @@ def test_fem_physics_hard_interfaces_stay_sound(interface):
     assert res.success, res.message
     s = summary(b, res, rec)
     assert np.isfinite(s["F_peak_N"]) and s["F_peak_N"] > 0
+
+
+def test_fem_physics_stop_after_the_peak():
+    """``[loading] stop = "peak"`` ends the slide once F_L fell 25 % below its maximum."""
+    sc = scene(slide=10e-6, interface={"sigma_max": 2.5e3, "delta_f": 2e-6,
+                                       "tangent": "implex"},
+               selfcontact={"enabled": False}, damping={"factor": 0.05})
+    sc.loading["stop"] = "peak"
+    b, res, rec = go(sc)
+    assert res.success and "below its peak" in res.message, res.message
+    h = rec.history()
+    slide = h[:, 1] > 0
+    fl = h[slide, 4]
+    assert fl[-1] < 0.75 * fl.max() and fl[-2] >= 0.75 * fl.max()  # stopped at once
+    assert h[-1, 1] < 10e-6
+    s = summary(b, res, rec)
+    assert s["F_peak_N"] == pytest.approx(fl.max())
+
+
+def test_fem_physics_retract_phase_and_bad_stop():
+    sc = scene(slide=2e-6)
+    sc.loading.update(retract_distance=5e-6, retract_speed=2e-6)
+    p = build(sc).path
+    ret = p.phases[-1]
+    assert ret.name == "retract" and ret.t1 - ret.t0 == pytest.approx(2.5)
+    assert p.position(ret.t1) == pytest.approx([2e-6, R - 0.4 * R + 5e-6])
+    sc.loading["stop"] = "never"
+    with pytest.raises(ValueError, match="stop"):
+        Recorder(build(sc))
