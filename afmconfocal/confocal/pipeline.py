@@ -164,7 +164,7 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
     min_fold_run : int, default 5
     fold_lam : float, default 1.5
         Kink penalty of the fold-size track (a growth phase of a few frames needs
-        kinks to be cheap; 20, the sphere's value, cut the corners of 11-frame growth
+        kinks to be cheap; 20-30, the sphere's values, cut the corners of 11-frame growth
         phases by up to 1 µm).
 
     Returns

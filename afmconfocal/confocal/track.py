@@ -16,8 +16,11 @@ makes it robust to outlier frames (a failed fit does not drag the track), the L1
 penalty on second differences allows sudden changes of velocity (the start of a
 drag) without the bias a moving average or a global polynomial gives at a kink;
 a constant or linear trajectory is recovered exactly when the data allow. λ is
-dimensionless (both terms scale with the data); the default 20 makes a kink
-worth it when it reduces the residuals over ~√20 ≈ 4-5 frames on each side.
+dimensionless (both terms scale with the data); the default 30 makes a kink
+worth it when it reduces the residuals over ~√30 ≈ 5-6 frames on each side (20
+let the track follow 10-15 noisy frames at the end of a stack 0.06 µm off; 30 kept
+every frame of nine 150-frame drag stacks at SNR 8 within 0.045 µm in x,
+docs/benchmarks.md).
 
 Frames whose own value departs from the track by more than ``k`` robust standard
 deviations (and more than an absolute floor) are flagged ``off_track`` by
@@ -35,7 +38,7 @@ from scipy.optimize import linprog
 __all__ = ["track_series", "TrackedSeries", "DEFAULT_TRACK_LAMBDA"]
 
 #: Default kink penalty λ of :func:`track_series` (dimensionless).
-DEFAULT_TRACK_LAMBDA = 20.0
+DEFAULT_TRACK_LAMBDA = 30.0
 
 
 @dataclass(frozen=True)
