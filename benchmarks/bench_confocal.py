@@ -13,12 +13,13 @@ at each SNR, analysed with the known radius in the fast and the precise mode. Er
 are |measured − true|: median, 95th percentile and maximum. Fold recall counts folds
 ≥ 1 µm; false positives are detections in frames without a fold.
 
-Stacks (``--stack-frames N``): drag stacks from :func:`afmconfocal.synth.confocal_stacks.
-drag_states` stretched to N frames (rest, then the sphere drifts at constant velocity, the
-trailing contact widens, a fold forms at the leading edge and passes under the probe), at
-d = 1.2, 2.2 and 3.4 µm, analysed with :func:`afmconfocal.confocal.pipeline.analyse_record`
-per frame (``track="none"``), with the stack-level track of the sphere (``"smooth"``), and
-with the fold size tracked too (``apply_track(..., track_folds=True)``, kink penalty 1.5);
+Stacks (``--stack-frames N``; ``--stack-seeds 5 15 25`` pools three sets of three): drag
+stacks from :func:`afmconfocal.synth.confocal_stacks.drag_states` stretched to N frames
+(rest, then the sphere drifts at constant velocity, the trailing contact widens, a fold
+forms at the leading edge and passes under the probe), at d = 1.2, 2.2 and 3.4 µm,
+analysed with :func:`afmconfocal.confocal.pipeline.analyse_record` per frame
+(``track="none"``), with the stack-level track of the sphere (``"smooth"``), and with the
+fold size tracked too (``apply_track(..., track_folds=True)``, kink penalty 1.5);
 ms/frame is the per-frame analysis.
 
 Speed: frames per second of ``analyse_frame`` on 512 × 256 frames (0.1 µm pixels),
@@ -89,8 +90,13 @@ def evaluate(snr: float, mode: str, n: int, seed: int = 1) -> dict:
 STACK_DEPTHS_M = (1.2e-6, 2.2e-6, 3.4e-6)
 
 
-def evaluate_stacks(snr: float, mode: str, n_frames: int, seed: int = 5) -> dict:
-    """Centre, depth and fold errors on drag stacks: per frame, tracked, tracked + folds."""
+def evaluate_stacks(snr: float, mode: str, n_frames: int, seed: int = 5,
+                    seeds: tuple[int, ...] | None = None) -> dict:
+    """Centre, depth and fold errors on drag stacks: per frame, tracked, tracked + folds.
+
+    ``seeds``: one set of three stacks (d = 1.2, 2.2, 3.4 µm, seeds s, s+1, s+2) per
+    entry, pooled (default: ``(seed,)``).
+    """
     scene = replace(Scene(), snr=snr)
     variants = {"none": None, "smooth": {}, "smooth+folds": {"track_folds": True}}
     err: dict[str, list[np.ndarray]] = {k: [] for k in variants}
@@ -98,8 +104,9 @@ def evaluate_stacks(snr: float, mode: str, n_frames: int, seed: int = 5) -> dict
     rec: dict[str, list[tuple]] = {k: [] for k in variants}
     off = 0
     t_an = 0.0
-    for k, d in enumerate(STACK_DEPTHS_M):
-        frames, truth = make_stack(scene, drag_states(n_frames, depth_m=d), seed + k)
+    runs = [(s0 + k, d) for s0 in (seeds or (seed,)) for k, d in enumerate(STACK_DEPTHS_M)]
+    for sd, d in runs:
+        frames, truth = make_stack(scene, drag_states(n_frames, depth_m=d), sd)
         st = Stack(frames, scene.dx_m, scene.dz_m, np.arange(n_frames) * 0.5)
         true = np.array([[t["center_x_m"], t["center_z_m"], t["depth_m"]] for t in truth])
         L = np.array([t["fold"]["length_m"] if t["fold"] else 0.0 for t in truth])
@@ -120,8 +127,8 @@ def evaluate_stacks(snr: float, mode: str, n_frames: int, seed: int = 5) -> dict
                 off += int(tab["flags"].str.contains("off_track").sum())
     stats = lambda v: (np.nanmedian(np.abs(v)), np.nanpercentile(np.abs(v), 95),  # noqa: E731
                        np.nanmax(np.abs(v)))
-    out = {"snr": snr, "mode": mode, "n": n_frames * len(STACK_DEPTHS_M), "off_track": off,
-           "ms": 1e3 * t_an / (n_frames * len(STACK_DEPTHS_M))}
+    out = {"snr": snr, "mode": mode, "n": n_frames * len(runs), "off_track": off,
+           "ms": 1e3 * t_an / (n_frames * len(runs))}
     for name, e in err.items():
         a = np.concatenate(e)
         fe = np.concatenate(fold_err[name])
@@ -163,6 +170,8 @@ def main() -> int:
     ap.add_argument("--speed-frames", type=int, default=100)
     ap.add_argument("--stack-frames", type=int, default=0,
                     help="frames per drag stack for the tracking table (0: skip)")
+    ap.add_argument("--stack-seeds", type=int, nargs="+", default=[5],
+                    help="first seed of each set of three drag stacks (pooled)")
     ap.add_argument("--skip-frames", action="store_true",
                     help="skip the independent-frame accuracy table")
     args = ap.parse_args()
@@ -172,12 +181,13 @@ def main() -> int:
     if args.stack_frames:
         print(f"\n| SNR | mode | track | centre x err (µm) med / p95 / max | centre z err | "
               f"depth err | fold recall (≥1 µm) | false pos. | fold size err med / p95 / max | "
-              f"size within 0.3 µm | off_track frames | ms/frame |  ({len(STACK_DEPTHS_M)} "
-              f"stacks × {args.stack_frames} frames)")
+              f"size within 0.3 µm | off_track frames | ms/frame |  "
+              f"({len(STACK_DEPTHS_M) * len(args.stack_seeds)} stacks × {args.stack_frames} "
+              f"frames, seeds {args.stack_seeds})")
         print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         for snr in args.snr:
             for mode in args.modes:
-                e = evaluate_stacks(snr, mode, args.stack_frames)
+                e = evaluate_stacks(snr, mode, args.stack_frames, seeds=tuple(args.stack_seeds))
                 for track in ("none", "smooth", "smooth+folds"):
                     g = e[track]
                     extra = f"{e['off_track']} of {e['n']}" if track == "smooth" else ""
