@@ -10,8 +10,10 @@ nucleates at the singular contact line and its first slit is one element wide, a
 
 Events (probe travel ``x`` in m): ``contact`` (first self-contact of any size),
 ``nucleation`` (first counted fold), ``under_probe`` (a counted fold's centre passes
-behind the probe centre), ``release`` (a counted fold disappears; ``trailing`` tells
-whether it was behind the probe centre).
+behind the probe centre), ``release`` (a counted fold disappears: its self-contact
+shrinks below half the threshold, a hysteresis so that a fold hovering at the threshold
+is not released and nucleated again; ``trailing`` tells whether it was behind the
+probe centre).
 """
 
 from __future__ import annotations
@@ -94,7 +96,9 @@ class FoldTracker:
             self._contact = True
             self.events.append({"event": "contact", "x_m": travel, "t_s": t,
                                 "fold_x_m": folds[0][1], "size_m": size})
-        counted = [f for f in folds if f[0] >= self.threshold]
+        # a counted fold stays counted down to half the threshold (hysteresis)
+        keep = 0.5 * self.threshold if self._counted else self.threshold
+        counted = [f for f in folds if f[0] >= keep]
         if counted:
             self.max_size = max(self.max_size, max(f[0] for f in counted))
             big = max(counted)

@@ -3,7 +3,11 @@
 The surface is the polyline of the top nodes inside the fine band (left to right; the
 outward normal of segment ``(x_1, x_2)`` is ``(-a_y, a_x)/|a|``, ``a = x_2 - x_1``).
 Every node is a slave against every segment that does not contain it (two passes), with
-the signed gap ``g = a x (x_s - x_1) / |a|`` and projection ``xi in [0, 1]``; the energy is
+the signed distance ``g`` to the segment's closest point (the line gap
+``a x (x_s - x_1) / |a|`` when the projection ``xi`` lies in [0, 1], else the distance to
+the end vertex signed by the vertex normal: continuous when the closest point moves to
+the next segment, where a projection-only gap jumps by up to a tenth of an element and
+stalls Newton in a fold snap); the energy is
 ``k/2 <-g>^2`` with ``k = eps_s A_s`` (``A_s`` the slave's reference tributary length).
 
 Spurious contact at convex corners (``fem.md`` section 9, pitfall 3) is excluded: the
@@ -11,8 +15,10 @@ slave must face the segment (one of the slave's two segments has a normal opposi
 master's, ``n . n_m < -0.25``; at a convex corner or the kink of the adhesive contact edge
 the normals are nearly parallel), the penetration must
 be below one element, and the slave must have been outside the segment
-(``g > -0.1 h``) in the last converged state, or in contact then.
-Each slave keeps its least-penetrated active segment.
+(``g > -0.02 h``: a penalty penetration is ~h/100, while the node behind a convex corner
+sits 0.1-0.9 h behind the neighbouring segment's line) in the last converged state, or
+in contact then with that segment or a neighbouring one (sliding across a vertex).
+Each slave keeps its closest eligible segment.
 
 The tangent ``k grad g grad g^T`` of a pair couples distant surface DOFs, which would
 destroy the band of the solid's tangent; it is returned as a low-rank term
@@ -28,7 +34,7 @@ from scipy.spatial import cKDTree
 
 from .items import Evaluation
 
-__all__ = ["LowRank", "SelfContact", "gap_gradient"]
+__all__ = ["LowRank", "SelfContact", "closest_gap", "gap_gradient"]
 
 
 @dataclass
@@ -59,6 +65,35 @@ def gap_gradient(xs, x1, x2):
     dL_2 = a / L[:, None]
     dg = np.concatenate([dc_s / L[:, None], dc_1 / L[:, None] + (c / L2)[:, None] * dL_2,
                          dc_2 / L[:, None] - (c / L2)[:, None] * dL_2], axis=1)
+    return g, xi, dg
+
+
+def closest_gap(xs, x1, x2, node_normals, m):
+    """Signed distance of slave points to the closest point of segments (pure).
+
+    Inside the segment (``0 <= xi <= 1``) it is the line gap of :func:`gap_gradient`;
+    beyond an end it is the distance to that end vertex, signed by the vertex normal
+    (``node_normals[m]`` or ``node_normals[m + 1]``). Returns ``g``, ``xi``, ``dg``
+    (p, 6) as :func:`gap_gradient` (the vertex normal's own variation is left out).
+    """
+    g, xi, dg = gap_gradient(xs, x1, x2)
+    out = (xi < 0) | (xi > 1)
+    if out.any():
+        end = xi[out] > 1
+        v = np.where(end[:, None], x2[out], x1[out])
+        d = xs[out] - v
+        dist = np.maximum(np.hypot(*d.T), 1e-300)
+        nv = node_normals[np.where(end, m[out] + 1, m[out])]
+        sign = np.where((d * nv).sum(1) >= 0, 1.0, -1.0)
+        e = (sign / dist)[:, None] * d
+        dgo = np.zeros((len(d), 6))
+        dgo[:, 0:2] = e
+        dgo[~end, 2:4] = -e[~end]
+        dgo[end, 4:6] = -e[end]
+        g = g.copy()
+        g[out] = sign * dist
+        dg = dg.copy()
+        dg[out] = dgo
     return g, xi, dg
 
 
@@ -125,29 +160,39 @@ class SelfContact:
         return key // self.n, key % self.n
 
     def active_pairs(self, u: np.ndarray):
-        """Active (slave, segment, g, xi, dg) of state ``u``."""
+        """Active (slave, segment, g, xi, dg) of state ``u``.
+
+        The gap is the signed distance to the closest point of the segment (its end
+        vertex when the projection falls outside, signed by the vertex normal), so it
+        is continuous when a slave's closest point moves from one segment to the next;
+        each slave keeps its closest eligible segment.
+        """
         x = self.positions(u)
         s, m = self._candidates(x)
         if len(s) == 0:
             return s, m, np.zeros(0), np.zeros(0), np.zeros((0, 6))
-        g, xi, dg = gap_gradient(x[s], x[m], x[m + 1])
-        gc, xic, _ = gap_gradient(self._x_conv[s], self._x_conv[m], self._x_conv[m + 1])
+        g, xi, dg = closest_gap(x[s], x[m], x[m + 1], self.node_normals(x), m)
+        gc, _, _ = closest_gap(self._x_conv[s], self._x_conv[m], self._x_conv[m + 1],
+                               self.node_normals(self._x_conv), m)
         key = s * self.n + m
-        # came from outside, or was in contact already
-        allowed = (gc > -0.1 * self.h) | np.isin(key, self._active_keys)
+        # came from outside (a penalty penetration of ~h/100 is still "outside"), or was
+        # in contact with this segment or a neighbour (a slave sliding across a vertex)
+        was = (np.isin(key, self._active_keys) | np.isin(key - 1, self._active_keys)
+               | np.isin(key + 1, self._active_keys))
+        allowed = (gc > -0.02 * self.h) | was
         ns = self.segment_normals(x)
         # facing if either segment next to the slave opposes the master segment
         left, right = ns[np.maximum(s - 1, 0)], ns[np.minimum(s, self.n - 2)]
         dot = np.minimum((left * ns[m]).sum(1), (right * ns[m]).sum(1))
-        facing = dot < -0.25
-        act = (g < 0) & (xi >= 0) & (xi <= 1) & allowed & facing & (g > -self.h)
-        s, m, g, xi, dg = s[act], m[act], g[act], xi[act], dg[act]
-        if len(s):  # one segment per slave: the least penetrated
-            order = np.lexsort((-g, s))
+        ok = allowed & (dot < -0.25)
+        s, m, g, xi, dg = s[ok], m[ok], g[ok], xi[ok], dg[ok]
+        if len(s):  # one segment per slave: the closest
+            order = np.lexsort((np.abs(g), s))
             first = np.concatenate([[True], np.diff(s[order]) != 0])
             sel = order[first]
             s, m, g, xi, dg = s[sel], m[sel], g[sel], xi[sel], dg[sel]
-        return s, m, g, xi, dg
+        act = (g < 0) & (g > -self.h)
+        return s[act], m[act], g[act], xi[act], dg[act]
 
     # -- item interface -------------------------------------------------------------
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:

@@ -56,3 +56,30 @@ def test_fem_fold_runs_half_contour_length():
     assert runs[0][:2] == (2, 5) and runs[0][2] == pytest.approx(0.3)
     assert runs[1][:2] == (8, 8) and runs[1][2] == 0.0
     assert fold_runs(np.array([], dtype=int), x) == []
+
+
+def test_fem_selfcontact_closest_gap_is_continuous_across_a_vertex():
+    """A slave sliding past the end of a segment: the gap switches from the line gap to
+    the distance to the end vertex without a jump, and its gradient matches differences."""
+    from fem.selfcontact import SelfContact, closest_gap
+
+    poly = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, -0.6]])  # convex vertex at (1, 0)
+    nn = SelfContact.node_normals(poly)
+    xs_path = np.stack([np.linspace(0.6, 1.4, 801), np.full(801, -0.02)], 1)
+    g0, xi0, _ = closest_gap(xs_path, np.repeat(poly[[0]], 801, 0),
+                             np.repeat(poly[[1]], 801, 0), nn, np.zeros(801, int))
+    g1, xi1, _ = closest_gap(xs_path, np.repeat(poly[[1]], 801, 0),
+                             np.repeat(poly[[2]], 801, 0), nn, np.ones(801, int))
+    closest = np.where(np.abs(g0) < np.abs(g1), g0, g1)
+    assert np.abs(np.diff(closest)).max() < 2e-3  # steps of the path are 1e-3
+    assert (xi0 > 1).any() and (xi1 < 0).any()  # both segment ends were crossed
+    rng = np.random.default_rng(3)
+    for xs in ([1.2, -0.05], [0.5, -0.05], [-0.3, 0.1]):
+        z = np.concatenate([xs, poly[0], poly[1]]) + 0.0
+        g, _, dg = closest_gap(z[None, 0:2], z[None, 2:4], z[None, 4:6], nn, np.zeros(1, int))
+        d = rng.normal(size=6) * 1e-6
+        gp = closest_gap((z + d)[None, 0:2], (z + d)[None, 2:4], (z + d)[None, 4:6], nn,
+                         np.zeros(1, int))[0]
+        gm = closest_gap((z - d)[None, 0:2], (z - d)[None, 2:4], (z - d)[None, 4:6], nn,
+                         np.zeros(1, int))[0]
+        assert (gp - gm)[0] / 2 == pytest.approx(dg[0] @ d, rel=1e-5, abs=1e-14)
