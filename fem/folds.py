@@ -1,9 +1,12 @@
 """Fold detection, fold size and fold events along the slide.
 
-A fold is a contiguous run of surface nodes in self-contact (slaves and the nodes of
-their master segments; gaps of up to two nodes are bridged). Its size is half the
-current contour length of the run, as in the paper ("half of the contour length from
-one end of the fold to the other"). A fold *counts* only when its size reaches
+A fold is the stretch of surface enclosed by self-contact: every active pair (slave
+node ``s`` on master segment ``(m, m + 1)``) folds the surface between them, nodes
+``min(s, m) .. max(s, m + 1)``, and overlapping stretches merge into one fold. Its size
+is half the current contour length of the stretch, as in the paper ("half of the
+contour length from one end of the fold to the other"). Using the enclosed stretch
+rather than the contacting nodes alone keeps the size steady when a pair inside a
+closed fold drops out for an increment. A fold *counts* only when its size reaches
 ``max(min_size, min_elements * h)`` (defaults 0.5 um and two elements): the crease
 nucleates at the singular contact line and its first slit is one element wide, and a
 0.35 um slit can appear at the force peak of a non-folding case (``fem.md`` section 9).
@@ -22,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["FoldTracker", "fold_runs"]
+__all__ = ["FoldTracker", "fold_runs", "fold_spans"]
 
 
 def fold_runs(idx: np.ndarray, x: np.ndarray, gap: int = 2) -> list[tuple[int, int, float]]:
@@ -47,6 +50,33 @@ def fold_runs(idx: np.ndarray, x: np.ndarray, gap: int = 2) -> list[tuple[int, i
     csum = np.concatenate([[0.0], np.cumsum(seg)])
     return [(int(idx[a]), int(idx[b]), 0.5 * float(csum[idx[b]] - csum[idx[a]]))
             for a, b in zip(starts, ends, strict=True)]
+
+
+def fold_spans(slaves: np.ndarray, masters: np.ndarray, x: np.ndarray
+               ) -> list[tuple[int, int, float]]:
+    """Folds enclosed by self-contact pairs: ``(first, last, half contour length)``.
+
+    Parameters
+    ----------
+    slaves, masters : ndarray of int
+        Surface indices of each active pair's slave node and master segment start.
+    x : (n, 2) ndarray
+        Current surface node positions in m.
+    """
+    if len(slaves) == 0:
+        return []
+    lo = np.minimum(slaves, masters)
+    hi = np.maximum(slaves, masters + 1)
+    order = np.argsort(lo)
+    lo, hi = lo[order], hi[order]
+    reach = np.maximum.accumulate(hi)
+    start = np.concatenate([[True], lo[1:] > reach[:-1]])
+    first = lo[start]
+    last = np.maximum.reduceat(hi, np.flatnonzero(start))
+    seg = np.hypot(*np.diff(x, axis=0).T)
+    csum = np.concatenate([[0.0], np.cumsum(seg)])
+    return [(int(a), int(b), 0.5 * float(csum[b] - csum[a]))
+            for a, b in zip(first, last, strict=True)]
 
 
 @dataclass
@@ -82,9 +112,10 @@ class FoldTracker:
     def measure(self, u: np.ndarray) -> list[tuple[float, float]]:
         """(size, centre x) of every fold run in state ``u`` (any size)."""
         sc = self.selfcontact
-        idx = sc.contact_nodes(u)
+        slaves, masters, *_ = sc.active_pairs(u)
         x = sc.positions(u)
-        return [(size, float(x[a:b + 1, 0].mean())) for a, b, size in fold_runs(idx, x)]
+        return [(size, float(x[a:b + 1, 0].mean()))
+                for a, b, size in fold_spans(slaves, masters, x)]
 
     def __call__(self, t: float, u: np.ndarray, iterations: int = 0) -> None:
         c = self.position(t)

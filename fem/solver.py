@@ -219,14 +219,18 @@ def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
 
     Solves ``K(u, t) du = -(dr/dt) (t_new - t)`` with ``dr/dt`` from a forward difference
     over ``eps (t_new - t)`` (so the contact set of ``t`` is kept), then halves ``du``
-    until the predicted state is admissible and has a smaller residual than ``u``.
-    ``K`` and ``r0`` (tangent and residual at ``u`` and ``t``) are reused when given.
+    (at most twice) until the predicted state is admissible and has a smaller residual
+    than ``u``.
+    ``K`` (the tangent at ``u`` of the last increment) is reused when given; the
+    residual is evaluated afresh (``r0`` is accepted for compatibility and ignored).
     Returns ``u`` unchanged when nothing loads or no prediction helps.
     """
     dt = t_new - t
     model.update(t)
-    if K is None or r0 is None:
+    if K is None:
         _, r0, K = model.evaluate(u, matrix=True)
+    else:  # the residual after the commit (damping and history items change it there)
+        _, r0, _ = model.evaluate(u, matrix=False)
     model.update(t + eps * dt)
     _, r1, _ = model.evaluate(u, matrix=False)
     model.update(t_new)
@@ -237,7 +241,7 @@ def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
     du[model.free] = model.solve(K, -dr)
     _, r_u, _ = model.evaluate(u, matrix=False)
     norm_u = np.linalg.norm(r_u[model.free])
-    for _ in range(10):
+    for _ in range(3):  # a prediction that needs more halving is not worth its cost
         cand = u + du
         if model.admissible(cand):
             try:

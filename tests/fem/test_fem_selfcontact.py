@@ -83,3 +83,16 @@ def test_fem_selfcontact_closest_gap_is_continuous_across_a_vertex():
         gm = closest_gap((z - d)[None, 0:2], (z - d)[None, 2:4], (z - d)[None, 4:6], nn,
                          np.zeros(1, int))[0]
         assert (gp - gm)[0] / 2 == pytest.approx(dg[0] @ d, rel=1e-5, abs=1e-14)
+
+
+def test_fem_fold_spans_enclosed_stretch():
+    from fem.folds import fold_spans
+
+    x = np.stack([np.arange(12.0), np.zeros(12)], 1)
+    # a closed fold 3..8 (pairs 3->7 and 5->4) and a separate one 10..11
+    spans = fold_spans(np.array([3, 5, 10]), np.array([7, 4, 10]), x)
+    assert [(a, b) for a, b, _ in spans] == [(3, 8), (10, 11)]
+    assert spans[0][2] == pytest.approx(2.5) and spans[1][2] == pytest.approx(0.5)
+    # losing the inner pair keeps the fold's size: it is still enclosed by 3 -> 7
+    assert fold_spans(np.array([3]), np.array([7]), x)[0][2] == pytest.approx(2.5)
+    assert fold_spans(np.array([], int), np.array([], int), x) == []
