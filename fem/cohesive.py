@@ -28,7 +28,8 @@ Cante, CMAME 197 (2008) 1865: within an increment the damage is frozen at its li
 extrapolation from the last two committed increments, so the law is a smooth
 potential with an exact, positive tangent; the implicit damage of the converged state
 is committed as history, and an increment whose implicit damage differs from the
-extrapolated one by more than ``implex_tolerance`` is rejected and cut back).
+extrapolated one by more than ``implex_tolerance`` is cut back, and at the smallest
+increment solved again with the implicit damage frozen, a fixed-point correction).
 """
 
 from __future__ import annotations
@@ -98,15 +99,19 @@ class CohesiveInterface:
         Re-bond failed nodes that touch the probe again.
     viscosity : float
         Damage regularisation time eta in s (0: none).
-    tangent : {"consistent", "secant"}
-        Per-node tangent: the consistent one (central differences of the law, includes
-        the mode-mix dependence of the onset) or the damaged secant ``(1 - D) K`` at
-        softening nodes (positive definite, linear convergence).
+    tangent : {"implex", "consistent", "secant"}
+        ``implex`` (default): damage frozen at its extrapolation within an increment,
+        exact positive tangent; ``consistent``: central differences of the law (includes
+        the mode-mix dependence of the onset); ``secant``: the damaged stiffness
+        ``(1 - D) K`` at softening nodes (positive definite, linear convergence).
+    implex_tolerance : float
+        Largest difference between the implicit and the extrapolated damage of a
+        converged increment before it is cut back (implex only).
     """
 
     def __init__(self, probe, sigma_max: float, delta_f: float, stiffness: float = 2e11,
                  reversible: bool = False, viscosity: float = 0.0,
-                 tangent: str = "consistent", implex_tolerance: float = 0.05):
+                 tangent: str = "implex", implex_tolerance: float = 0.05):
         self.probe = probe
         self.sigma, self.delta_f, self.K = float(sigma_max), float(delta_f), float(stiffness)
         self.reversible, self.eta = bool(reversible), float(viscosity)
@@ -147,13 +152,23 @@ class CohesiveInterface:
             rate = dt / self.dt_prev if self.dt_prev > 0 else 0.0
             self.D_ex = np.clip(self.D + (self.D - self.D_prev) * rate, self.D, 1.0)
 
-    def acceptable(self, u: np.ndarray) -> bool:
-        """Implex: the converged state's implicit damage is near the extrapolated one."""
+    def correct(self, u: np.ndarray, small_step: bool = False) -> str:
+        """Implex check of a converged state: compare its implicit damage with the
+        frozen one. Within ``implex_tolerance``: ``"ok"`` (the lag is kept, as in
+        implex). Beyond it: ``"reject"`` (cut back), or, once the increment is at the
+        solver's minimum (``small_step``), freeze the implicit damage and return
+        ``"corrected"`` so the solver solves the increment again (a fixed-point
+        correction: e.g. a vanishing strength fails at once, as it must)."""
         if self.tangent != "implex" or not self.bonded.any():
-            return True
+            return "ok"
         d, n = self._separation(u)
-        D = self._law(*self._components(d, n))[4]
-        return float(np.abs(D - self.D_ex)[self.bonded].max()) <= self.implex_tolerance
+        D = np.where(self.bonded, self._law(*self._components(d, n))[4], self.D_ex)
+        if float(np.abs(D - self.D_ex).max()) <= self.implex_tolerance:
+            return "ok"
+        if not small_step:
+            return "reject"
+        self.D_ex = np.maximum(D, self.D)
+        return "corrected"
 
     def admissible(self, u: np.ndarray) -> bool:
         return True

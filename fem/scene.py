@@ -24,7 +24,7 @@ Physics tables (each maps to one item; a table that is absent costs nothing)::
                 hold_increments = 12 geometrically growing increments)
     [interface] sigma_max (Pa), delta_f (m), stiffness = 2e11 (N/m^3),
                 reversible = false, viscosity = 0 (s),
-                tangent = "consistent" | "secant" | "implex",
+                tangent = "implex" | "consistent" | "secant",
                 implex_tolerance = 0.05                     -> fem.cohesive
     [selfcontact] enabled = true when [interface] is given, penalty = 100 (mu / h_min)
                                                             -> fem.selfcontact
@@ -246,7 +246,7 @@ def build(scene: Scene) -> Built:
         extras["cohesive"] = CohesiveInterface(
             probe, float(itf["sigma_max"]), float(itf["delta_f"]),
             float(itf.get("stiffness", 2e11)), bool(itf.get("reversible", False)),
-            float(itf.get("viscosity", 0.0)), str(itf.get("tangent", "consistent")),
+            float(itf.get("viscosity", 0.0)), str(itf.get("tangent", "implex")),
             float(itf.get("implex_tolerance", 0.05)))
     if scene.selfcontact.get("enabled", bool(itf)):
         eps = float(scene.selfcontact.get("penalty", 100.0)) * mu / mesh.h_min

@@ -33,8 +33,10 @@ class SolverOptions:
     The line search accepts the full Newton step if the potential decreases (Armijo) or
     the residual grows by less than ``full_step_growth``; shorter steps must decrease
     the potential or the residual.
-    ``predictor`` is ``"tangent"`` (solve with the converged tangent for the load change,
-    as a code with the probe as a prescribed DOF linearises its motion) or ``"none"``.
+    ``max_corrections`` bounds the re-solves of an increment whose converged state an
+    item corrects (the implex cohesive law's damage). ``predictor`` is ``"tangent"``
+    (solve with the converged tangent for the load change, as a code with the probe as
+    a prescribed DOF linearises its motion) or ``"none"``.
 
     An increment has converged when ``|r_free| <= rtol * max(|reactions|, force_floor)``
     (N/m) or when the last Newton correction is below ``utol * length_scale`` (m, the
@@ -56,6 +58,7 @@ class SolverOptions:
     max_backtracks: int = 10
     predictor: str = "tangent"
     linear_solver: str = "auto"
+    max_corrections: int = 4
 
 
 @dataclass
@@ -115,9 +118,11 @@ class Model:
     def admissible(self, u: np.ndarray) -> bool:
         return np.all(np.isfinite(u)) and all(it.admissible(u) for it in self.items)
 
-    def acceptable(self, u: np.ndarray) -> bool:
-        """Items' optional check of a converged state (e.g. an explicit law's error)."""
-        return all(it.acceptable(u) for it in self.items if hasattr(it, "acceptable"))
+    def correct(self, u: np.ndarray, small_step: bool = False) -> str:
+        """Items' optional check of a converged state (an explicit law's history):
+        ``"ok"``, ``"corrected"`` (solve the increment again) or ``"reject"`` (cut back)."""
+        out = [it.correct(u, small_step) for it in self.items if hasattr(it, "correct")]
+        return "reject" if "reject" in out else "corrected" if "corrected" in out else "ok"
 
     def evaluate(self, u: np.ndarray, matrix: bool = True):
         """Total energy, residual and (reduced CSR) tangent."""
@@ -330,8 +335,18 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 trial = tangent_predictor(model, u, t, t_new, K=last[0], r0=last[1])
             res = newton(model, trial, opts)
             n_it += res.iterations
-            if res.success and step > 4 * opts.min_increment and not model.acceptable(res.u):
-                res.success, res.message = False, "converged state not acceptable to an item"
+            small = step <= 4 * opts.min_increment
+            for k in range(opts.max_corrections + 1):
+                state = model.correct(res.u, small) if res.success else "ok"
+                if state == "ok":
+                    break
+                if state == "reject" or k == opts.max_corrections:
+                    res.success = False
+                    res.message = ("an item's history outran the increment" if state == "reject"
+                                   else "item corrections did not settle")
+                    break
+                res = newton(model, res.u, opts)  # again, with the corrected history
+                n_it += res.iterations
             if not res.success:
                 n_cut += 1
                 failures[res.message] = failures.get(res.message, 0) + 1

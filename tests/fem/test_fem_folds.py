@@ -24,7 +24,7 @@ def coarse(sigma, slide, run_to):
         "mesh": {"surface_element": 0.5e-6, "growth": 1.25, "max_element": 3e-6,
                  "fine_margin": 3e-6, "fine_depth": 5e-6},
         "interface": {"sigma_max": sigma, "delta_f": 2e-6, "stiffness": 2e11,
-                      "tangent": "secant"},
+                      "tangent": "implex"},
         "damping": {"factor": 0.01},
         "solver": {"initial_increment": 0.2, "max_increment": 0.05, "rtol": 1e-4,
                    "min_increment": 1e-9, "max_iterations": 20},

@@ -56,9 +56,12 @@ def test_fem_physics_items_only_when_enabled(tmp_path):
 
 
 def test_fem_physics_zero_strength_equals_no_adhesion():
-    _, ref, _ = go(scene(slide=0.0))
+    # tight Newton tolerance: the implex law cuts increments where a bond fails at once,
+    # so the two runs take different increments and agree only to their tolerance
+    tight = {"rtol": 1e-10}
+    _, ref, _ = go(scene(slide=0.0, solver=tight))
     b, res, _ = go(scene(slide=0.0, interface={"sigma_max": 1e-9, "delta_f": 2e-6},
-                         selfcontact={"enabled": False}))
+                         selfcontact={"enabled": False}, solver=tight))
     assert res.success
     assert np.abs(res.u - ref.u).max() <= 1e-8 * np.abs(ref.u).max()
 
