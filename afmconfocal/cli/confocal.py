@@ -40,11 +40,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--axial-scale", type=float, metavar="S",
                    help="actual/nominal z factor (default 1.642: PDMS n=1.41, NA 0.85, Lyakin)")
     p.add_argument("--mode", choices=("fast", "precise"), default="fast")
-    p.add_argument("--track", choices=("none", "smooth"), default=None,
+    p.add_argument("--track", choices=("none", "smooth", "smooth+folds"), default=None,
                    help="stack-level sphere tracking: 'smooth' reports a robust "
                    "piecewise-linear track of the centre and depth through the per-frame "
                    "fits (per-frame values kept in *_frame_m columns, departing frames "
-                   "flagged off_track); default: smooth in the precise mode, none in fast")
+                   "flagged off_track); 'smooth+folds' also tracks the fold size through each fold "
+                   "episode (best on long stacks); default: smooth in the precise mode, none "
+                   "in fast")
     p.add_argument("--pixel-size-x", type=float, metavar="M", help="lateral pixel size in m")
     p.add_argument("--pixel-size-z", type=float, metavar="M", help="nominal z step in m")
     p.add_argument("--frame-interval", type=float, metavar="S", help="frame interval in s")

@@ -39,7 +39,7 @@ __all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", 
            "fold_size_before_pull_under", "apply_track", "TRACK_MODES"]
 
 #: Stack-level sphere tracking modes (:func:`apply_track`).
-TRACK_MODES = ("none", "smooth")
+TRACK_MODES = ("none", "smooth", "smooth+folds")
 
 #: Required leading columns of the per-frame table.
 FRAME_COLUMNS = ("frame", "t_s", "center_x_m", "center_z_m", "radius_m", "depth_m", "d_over_R",
@@ -225,8 +225,9 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         Leading edge towards +x / −x; default from the drift of the sphere centre.
     progress : callable, optional
         Wraps the frame iterator (e.g. ``tqdm``).
-    track : {"none", "smooth"}, optional
-        Stack-level sphere tracking (:func:`apply_track`); default ``"smooth"`` in
+    track : {"none", "smooth", "smooth+folds"}, optional
+        Stack-level sphere tracking (:func:`apply_track`; ``"smooth+folds"`` also tracks
+        the fold size through each fold episode, best on long stacks); default ``"smooth"`` in
         the precise mode, ``"none"`` in the fast mode.
 
     Returns
@@ -255,8 +256,8 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         good = [r.axial_ratio * radius for r in results if "no_sphere" not in r.flags]
         cal = calibrate_axial_scale(np.array(good, float), radius, f)
     table = results_table(results, stack.frame_times_s, radius, f, cal)
-    if track == "smooth":
-        table = apply_track(table, radius)
+    if track in ("smooth", "smooth+folds"):
+        table = apply_track(table, radius, track_folds=track == "smooth+folds")
     return StackAnalysis(table, results, cal, f, sign, stack)
 
 

@@ -72,3 +72,21 @@ def test_sync_joins_frames_with_force_record_and_labels_states() -> None:
     assert states[3] == 12 and states[4] == 13 and states[5] == 14
     late = sync_frames(ft + 100, t, x, F)
     assert late["F_L_N"].isna().all()
+
+
+def test_cli_track_smooth_folds_equals_apply_track(tmp_path: Path) -> None:
+    """``--track smooth+folds`` is the stack-level track with fold-size tracking."""
+    from afmconfocal.confocal.pipeline import apply_track
+
+    out = tmp_path / "out"
+    rc = main(["confocal", str(FOLDING), "--radius", "8.5e-6", "--mode", "precise",
+               "--track", "smooth+folds", "--out", str(out), "--quiet", "--no-overlay"])
+    assert rc == 0
+    assert json.loads((out / "summary.json").read_text())["track"] == "smooth+folds"
+    df = pd.read_csv(out / "frames.csv", keep_default_na=False)
+    raw = analyse_stack(FOLDING, radius=8.5e-6, mode="precise", track="none")
+    ref = apply_track(raw, 8.5e-6, track_folds=True)
+    np.testing.assert_allclose(df["fold_size_m"].to_numpy(float),
+                               ref["fold_size_m"].to_numpy(float), rtol=1e-5, atol=1e-12)
+    np.testing.assert_allclose(df["center_x_m"].to_numpy(float),
+                               ref["center_x_m"].to_numpy(float), rtol=1e-5)
