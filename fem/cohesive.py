@@ -130,6 +130,7 @@ class CohesiveInterface:
         self.D = np.zeros(n)
         self.Dv = np.zeros(n)
         self.D_prev = np.zeros(n)  # damage one commit earlier (implex extrapolation)
+        self.fresh = np.zeros(n, dtype=bool)  # bonded at the last commit (implex)
         self.D_ex = np.zeros(n)
         self.dt_prev = 0.0
         self.time = self.t_n = 0.0
@@ -162,7 +163,7 @@ class CohesiveInterface:
         if self.tangent != "implex" or not self.bonded.any():
             return "ok"
         d, n = self._separation(u)
-        D = np.where(self.bonded, self._law(*self._components(d, n))[4], self.D_ex)
+        D = np.where(self.bonded & ~self.fresh, self._law(*self._components(d, n))[4], self.D_ex)
         if float(np.abs(D - self.D_ex).max()) <= self.implex_tolerance:
             return "ok"
         if not small_step:
@@ -199,7 +200,13 @@ class CohesiveInterface:
         if self.tangent == "implex":  # frozen extrapolated damage: a smooth potential
             k = (1 - self.D_ex) * self.K
             dnp = np.maximum(dn, 0.0)
-            Tn, Ts, psi = k * dnp, k * ds, 0.5 * k * (dnp**2 + ds**2)
+            # nodes bonded at the last commit have no damage history to extrapolate:
+            # their first increment follows the implicit law (a bond that fails at once,
+            # e.g. a vanishing strength, then carries no spurious traction)
+            f = self.fresh
+            Tn = np.where(f, Tn, k * dnp)
+            Ts = np.where(f, Ts, k * ds)
+            psi = np.where(f, psi, 0.5 * k * (dnp**2 + ds**2))
         return Tn[:, None] * n + Ts[:, None] * t, psi, (dmax, D, Dv)
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
@@ -219,7 +226,7 @@ class CohesiveInterface:
         if not matrix:
             return Evaluation(energy, vector, reaction=reaction)
         Kn = np.zeros((nb, 2, 2))
-        if self.tangent == "implex":  # exact: (1 - D_ex) K (H(dn) n n + t t)
+        if self.tangent == "implex" and not (self.fresh & b).any():  # exact tangent
             t = np.stack([-n[:, 1], n[:, 0]], axis=1)
             dn = (d * n).sum(1)
             Kn = ((1 - self.D_ex) * self.K)[:, None, None] * (
@@ -265,6 +272,10 @@ class CohesiveInterface:
         new = touching & ~b
         if self.reversible:
             new |= touching & b & (self.D >= 1.0)
+        # a node that was fresh followed the implicit law: its committed damage is what
+        # the converged state used (so results read after the commit agree)
+        self.D_ex = np.where(self.fresh, self.D, self.D_ex)
+        self.fresh = new.copy()
         if new.any():
             self.bonded[new] = True
             self.anchor[new] = self.probe.radius * nrm[new]
