@@ -219,7 +219,7 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
 
 
 def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
-                      eps: float = 1e-6, K=None, r0: np.ndarray | None = None) -> np.ndarray:
+                      eps: float = 1e-6, K=None) -> np.ndarray:
     """Linearised response to the load change from ``t`` to ``t_new`` at the state ``u``.
 
     Solves ``K(u, t) du = -(dr/dt) (t_new - t)`` with ``dr/dt`` from a forward difference
@@ -227,14 +227,14 @@ def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
     (at most twice) until the predicted state is admissible and has a smaller residual
     than ``u``.
     ``K`` (the tangent at ``u`` of the last increment) is reused when given; the
-    residual is evaluated afresh (``r0`` is accepted for compatibility and ignored).
+    residual is evaluated afresh (damping and history items change it at the commit).
     Returns ``u`` unchanged when nothing loads or no prediction helps.
     """
     dt = t_new - t
     model.update(t)
     if K is None:
         _, r0, K = model.evaluate(u, matrix=True)
-    else:  # the residual after the commit (damping and history items change it there)
+    else:
         _, r0, _ = model.evaluate(u, matrix=False)
     model.update(t + eps * dt)
     _, r1, _ = model.evaluate(u, matrix=False)
@@ -316,7 +316,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
     model.commit(u)
     n_inc = n_it = n_cut = 0
     failures: dict[str, int] = {}
-    last = (None, None)
+    last = None
     success, message = True, "completed"
     try:
         while t < path.t_end - 1e-12 * path.t_end:
@@ -332,7 +332,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
             model.update(t_new)
             trial = u
             if opts.predictor == "tangent":
-                trial = tangent_predictor(model, u, t, t_new, K=last[0], r0=last[1])
+                trial = tangent_predictor(model, u, t, t_new, K=last)
             res = newton(model, trial, opts)
             n_it += res.iterations
             small = step <= 4 * opts.min_increment
@@ -353,7 +353,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 dt = step * opts.cutback
                 model.update(t)
                 model.revert()
-                last = (None, None)
+                last = None
                 if dt < opts.min_increment:
                     success = False
                     message = (f"stopped at t = {t:.6g} s: increment {dt:.3g} s below the "
@@ -362,7 +362,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 continue
             u, t = res.u, t_new
             model.commit(u)
-            last = (res.tangent, res.residual)
+            last = res.tangent
             n_inc += 1
             if res.iterations <= opts.easy_iterations:
                 dt = max(dt, step) * opts.growth if step >= 0.999 * dt else dt
