@@ -192,10 +192,18 @@ class CohesiveInterface:
         t = np.stack([-n[:, 1], n[:, 0]], axis=1)
         return (d * n).sum(1), (d * t).sum(1)
 
+    def _damaged_stiffness(self, keep, d, n):
+        """Per-node 2 x 2 stiffness ``keep K (H(dn) n n + t t)`` (``keep = 1 - D``)."""
+        t = np.stack([-n[:, 1], n[:, 0]], axis=1)
+        dn = (d * n).sum(1)
+        return (keep * self.K)[:, None, None] * (
+            (dn > 0)[:, None, None] * n[:, :, None] * n[:, None, :]
+            + t[:, :, None] * t[:, None, :])
+
     def _traction(self, d, n):
         """Traction vectors (n, 2) in Pa and the law's outputs for separations ``d``."""
         t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-        dn, ds = (d * n).sum(1), (d * t).sum(1)
+        dn, ds = self._components(d, n)
         Tn, Ts, psi, dmax, D, Dv = self._law(dn, ds)
         if self.tangent == "implex":  # frozen extrapolated damage: a smooth potential
             k = (1 - self.D_ex) * self.K
@@ -227,11 +235,7 @@ class CohesiveInterface:
             return Evaluation(energy, vector, reaction=reaction)
         Kn = np.zeros((nb, 2, 2))
         if self.tangent == "implex" and not (self.fresh & b).any():  # exact tangent
-            t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-            dn = (d * n).sum(1)
-            Kn = ((1 - self.D_ex) * self.K)[:, None, None] * (
-                (dn > 0)[:, None, None] * n[:, :, None] * n[:, None, :]
-                + t[:, :, None] * t[:, None, :])
+            Kn = self._damaged_stiffness(1 - self.D_ex, d, n)
             Kn *= (self.A * b)[:, None, None]
             return Evaluation(energy, vector, Kn.ravel(), reaction)
         eps = 1e-6 * max(self.sigma / self.K, 1e-3 * self.delta_f)
@@ -244,12 +248,7 @@ class CohesiveInterface:
         if self.tangent == "secant":  # damaged stiffness at softening nodes: positive
             _, _, (_, D, Dv) = self._traction(d, n)
             soft = D > self.D
-            t = np.stack([-n[:, 1], n[:, 0]], axis=1)
-            dn = (d * n).sum(1)
-            sec = (1 - Dv)[:, None, None] * self.K * (
-                (dn > 0)[:, None, None] * n[:, :, None] * n[:, None, :]
-                + t[:, :, None] * t[:, None, :])
-            Kn[soft] = sec[soft]
+            Kn[soft] = self._damaged_stiffness(1 - Dv, d, n)[soft]
         Kn *= (self.A * b)[:, None, None]
         Kn = 0.5 * (Kn + np.swapaxes(Kn, 1, 2))  # symmetric part (the banded Cholesky)
         return Evaluation(energy, vector, Kn.ravel(), reaction)
