@@ -91,6 +91,14 @@ class FoldTracker:
         ``position(t)`` -> probe centre (x, y) in m.
     h : float
         Surface element size in m.
+    min_size, min_elements : float
+        A fold counts once its size reaches ``max(min_size, min_elements h)`` (m).
+    release_travel : float, optional
+        A counted fold is released when it stays below half the threshold over this
+        probe travel in m (default: the threshold); the release is dated where it
+        opened. A one-node contact at the mouth of a crease flickers open and shut
+        between increments (measured: a 0.89 um fold at h = 0.4 um read 0 for one
+        increment with the lateral force still rising smoothly); that is no release.
     """
 
     selfcontact: object
@@ -98,12 +106,14 @@ class FoldTracker:
     h: float
     min_size: float = 0.5e-6
     min_elements: float = 2.0
+    release_travel: float | None = None
     sizes: list = field(default_factory=list)
     events: list = field(default_factory=list)
     max_size: float = 0.0
     _counted: bool = False
     _behind: bool = False
     _contact: bool = False
+    _pending: dict | None = None
 
     @property
     def threshold(self) -> float:
@@ -131,6 +141,7 @@ class FoldTracker:
         keep = 0.5 * self.threshold if self._counted else self.threshold
         counted = [f for f in folds if f[0] >= keep]
         if counted:
+            self._pending = None  # it closed again: no release
             self.max_size = max(self.max_size, max(f[0] for f in counted))
             big = max(counted)
             if not self._counted:
@@ -143,8 +154,15 @@ class FoldTracker:
                                     "fold_x_m": big[1], "size_m": big[0]})
             self._last = big
         elif self._counted:
-            self.events.append({"event": "release", "x_m": travel, "t_s": t,
-                                "fold_x_m": self._last[1], "trailing": bool(self._behind)})
+            if self._pending is None:
+                self._pending = {"event": "release", "x_m": travel, "t_s": t,
+                                 "fold_x_m": self._last[1], "trailing": bool(self._behind)}
+            travel_open = self.threshold if self.release_travel is None else self.release_travel
+            if travel - self._pending["x_m"] >= travel_open:
+                self.events.append(self._pending)
+                self._pending = None
+                self._counted = False
+            return
         self._counted = bool(counted)
 
     def first(self, name: str) -> dict | None:
@@ -154,6 +172,10 @@ class FoldTracker:
     def summary(self) -> dict:
         """``fold_detected``, ``fold_size_max_m``, nucleation/release travel, events."""
         nuc, rel = self.first("nucleation"), self.first("release")
+        events = self.events
+        if self._pending is not None:  # open at the end, not yet over release_travel
+            events = events + [dict(self._pending, confirmed=False)]
+            rel = rel or events[-1]
         return {
             "fold_detected": nuc is not None,
             "fold_size_max_m": float(self.max_size),
@@ -161,5 +183,5 @@ class FoldTracker:
             "fold_threshold_m": float(self.threshold),
             "fold_nucleation_x_m": None if nuc is None else nuc["x_m"],
             "fold_release_x_m": None if rel is None else rel["x_m"],
-            "fold_events": self.events,
+            "fold_events": events,
         }

@@ -34,7 +34,7 @@ from scipy.spatial import cKDTree
 
 from .items import Evaluation
 
-__all__ = ["LowRank", "SelfContact", "closest_gap", "gap_gradient"]
+__all__ = ["LowRank", "SelfContact", "closest_features", "closest_gap", "gap_gradient"]
 
 
 @dataclass
@@ -68,33 +68,57 @@ def gap_gradient(xs, x1, x2):
     return g, xi, dg
 
 
-def closest_gap(xs, x1, x2, node_normals, m):
+def closest_gap(xs, x1, x2, node_normals, m, branch=None, sign=None):
     """Signed distance of slave points to the closest point of segments (pure).
 
     Inside the segment (``0 <= xi <= 1``) it is the line gap of :func:`gap_gradient`;
     beyond an end it is the distance to that end vertex, signed by the vertex normal
     (``node_normals[m]`` or ``node_normals[m + 1]``). Returns ``g``, ``xi``, ``dg``
     (p, 6) as :func:`gap_gradient` (the vertex normal's own variation is left out).
+    ``branch`` (p,) (0 line, 1 start vertex, 2 end vertex) and ``sign`` (p,) fix the
+    closest feature and the vertex gap's sign instead (a frozen contact set, see
+    :meth:`SelfContact.freeze`); :func:`closest_features` returns them.
     """
     g, xi, dg = gap_gradient(xs, x1, x2)
-    out = (xi < 0) | (xi > 1)
+    if branch is None:
+        branch, sign = closest_features(xs, x1, x2, node_normals, m, xi)
+    out = branch > 0
     if out.any():
-        end = xi[out] > 1
+        end = branch[out] == 2
         v = np.where(end[:, None], x2[out], x1[out])
         d = xs[out] - v
         dist = np.maximum(np.hypot(*d.T), 1e-300)
-        nv = node_normals[np.where(end, m[out] + 1, m[out])]
-        sign = np.where((d * nv).sum(1) >= 0, 1.0, -1.0)
-        e = (sign / dist)[:, None] * d
+        sgn = sign[out]
+        e = (sgn / dist)[:, None] * d
         dgo = np.zeros((len(d), 6))
         dgo[:, 0:2] = e
         dgo[~end, 2:4] = -e[~end]
         dgo[end, 4:6] = -e[end]
         g = g.copy()
-        g[out] = sign * dist
+        g[out] = sgn * dist
         dg = dg.copy()
         dg[out] = dgo
     return g, xi, dg
+
+
+def closest_features(xs, x1, x2, node_normals, m, xi=None):
+    """Closest feature of each segment to its slave point and the sign of a vertex gap.
+
+    Returns ``branch`` (p,) int (0 the segment's interior, 1 its start vertex, 2 its end
+    vertex) and ``sign`` (p,) (+1 outside by the vertex normal, -1 behind it; 1 for the
+    interior).
+    """
+    if xi is None:
+        _, xi, _ = gap_gradient(xs, x1, x2)
+    branch = np.where(xi < 0, 1, np.where(xi > 1, 2, 0))
+    sign = np.ones(len(xi))
+    out = branch > 0
+    if out.any():
+        end = branch[out] == 2
+        v = np.where(end[:, None], x2[out], x1[out])
+        nv = node_normals[np.where(end, m[out] + 1, m[out])]
+        sign[out] = np.where(((xs[out] - v) * nv).sum(1) >= 0, 1.0, -1.0)
+    return branch, sign
 
 
 class SelfContact:
@@ -125,6 +149,7 @@ class SelfContact:
         n = len(self.nodes)
         self._x_conv = self.X.copy()
         self._active_keys = np.zeros(0, dtype=np.int64)
+        self._frozen = None  # (slave, segment, branch, sign) fixed by freeze()
         self.n = n
 
     # -- geometry ---------------------------------------------------------------------
@@ -165,13 +190,20 @@ class SelfContact:
         The gap is the signed distance to the closest point of the segment (its end
         vertex when the projection falls outside, signed by the vertex normal), so it
         is continuous when a slave's closest point moves from one segment to the next;
-        each slave keeps its closest eligible segment.
+        each slave keeps its closest eligible segment. While frozen (:meth:`freeze`)
+        the slaves of the frozen selection keep its segment and closest feature.
         """
+        s, m, g, xi, dg, branch = self._selection(u)
+        act = (g < 0) & (g > -self.h)
+        return s[act], m[act], g[act], xi[act], dg[act], branch[act]
+
+    def _selection(self, u: np.ndarray):
+        """Every slave's closest eligible segment (active or not): slave, segment, gap,
+        projection, gap gradient and closest feature (see :func:`closest_features`)."""
         x = self.positions(u)
+        nn = self.node_normals(x)
         s, m = self._candidates(x)
-        if len(s) == 0:
-            return s, m, np.zeros(0), np.zeros(0), np.zeros((0, 6))
-        g, xi, dg = closest_gap(x[s], x[m], x[m + 1], self.node_normals(x), m)
+        g, xi, dg = closest_gap(x[s], x[m], x[m + 1], nn, m)
         gc, _, _ = closest_gap(self._x_conv[s], self._x_conv[m], self._x_conv[m + 1],
                                self.node_normals(self._x_conv), m)
         key = s * self.n + m
@@ -191,8 +223,34 @@ class SelfContact:
             first = np.concatenate([[True], np.diff(s[order]) != 0])
             sel = order[first]
             s, m, g, xi, dg = s[sel], m[sel], g[sel], xi[sel], dg[sel]
-        act = (g < 0) & (g > -self.h)
-        return s[act], m[act], g[act], xi[act], dg[act]
+        branch = np.where(xi < 0, 1, np.where(xi > 1, 2, 0))
+        if self._frozen is not None:
+            fs, fm, fb, fsign = self._frozen
+            keep = ~np.isin(s, fs)
+            fg, fxi, fdg = closest_gap(x[fs], x[fm], x[fm + 1], nn, fm, fb, fsign)
+            s, m = np.concatenate([s[keep], fs]), np.concatenate([m[keep], fm])
+            g, xi = np.concatenate([g[keep], fg]), np.concatenate([xi[keep], fxi])
+            dg = np.concatenate([dg[keep], fdg])
+            branch = np.concatenate([branch[keep], fb])
+        return s, m, g, xi, dg, branch
+
+    def freeze(self, u: np.ndarray) -> None:
+        """Fix each slave's segment and closest feature (interior or which vertex, and
+        the vertex gap's sign) as selected at ``u`` until the next commit or revert.
+
+        The selection (eligibility, facing, closest segment, projection branch) is
+        discontinuous where a collapsed surface edge or a crease tip makes it switch;
+        a Newton iteration that lands on both sides in turn 2-cycles (measured: the
+        5.5 kPa fold at h = 0.25 um, residual 2.4e-4 <-> 6.7e-4 N/m from one pair of a
+        slave 2 nm behind a face). With the selection fixed the energy is continuously
+        differentiable again (the penalty ``<-g>^2`` still opens and closes pairs);
+        the solver calls this after ``SolverOptions.freeze_after`` iterations.
+        """
+        self._frozen = None
+        s, m, *_ = self._selection(u)
+        x = self.positions(u)
+        b, sign = closest_features(x[s], x[m], x[m + 1], self.node_normals(x), m)
+        self._frozen = (s, m, b, sign)
 
     # -- item interface -------------------------------------------------------------
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -207,15 +265,26 @@ class SelfContact:
         return True
 
     def revert(self) -> None:
-        """History changes only in :meth:`commit`."""
+        """Discard a frozen selection (history changes only in :meth:`commit`)."""
+        self._frozen = None
 
     def commit(self, u: np.ndarray) -> None:
         s, m, *_ = self.active_pairs(u)
         self._active_keys = np.sort(s * self.n + m)
         self._x_conv = self.positions(u)
+        self._frozen = None
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
-        s, m, g, xi, dg = self.active_pairs(u)
+        """Penalty energy, nodal forces and the low-rank tangent.
+
+        The tangent is ``k grad g grad g^T``; a pair whose closest feature is a vertex
+        adds ``k p p^T`` with ``p`` the gradient's perpendicular (the energy
+        ``k/2 |x_s - x_v|^2`` has the full Hessian ``k I`` in ``x_s - x_v``: without it
+        Newton 2-cycles around a slave pressed onto a vertex, measured at the mouth of
+        a closed one-element slit). The line gap's curvature term ``k g grad^2 g`` is
+        of order ``k g / L`` and left out.
+        """
+        s, m, g, xi, dg, branch = self.active_pairs(u)
         vector = np.zeros(self.n_dofs)
         k = self.k[s]
         energy = float(0.5 * (k * g**2).sum())
@@ -223,7 +292,17 @@ class SelfContact:
         dofs = self.dofs[nodes3].reshape(-1, 6)
         np.add.at(vector, dofs.ravel(), ((k * g)[:, None] * dg).ravel())
         ev = Evaluation(energy, vector, np.zeros(0) if matrix else None)
-        ev.lowrank = LowRank(dofs, dg, k) if matrix else None
+        if matrix:
+            v = branch > 0
+            perp = np.zeros((int(v.sum()), 6))
+            e = dg[v]  # (e_s, 0 or -e_s, -e_s or 0) with |e_s| = 1
+            perp[:, 0], perp[:, 1] = -e[:, 1], e[:, 0]
+            perp[:, 2:4] = np.where(branch[v, None] == 1, -perp[:, 0:2], 0.0)
+            perp[:, 4:6] = np.where(branch[v, None] == 2, -perp[:, 0:2], 0.0)
+            ev.lowrank = LowRank(np.concatenate([dofs, dofs[v]]),
+                                 np.concatenate([dg, perp]), np.concatenate([k, k[v]]))
+        else:
+            ev.lowrank = None
         return ev
 
     # -- results ---------------------------------------------------------------------

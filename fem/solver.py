@@ -33,6 +33,10 @@ class SolverOptions:
     The line search accepts the full Newton step if the potential decreases (Armijo) or
     the residual grows by less than ``full_step_growth``; shorter steps must decrease
     the potential or the residual.
+    ``freeze_after`` (iterations; 0 never) fixes the items' discontinuous selections
+    (self-contact's segment and closest feature, :meth:`Model.freeze`) for the rest of
+    an increment that has not converged by then: Newton otherwise 2-cycles where the
+    selection switches between two iterates.
     ``max_corrections`` bounds the re-solves of an increment whose converged state an
     item corrects (the implex cohesive law's damage). ``predictor`` is ``"tangent"``
     (solve with the converged tangent for the load change, as a code with the probe as
@@ -59,6 +63,7 @@ class SolverOptions:
     predictor: str = "tangent"
     linear_solver: str = "auto"
     max_corrections: int = 4
+    freeze_after: int = 6
 
 
 @dataclass
@@ -124,6 +129,13 @@ class Model:
         out = [it.correct(u, small_step) for it in self.items if hasattr(it, "correct")]
         return "reject" if "reject" in out else "corrected" if "corrected" in out else "ok"
 
+    def freeze(self, u: np.ndarray) -> None:
+        """Items' optional fixing of discontinuous selections at ``u`` until the next
+        commit or revert (see ``SolverOptions.freeze_after``)."""
+        for it in self.items:
+            if hasattr(it, "freeze"):
+                it.freeze(u)
+
     def evaluate(self, u: np.ndarray, matrix: bool = True):
         """Total energy, residual and (reduced CSR) tangent."""
         t0 = time.perf_counter()
@@ -173,6 +185,9 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
     except FloatingPointError as exc:
         return NewtonResult(u0, False, 0, norms, str(exc))
     for it in range(opts.max_iterations + 1):
+        if it and it == opts.freeze_after:
+            model.freeze(u)
+            energy, r, K = model.evaluate(u, matrix=True)
         rf = r[free]
         norm = float(np.linalg.norm(rf))
         norms.append(norm)

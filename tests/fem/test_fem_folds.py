@@ -55,3 +55,41 @@ def test_fem_folds_weak_interface_slips_without_folding():
     b, s, h = coarse(2.5e3, 16e-6, 4.5e-6)
     assert not s["fold_detected"]
     assert s["fold_size_raw_max_m"] < s["fold_threshold_m"]
+
+
+class _ScriptedContact:
+    """Stand-in for the self-contact item: step ``u[0]`` has the given (slave, segment)
+    pairs on a straight surface of 0.4 um segments."""
+
+    def __init__(self, script):
+        self.script = script
+
+    def active_pairs(self, u):
+        pairs = np.array(self.script[int(u[0])], dtype=int).reshape(-1, 2)
+        return pairs[:, 0], pairs[:, 1]
+
+    def positions(self, u):
+        return np.stack([np.arange(20) * 0.4e-6, np.zeros(20)], 1)
+
+
+def test_fem_fold_tracker_release_needs_the_fold_to_stay_open():
+    """A fold whose mouth contact flickers open for one increment is not released; it is
+    released where it opened for good, once it stayed open over the threshold's travel."""
+    from fem.folds import FoldTracker
+
+    fold = [(8, 4)]  # encloses surface 4..8: 1.6 um of contour, a 0.8 um fold
+    script = [[]] * 3 + [fold] * 4 + [[]] + [fold] * 3 + [[]] * 12
+    tr = FoldTracker(_ScriptedContact(script), lambda t: (t * 0.1e-6, 0.0), h=0.4e-6)
+    assert tr.threshold == pytest.approx(0.8e-6)
+    for step in range(len(script)):
+        tr(float(step), np.array([step]))
+        if step == 18:  # open since step 11 for 0.7 um < 0.8 um of travel: pending
+            assert tr.first("release") is None
+            s = tr.summary()
+            assert s["fold_release_x_m"] == pytest.approx(1.1e-6)
+            assert s["fold_events"][-1]["confirmed"] is False
+    names = [e["event"] for e in tr.events]
+    assert names.count("nucleation") == 1 and names.count("release") == 1
+    assert tr.first("nucleation")["x_m"] == pytest.approx(0.3e-6)
+    assert tr.first("release")["x_m"] == pytest.approx(1.1e-6)  # not the flicker at 0.7
+    assert tr.summary()["fold_size_max_m"] == pytest.approx(0.8e-6)

@@ -96,3 +96,86 @@ def test_fem_fold_spans_enclosed_stretch():
     # losing the inner pair keeps the fold's size: it is still enclosed by 3 -> 7
     assert fold_spans(np.array([3]), np.array([7]), x)[0][2] == pytest.approx(2.5)
     assert fold_spans(np.array([], int), np.array([], int), x) == []
+
+
+def _slit_contact():
+    """Self-contact item on a tiny mesh whose surface holds a closed one-element slit
+    (positions from the 5.5 kPa fold at h = 0.25 um where Newton 2-cycled): the tip at
+    node 5, its mouth nodes 4 and 6 pressed together 1.6 nm apart."""
+    from fem.mesh import substrate_mesh
+    from fem.selfcontact import SelfContact
+
+    h = 0.25e-6
+    mesh = substrate_mesh(10 * h, 2 * h, h, (-5 * h, 5 * h), 2 * h)
+    sc = SelfContact(mesh, penalty=100 * 1.89e3 / h)
+    slit = np.array([[10.9057, -2.2954], [11.1450, -2.1574], [11.3547, -2.0327],
+                     [11.1966, -2.4854], [11.3531, -2.0317], [11.4856, -2.0436],
+                     [11.6997, -1.7940]]) * 1e-6
+    slit += sc.X[2] - slit[0] - [0.0, 2.2954e-6]  # nodes 2..8, the rest flat at y = 0
+    u = np.zeros(mesh.n_dofs)
+    u[sc.dofs[2:9]] = slit - sc.X[2:9]
+    # the history filter as in the run: the slit is the last converged state and no pair
+    # was active before (the mouth pairs, 2 nm deep, pass; a node behind its neighbour
+    # face, 0.16 um deep, does not)
+    sc._x_conv = sc.positions(u)
+    return sc, u
+
+
+def _dense_tangent(sc, u):
+    lr = sc.evaluate(u).lowrank
+    K = np.zeros((sc.n_dofs, sc.n_dofs))
+    for d, v, k in zip(lr.dofs, lr.values, lr.k, strict=True):
+        K[np.ix_(d, d)] += k * np.outer(v, v)
+    return K
+
+
+def test_fem_selfcontact_tangent_of_a_slave_pressed_onto_a_vertex():
+    """At the slit's mouth one slave's closest feature is the other face's end vertex:
+    the energy k/2 |x_s - x_v|^2 has the full Hessian k I there. The tangent must match
+    differences of the residual (with only k grad g grad g^T it misses half of it)."""
+    sc, u = _slit_contact()
+    s, m, g, xi, dg, branch = sc.active_pairs(u)
+    assert (branch > 0).any() and len(s) >= 2
+    K = _dense_tangent(sc, u)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        d = np.zeros(sc.n_dofs)
+        d[sc.dofs[2:9]] = rng.normal(size=(7, 2)) * 1e-13
+        fd = (sc.evaluate(u + d, matrix=False).vector
+              - sc.evaluate(u - d, matrix=False).vector) / 2
+        np.testing.assert_allclose(K @ d, fd, atol=2e-2 * np.abs(fd).max())
+    # moving the vertex pair's slave across its gap direction: the gradient-only
+    # tangent has no stiffness there, the residual has k (the test can fail)
+    j = np.nonzero(branch > 0)[0][0]
+    e = dg[j, 0:2]
+    d = np.zeros(sc.n_dofs)
+    d[sc.dofs[s[j]]] = np.array([-e[1], e[0]]) * 1e-13
+    fd = (sc.evaluate(u + d, matrix=False).vector - sc.evaluate(u - d, matrix=False).vector) / 2
+    lr = sc.evaluate(u).lowrank
+    K1 = np.zeros_like(K)
+    for dd, v, k in zip(lr.dofs[:len(s)], lr.values[:len(s)], lr.k[:len(s)], strict=True):
+        K1[np.ix_(dd, dd)] += k * np.outer(v, v)
+    np.testing.assert_allclose(K @ d, fd, atol=2e-2 * np.abs(fd).max())
+    assert np.abs(K1 @ d - fd).max() > 0.9 * np.abs(fd).max()
+
+
+def test_fem_selfcontact_frozen_selection_is_smooth():
+    """Frozen, a slave keeps its segment and closest feature: moving the mouth node
+    along the face past the segment's end changes the energy smoothly, and the
+    selection returns at the commit."""
+    sc, u = _slit_contact()
+    s0, m0, *_ , b0 = sc.active_pairs(u)
+    sc.freeze(u)
+    s1, m1, *_ , b1 = sc.active_pairs(u)
+    assert np.array_equal(np.sort(s0), np.sort(s1))
+    # slide the mouth node 6 (surface index) by +-3 nm along x: energy stays smooth
+    shifts = np.linspace(-3e-9, 3e-9, 61)
+    e = []
+    for dx in shifts:
+        v = u.copy()
+        v[sc.dofs[6, 0]] += dx
+        e.append(sc.evaluate(v, matrix=False).energy)
+    second = np.abs(np.diff(e, 2))
+    assert second.max() < 10 * np.median(second) + 1e-30
+    sc.commit(u)
+    assert sc._frozen is None
