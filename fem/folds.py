@@ -94,11 +94,13 @@ class FoldTracker:
     min_size, min_elements : float
         A fold counts once its size reaches ``max(min_size, min_elements h)`` (m).
     release_travel : float, optional
-        A counted fold is released when it stays below half the threshold over this
-        probe travel in m (default: the threshold); the release is dated where it
-        opened. A one-node contact at the mouth of a crease flickers open and shut
-        between increments (measured: a 0.89 um fold at h = 0.4 um read 0 for one
-        increment with the lateral force still rising smoothly); that is no release.
+        A counted fold has opened when it stays below half the threshold over this
+        probe travel in m (default: the threshold); the event is dated where it
+        opened: ``"release"`` once the fold had passed under the probe centre (the
+        trailing-edge release), else ``"reopened"`` (it opened again ahead). A
+        one-node contact at the mouth of a crease flickers open and shut between
+        increments (measured: a 0.89 um fold at h = 0.4 um read 0 for one increment
+        with the lateral force still rising smoothly); that is no release.
     """
 
     selfcontact: object
@@ -159,6 +161,10 @@ class FoldTracker:
                                  "fold_x_m": self._last[1], "trailing": bool(self._behind)}
             travel_open = self.threshold if self.release_travel is None else self.release_travel
             if travel - self._pending["x_m"] >= travel_open:
+                # released at the trailing edge once under the probe; a fold that opens
+                # again ahead of the probe centre has "reopened"
+                if not self._pending["trailing"]:
+                    self._pending["event"] = "reopened"
                 self.events.append(self._pending)
                 self._pending = None
                 self._counted = False
@@ -174,8 +180,10 @@ class FoldTracker:
         nuc, rel = self.first("nucleation"), self.first("release")
         events = self.events
         if self._pending is not None:  # open at the end, not yet over release_travel
-            events = events + [dict(self._pending, confirmed=False)]
-            rel = rel or events[-1]
+            name = "release" if self._pending["trailing"] else "reopened"
+            events = events + [dict(self._pending, event=name, confirmed=False)]
+            if name == "release":
+                rel = rel or events[-1]
         return {
             "fold_detected": nuc is not None,
             "fold_size_max_m": float(self.max_size),

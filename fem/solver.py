@@ -37,6 +37,10 @@ class SolverOptions:
     (self-contact's segment and closest feature, :meth:`Model.freeze`) for the rest of
     an increment that has not converged by then: Newton otherwise 2-cycles where the
     selection switches between two iterates.
+    An increment whose last three residual norms all exceed ``diverge_factor`` times
+    its first is abandoned as diverging (a cutback after 4 iterations instead of
+    ``max_iterations``: measured in the slow part of a fold snap, where such increments
+    never recovered).
     ``max_corrections`` bounds the re-solves of an increment whose converged state an
     item corrects (the implex cohesive law's damage). ``predictor`` is ``"tangent"``
     (solve with the converged tangent for the load change, as a code with the probe as
@@ -64,6 +68,7 @@ class SolverOptions:
     linear_solver: str = "auto"
     max_corrections: int = 4
     freeze_after: int = 6
+    diverge_factor: float = 10.0
 
 
 @dataclass
@@ -199,6 +204,8 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
             return NewtonResult(u, True, it, norms, "converged (correction below utol)", K, r)
         if it == opts.max_iterations:
             break
+        if it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
+            return NewtonResult(u, False, it, norms, "diverging")
         du = np.zeros_like(u)
         du[free] = model.solve(K, -rf)
         if not np.all(np.isfinite(du)):

@@ -74,22 +74,28 @@ class _ScriptedContact:
 
 def test_fem_fold_tracker_release_needs_the_fold_to_stay_open():
     """A fold whose mouth contact flickers open for one increment is not released; it is
-    released where it opened for good, once it stayed open over the threshold's travel."""
+    released where it opened for good, once it stayed open over the threshold's travel,
+    and only after it passed under the probe (ahead of the probe it has reopened)."""
     from fem.folds import FoldTracker
 
-    fold = [(8, 4)]  # encloses surface 4..8: 1.6 um of contour, a 0.8 um fold
+    fold = [(8, 4)]  # encloses surface 4..8 (x 1.6-3.2 um): a 0.8 um fold
     script = [[]] * 3 + [fold] * 4 + [[]] + [fold] * 3 + [[]] * 12
-    tr = FoldTracker(_ScriptedContact(script), lambda t: (t * 0.1e-6, 0.0), h=0.4e-6)
-    assert tr.threshold == pytest.approx(0.8e-6)
-    for step in range(len(script)):
-        tr(float(step), np.array([step]))
-        if step == 18:  # open since step 11 for 0.7 um < 0.8 um of travel: pending
-            assert tr.first("release") is None
-            s = tr.summary()
-            assert s["fold_release_x_m"] == pytest.approx(1.1e-6)
-            assert s["fold_events"][-1]["confirmed"] is False
-    names = [e["event"] for e in tr.events]
-    assert names.count("nucleation") == 1 and names.count("release") == 1
-    assert tr.first("nucleation")["x_m"] == pytest.approx(0.3e-6)
-    assert tr.first("release")["x_m"] == pytest.approx(1.1e-6)  # not the flicker at 0.7
-    assert tr.summary()["fold_size_max_m"] == pytest.approx(0.8e-6)
+    for start, name in ((5e-6, "release"), (-5e-6, "reopened")):
+        tr = FoldTracker(_ScriptedContact(script),
+                         lambda t, s0=start: (s0 + t * 0.1e-6, 0.0), h=0.4e-6)
+        assert tr.threshold == pytest.approx(0.8e-6)
+        for step in range(len(script)):
+            tr(float(step), np.array([step]))
+            if step == 18:  # open since step 11 for 0.7 um < 0.8 um of travel: pending
+                assert tr.first(name) is None
+                s = tr.summary()
+                assert s["fold_events"][-1]["event"] == name
+                assert s["fold_events"][-1]["confirmed"] is False
+        names = [e["event"] for e in tr.events]
+        assert names.count("nucleation") == 1 and names.count(name) == 1
+        assert names.count("release") + names.count("reopened") == 1
+        assert tr.first("nucleation")["x_m"] == pytest.approx(start + 0.3e-6)
+        assert tr.first(name)["x_m"] == pytest.approx(start + 1.1e-6)  # not the flicker
+        assert tr.summary()["fold_size_max_m"] == pytest.approx(0.8e-6)
+        released = tr.summary()["fold_release_x_m"]
+        assert (released is None) == (name == "reopened")

@@ -151,10 +151,10 @@ def test_fem_selfcontact_tangent_of_a_slave_pressed_onto_a_vertex():
     d = np.zeros(sc.n_dofs)
     d[sc.dofs[s[j]]] = np.array([-e[1], e[0]]) * 1e-13
     fd = (sc.evaluate(u + d, matrix=False).vector - sc.evaluate(u - d, matrix=False).vector) / 2
-    lr = sc.evaluate(u).lowrank
-    K1 = np.zeros_like(K)
-    for dd, v, k in zip(lr.dofs[:len(s)], lr.values[:len(s)], lr.k[:len(s)], strict=True):
-        K1[np.ix_(dd, dd)] += k * np.outer(v, v)
+    K1 = np.zeros_like(K)  # k grad g grad g^T only
+    for a, b, v in zip(s, m, dg, strict=True):
+        dd = sc.dofs[[a, b, b + 1]].ravel()
+        K1[np.ix_(dd, dd)] += sc.k[a] * np.outer(v, v)
     np.testing.assert_allclose(K @ d, fd, atol=2e-2 * np.abs(fd).max())
     assert np.abs(K1 @ d - fd).max() > 0.9 * np.abs(fd).max()
 
@@ -179,3 +179,32 @@ def test_fem_selfcontact_frozen_selection_is_smooth():
     assert second.max() < 10 * np.median(second) + 1e-30
     sc.commit(u)
     assert sc._frozen is None
+
+
+def test_fem_selfcontact_gap_hessian_matches_finite_differences():
+    """Second derivatives of the line gap and of a vertex gap (both signs) against
+    central differences of the gradient."""
+    from fem.selfcontact import SelfContact, closest_features, closest_gap, gap_hessian
+
+    rng = np.random.default_rng(5)
+    poly = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, -0.6]])
+    nn = SelfContact.node_normals(poly)
+    m = np.zeros(1, int)
+    seen = set()
+    for xs in ([0.4, -0.1], [1.3, -0.05], [-0.3, 0.1], [0.7, 0.3], [1.2, 0.2]):
+        z = np.concatenate([xs, poly[0], poly[1]]) + rng.normal(size=6) * 0.01
+        b, sg = closest_features(z[None, 0:2], z[None, 2:4], z[None, 4:6], nn, m)
+        seen.add((int(b[0]), float(sg[0])))
+        H = gap_hessian(z[None, 0:2], z[None, 2:4], z[None, 4:6], b, sg)[0]
+        fd = np.zeros((6, 6))
+        for k in range(6):
+            e = np.zeros(6)
+            e[k] = 1e-6
+            gp = closest_gap((z + e)[None, 0:2], (z + e)[None, 2:4], (z + e)[None, 4:6],
+                             nn, m, b, sg)[2][0]
+            gm = closest_gap((z - e)[None, 0:2], (z - e)[None, 2:4], (z - e)[None, 4:6],
+                             nn, m, b, sg)[2][0]
+            fd[:, k] = (gp - gm) / 2e-6
+        np.testing.assert_allclose(H, fd, atol=1e-8 * np.abs(fd).max())
+        np.testing.assert_allclose(H, H.T, atol=1e-12)
+    assert {b for b, _ in seen} == {0, 1, 2}  # interior and both vertex branches
