@@ -69,7 +69,7 @@ def gap_gradient(xs, x1, x2):
     return g, xi, dg
 
 
-def closest_gap(xs, x1, x2, node_normals, m, branch=None, sign=None):
+def closest_gap(xs, x1, x2, node_normals, m, branch=None, sign=None, slave=None):
     """Signed distance of slave points to the closest point of segments (pure).
 
     Inside the segment (``0 <= xi <= 1``) it is the line gap of :func:`gap_gradient`;
@@ -78,11 +78,12 @@ def closest_gap(xs, x1, x2, node_normals, m, branch=None, sign=None):
     (p, 6) as :func:`gap_gradient` (the vertex normal's own variation is left out).
     ``branch`` (p,) (0 line, 1 start vertex, 2 end vertex) and ``sign`` (p,) fix the
     closest feature and the vertex gap's sign instead (a frozen contact set, see
-    :meth:`SelfContact.freeze`); :func:`closest_features` returns them.
+    :meth:`SelfContact.freeze`); :func:`closest_features` returns them (``slave``: the
+    slaves' surface indices, see there).
     """
     g, xi, dg = gap_gradient(xs, x1, x2)
     if branch is None:
-        branch, sign = closest_features(xs, x1, x2, node_normals, m, xi)
+        branch, sign = closest_features(xs, x1, x2, node_normals, m, xi, slave)
     out = branch > 0
     if out.any():
         end = branch[out] == 2
@@ -102,16 +103,27 @@ def closest_gap(xs, x1, x2, node_normals, m, branch=None, sign=None):
     return g, xi, dg
 
 
-def closest_features(xs, x1, x2, node_normals, m, xi=None):
+def closest_features(xs, x1, x2, node_normals, m, xi=None, slave=None):
     """Closest feature of each segment to its slave point and the sign of a vertex gap.
 
     Returns ``branch`` (p,) int (0 the segment's interior, 1 its start vertex, 2 its end
     vertex) and ``sign`` (p,) (+1 outside by the vertex normal, -1 behind it; 1 for the
     interior).
+
+    With the slaves' surface indices ``slave``, a segment that shares a vertex with the
+    slave's own edge (``m = slave - 2`` or ``m = slave + 1``: the faces of a one-element
+    slit) keeps the line gap past that shared vertex: the distance to it is just the
+    slave's edge length, always positive, so a slave swinging round the slit's tip
+    into the other face was not seen until it lay 0.9 h behind that face's line, where
+    the line gap switched on at once (measured: 5.5 kPa, h = 0.2 um, +3e-9 J/m).
     """
     if xi is None:
         _, xi, _ = gap_gradient(xs, x1, x2)
-    branch = np.where(xi < 0, 1, np.where(xi > 1, 2, 0))
+    start, end = xi < 0, xi > 1
+    if slave is not None:
+        start &= m != slave + 1
+        end &= m != slave - 2
+    branch = np.where(start, 1, np.where(end, 2, 0))
     sign = np.ones(len(xi))
     out = branch > 0
     if out.any():
@@ -257,9 +269,9 @@ class SelfContact:
         x = self.positions(u)
         nn = self.node_normals(x)
         s, m = self._candidates(x)
-        g, xi, dg = closest_gap(x[s], x[m], x[m + 1], nn, m)
+        g, xi, dg = closest_gap(x[s], x[m], x[m + 1], nn, m, slave=s)
         gc, _, _ = closest_gap(self._x_conv[s], self._x_conv[m], self._x_conv[m + 1],
-                               self.node_normals(self._x_conv), m)
+                               self.node_normals(self._x_conv), m, slave=s)
         key = s * self.n + m
         # came from outside (a penalty penetration of ~h/100 is still "outside"), or was
         # in contact with this segment or a neighbour (a slave sliding across a vertex)
@@ -277,7 +289,8 @@ class SelfContact:
             first = np.concatenate([[True], np.diff(s[order]) != 0])
             sel = order[first]
             s, m, g, xi, dg = s[sel], m[sel], g[sel], xi[sel], dg[sel]
-        branch = np.where(xi < 0, 1, np.where(xi > 1, 2, 0))
+        branch = np.where((xi < 0) & (m != s + 1), 1,
+                          np.where((xi > 1) & (m != s - 2), 2, 0))  # as closest_features
         if self._frozen is not None:
             fs, fm, fb, fsign = self._frozen
             keep = ~np.isin(s, fs)
@@ -303,7 +316,7 @@ class SelfContact:
         self._frozen = None
         s, m, *_ = self._selection(u)
         x = self.positions(u)
-        b, sign = closest_features(x[s], x[m], x[m + 1], self.node_normals(x), m)
+        b, sign = closest_features(x[s], x[m], x[m + 1], self.node_normals(x), m, slave=s)
         self._frozen = (s, m, b, sign)
 
     # -- item interface -------------------------------------------------------------
