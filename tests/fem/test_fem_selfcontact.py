@@ -208,3 +208,27 @@ def test_fem_selfcontact_gap_hessian_matches_finite_differences():
         np.testing.assert_allclose(H, fd, atol=1e-8 * np.abs(fd).max())
         np.testing.assert_allclose(H, H.T, atol=1e-12)
     assert {b for b, _ in seen} == {0, 1, 2}  # interior and both vertex branches
+
+
+def test_fem_selfcontact_slit_faces_keep_the_line_gap_past_the_tip():
+    """The edge 1-2 of a one-element slit (tip node 1) swinging across the line of the
+    other face 0-1 (segment 0 = slave - 2) past the tip: the gap is the face's line gap,
+    so it passes zero continuously where the faces cross; the distance to the tip would
+    stay at the edge length (1) and the crossing would show only once the projection
+    falls back onto the face, 0.9 h deep at once."""
+    from fem.selfcontact import SelfContact, closest_gap
+
+    tip = np.array([0.0, -1.0])
+    face = np.array([[-0.2, 0.0], [0.0, -1.0]])  # node 0 (mouth) -> node 1 (tip)
+    ang = np.linspace(np.deg2rad(-60), np.deg2rad(-100), 401)  # edge 1 -> 2; face at -78.7
+    slave_x = tip + np.stack([np.cos(ang), np.sin(ang)], 1)
+    n = len(ang)
+    x1, x2 = np.repeat(face[[0]], n, 0), np.repeat(face[[1]], n, 0)
+    nn = SelfContact.node_normals(np.vstack([face, slave_x[:1]]))
+    m, s = np.zeros(n, int), np.full(n, 2)
+    g, xi, _ = closest_gap(slave_x, x1, x2, nn, m, slave=s)
+    assert (xi > 1).all()  # the slave is always past the tip's end of the face
+    assert g[0] > 0 > g[-1]  # it crosses the face's line
+    assert np.abs(np.diff(g)).max() < 2 * np.abs(np.diff(ang)).max()  # continuous
+    gv, _, _ = closest_gap(slave_x, x1, x2, nn, m)  # without the slave: vertex distance
+    assert np.allclose(np.abs(gv), 1.0)
