@@ -9,6 +9,13 @@ coefficient is ``c = factor mu / (v_ref H)`` (Pa s / m^2): at the reference spee
 only in a snap, where velocities are orders of magnitude higher. The dissipated
 energy of every converged increment is accumulated; the run reports its fraction of
 the external work.
+
+**Adaptive** (as Abaqus' adaptive stabilisation): the solver multiplies ``c`` by
+``scale`` in [1, ``max_scale``]; :meth:`adapt` doubles it when an increment fails at a
+small step (the slow passage of a fold snap, where Newton converges only for steps
+of ~1e-5 s and the fold creeps at tens of um/s: measured 5.5 kPa, h = 0.25 um; ten
+times the damping passed the same stretch 7 times faster in probe travel) and relaxes
+it by 0.8 per easy increment once the steps are long again. ``scale_max`` records the largest value used.
 """
 
 from __future__ import annotations
@@ -29,11 +36,13 @@ class ViscousDamping:
         Substrate mesh.
     coefficient : float
         ``c`` in Pa s / m^2.
+    max_scale : float
+        Largest adaptive multiplier of ``c`` (1: fixed damping).
     fixed : ndarray, optional
         Constrained DOFs (ignored in the tangent's pattern).
     """
 
-    def __init__(self, mesh, coefficient: float):
+    def __init__(self, mesh, coefficient: float, max_scale: float = 1.0):
         area = np.zeros(mesh.n_nodes)
         x, y = mesh.points[mesh.cells, 0], mesh.points[mesh.cells, 1]
         cell_area = 0.5 * np.abs((x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y).sum(1))
@@ -44,6 +53,8 @@ class ViscousDamping:
         self.u_n = np.zeros(self.n_dofs)
         self.time = self.t_n = 0.0
         self.dissipated = 0.0
+        self.max_scale = max(float(max_scale), 1.0)
+        self.scale = self.scale_max = 1.0
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         d = np.arange(self.n_dofs)
@@ -58,9 +69,14 @@ class ViscousDamping:
     def revert(self) -> None:
         """History changes only in :meth:`commit`."""
 
+    def adapt(self, harder: bool) -> None:
+        """Double the damping (``harder``) or relax it by 0.8, within [1, max_scale]."""
+        self.scale = min(max(self.scale * (2.0 if harder else 0.8), 1.0), self.max_scale)
+        self.scale_max = max(self.scale_max, self.scale)
+
     def _rate(self) -> float:
         dt = self.time - self.t_n
-        return self.c / dt if dt > 0 else 0.0
+        return self.scale * self.c / dt if dt > 0 else 0.0
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         w = self._rate() * self.m

@@ -204,6 +204,8 @@ def summary(built, result, recorder: Recorder) -> dict:
     damp = built.item("damping") if hasattr(built, "item") else None
     out["damping_energy_fraction"] = (float(damp.dissipated / recorder.work)
                                       if damp is not None and recorder.work > 0 else 0.0)
+    if damp is not None:
+        out["damping_scale_max"] = float(damp.scale_max)  # adaptive damping's largest factor
     coh = built.item("cohesive") if hasattr(built, "item") else None
     if coh is not None:
         out["W_ad_J_per_m2"] = coh.adhesion_energy

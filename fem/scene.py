@@ -28,7 +28,8 @@ Physics tables (each maps to one item; a table that is absent costs nothing)::
                 implex_tolerance = 0.05                     -> fem.cohesive
     [selfcontact] enabled = true when [interface] is given, penalty = 100 (mu / h_min)
                                                             -> fem.selfcontact
-    [damping]   factor (c = factor mu / (slide_speed H)), off when absent -> fem.damping
+    [damping]   factor (c = factor mu / (slide_speed H)), max_scale (adaptive multiplier,
+                default 1: fixed), off when absent -> fem.damping
     [layer]     thickness (m), modulus_ratio                -> fem.layer
     [folds]     min_size = 0.5e-6 (m), min_elements = 2     -> fem.folds
 """
@@ -254,7 +255,8 @@ def build(scene: Scene) -> Built:
     if scene.damping:
         ld, H = scene.loading, float(scene.geometry["substrate_thickness"])
         coef = float(scene.damping["factor"]) * mu / (float(ld["slide_speed"]) * H)
-        extras["damping"] = ViscousDamping(mesh, coef)
+        extras["damping"] = ViscousDamping(mesh, coef,
+                                           float(scene.damping.get("max_scale", 1.0)))
     items += list(extras.values())
     opts = solver_options(scene)
     fixed = fixed_dofs(mesh, scene.boundary)

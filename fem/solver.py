@@ -40,7 +40,12 @@ class SolverOptions:
     An increment whose last three residual norms all exceed ``diverge_factor`` times
     its first is abandoned as diverging (a cutback after 4 iterations instead of
     ``max_iterations``: measured in the slow part of a fold snap, where such increments
-    never recovered).
+    never recovered), except at the smallest increments (within 4 ``min_increment``).
+    Items with ``adapt`` (adaptive damping) are told to stiffen after a failed
+    increment shorter than ``adapt_below * max_increment`` and to relax after each
+    easy increment at least that long (so the damping stays up through a snap).
+    ``max_wall_time`` (s) ends a run, successfully, at the first converged increment
+    past that wall-clock budget (a benchmark or a sweep keeps what it has).
     ``max_corrections`` bounds the re-solves of an increment whose converged state an
     item corrects (the implex cohesive law's damage). ``predictor`` is ``"tangent"``
     (solve with the converged tangent for the load change, as a code with the probe as
@@ -69,6 +74,8 @@ class SolverOptions:
     max_corrections: int = 4
     freeze_after: int = 6
     diverge_factor: float = 10.0
+    adapt_below: float = 0.01
+    max_wall_time: float = float("inf")
 
 
 @dataclass
@@ -134,6 +141,12 @@ class Model:
         out = [it.correct(u, small_step) for it in self.items if hasattr(it, "correct")]
         return "reject" if "reject" in out else "corrected" if "corrected" in out else "ok"
 
+    def adapt(self, harder: bool) -> None:
+        """Items' optional adaptive regularisation (see ``SolverOptions.adapt_below``)."""
+        for it in self.items:
+            if hasattr(it, "adapt"):
+                it.adapt(harder)
+
     def freeze(self, u: np.ndarray) -> None:
         """Items' optional fixing of discontinuous selections at ``u`` until the next
         commit or revert (see ``SolverOptions.freeze_after``)."""
@@ -179,8 +192,10 @@ def _tolerance(model: Model, r: np.ndarray, opts: SolverOptions) -> float:
     return opts.rtol * max(reaction, opts.force_floor)
 
 
-def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
-    """Newton-Raphson with backtracking line search from the trial state ``u0``."""
+def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
+           patient: bool = False) -> NewtonResult:
+    """Newton-Raphson with backtracking line search from the trial state ``u0``
+    (``patient``: no early exit as diverging, for the smallest increments)."""
     u = u0.copy()
     free = model.free
     norms: list[float] = []
@@ -204,7 +219,7 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions) -> NewtonResult:
             return NewtonResult(u, True, it, norms, "converged (correction below utol)", K, r)
         if it == opts.max_iterations:
             break
-        if it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
+        if not patient and it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
             return NewtonResult(u, False, it, norms, "diverging")
         du = np.zeros_like(u)
         du[free] = model.solve(K, -rf)
@@ -355,9 +370,9 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
             trial = u
             if opts.predictor == "tangent":
                 trial = tangent_predictor(model, u, t, t_new, K=last)
-            res = newton(model, trial, opts)
-            n_it += res.iterations
             small = step <= 4 * opts.min_increment
+            res = newton(model, trial, opts, patient=small)
+            n_it += res.iterations
             for k in range(opts.max_corrections + 1):
                 state = model.correct(res.u, small) if res.success else "ok"
                 if state == "ok":
@@ -367,7 +382,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                     res.message = ("an item's history outran the increment" if state == "reject"
                                    else "item corrections did not settle")
                     break
-                res = newton(model, res.u, opts)  # again, with the corrected history
+                res = newton(model, res.u, opts, patient=small)  # with the corrected history
                 n_it += res.iterations
             if not res.success:
                 n_cut += 1
@@ -375,6 +390,8 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 dt = step * opts.cutback
                 model.update(t)
                 model.revert()
+                if step < opts.adapt_below * opts.max_increment:
+                    model.adapt(True)
                 last = None
                 if dt < opts.min_increment:
                     success = False
@@ -388,11 +405,17 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
             n_inc += 1
             if res.iterations <= opts.easy_iterations:
                 dt = max(dt, step) * opts.growth if step >= 0.999 * dt else dt
+                if step >= opts.adapt_below * opts.max_increment:
+                    model.adapt(False)
             dt = min(dt, opts.max_increment)
             if progress is not None:
                 progress(t)
             if on_converged is not None and (reason := on_converged(t, u, res.iterations)):
                 message = f"stopped at t = {t:.6g} s: {reason}"
+                break
+            if time.perf_counter() - t_wall > opts.max_wall_time:
+                message = (f"stopped at t = {t:.6g} s: wall-time budget of "
+                           f"{opts.max_wall_time:.0f} s reached")
                 break
     except KeyboardInterrupt:
         success, message = False, f"interrupted at t = {t:.6g} s"
