@@ -158,3 +158,29 @@ def test_fem_physics_retract_phase_and_bad_stop():
     sc.loading["stop"] = "never"
     with pytest.raises(ValueError, match="stop"):
         Recorder(build(sc))
+
+
+def test_fem_damping_adapts_within_its_bounds():
+    """Adaptive damping: doubled per failed small increment up to ``max_scale``, relaxed by
+    0.8 per easy increment down to the set factor; the tangent and the dissipation use
+    the current multiple, and the summary reports the largest."""
+    from fem.damping import ViscousDamping
+    from fem.mesh import substrate_mesh
+
+    mesh = substrate_mesh(4e-6, 2e-6, 1e-6, (-2e-6, 2e-6), 2e-6)
+    d = ViscousDamping(mesh, 10.0, max_scale=16.0)
+    d.update(0.1)
+    u = np.full(mesh.n_dofs, 1e-9)
+    w0 = d.evaluate(u).matrix.copy()
+    for _ in range(6):
+        d.adapt(True)
+    assert d.scale == 16.0 and d.scale_max == 16.0
+    np.testing.assert_allclose(d.evaluate(u).matrix, 16 * w0)
+    d.adapt(False)
+    assert d.scale == pytest.approx(12.8)
+    for _ in range(30):
+        d.adapt(False)
+    assert d.scale == 1.0 and d.scale_max == 16.0
+    assert ViscousDamping(mesh, 10.0).max_scale == 1.0  # fixed unless asked
+    b = build(scene(interface=INTERFACE, damping={"factor": 0.01, "max_scale": 8}))
+    assert b.extras["damping"].max_scale == 8.0
