@@ -39,8 +39,11 @@ class SolverOptions:
     selection switches between two iterates.
     An increment whose last three residual norms all exceed ``diverge_factor`` times
     its first is abandoned as diverging (a cutback after 4 iterations instead of
-    ``max_iterations``: measured in the slow part of a fold snap, where such increments
-    never recovered), except at the smallest increments (within 4 ``min_increment``).
+    ``max_iterations``), except at the smallest increments (within 4 ``min_increment``).
+    Off by default: it saves iterations in the slow part of a fold snap, but a crease is
+    a subcritical instability and Newton's long way into the creased state is how it
+    nucleates (measured: with a factor of 10 the coarse 8 kPa scene, h = 0.5 um, followed
+    the smooth branch to x = 11 um without a fold; without it the fold forms).
     Items with ``adapt`` (adaptive damping) are told to stiffen after a failed
     increment shorter than ``adapt_below * max_increment`` and to relax after each
     easy increment at least that long (so the damping stays up through a snap).
@@ -73,7 +76,7 @@ class SolverOptions:
     linear_solver: str = "auto"
     max_corrections: int = 4
     freeze_after: int = 6
-    diverge_factor: float = 10.0
+    diverge_factor: float = float("inf")
     adapt_below: float = 0.01
     max_wall_time: float = float("inf")
 
