@@ -6,6 +6,7 @@ A pipeline file (paths relative to the file)::
     name = "sample"
     data = "../sample_data"        # the lab folder for `batch` (optional)
     rheology = "../sample_data/rheology_sylgard60.tsv"   # Prony fit (optional)
+    # prony = "fit.json"           # or a ready Prony material file (afmconfocal.prony/1)
     level = "fast"                 # accuracy level of the scenes
     jobs = 2                       # local worker processes
     # scheduler = "tcp://127.0.0.1:8786"   # run scenes on a Dask cluster instead
@@ -25,6 +26,10 @@ A pipeline file (paths relative to the file)::
     sigma_max = [2.5e3, 5.5e3]     # or W_ad = [...] with delta_f, or delta_f = [...]
     delta_f = [2e-6]
     levels = ["fast"]              # several levels: a convergence/cost table
+
+    [scene]                        # fem tables merged into every sweep / fold-map scene
+    solver = { rtol = 1e-4 }       # (optional; e.g. the paper scenes' solver, damping, stop)
+    damping = { factor = 0.01 }
 
     [report]
     title = "Sample data: measured and simulated"
@@ -48,6 +53,7 @@ import pandas as pd
 
 from afmconfocal.atomic import write_text
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
+from afmconfocal.simulate.scenes import merge_scene
 from afmconfocal.simulate.store import SceneStore
 
 __all__ = ["Pipeline", "PipelineSummary", "load_pipeline", "run_pipeline", "expand_sweep"]
@@ -68,6 +74,8 @@ class Pipeline:
     sweeps: list[dict]
     report: dict
     fold_map: dict = field(default_factory=dict)
+    prony: Path | None = None
+    scene: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -103,7 +111,7 @@ def load_pipeline(path: str | Path) -> Pipeline:
             d = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
-    unknown = set(d) - {"pipeline", "simulate", "sweep", "fold_map", "report"}
+    unknown = set(d) - {"pipeline", "simulate", "sweep", "fold_map", "report", "scene"}
     if unknown:
         raise ValueError(f"{path}: unknown tables {sorted(unknown)}")
     p = d.get("pipeline", {})
@@ -121,7 +129,9 @@ def load_pipeline(path: str | Path) -> Pipeline:
                     rheology=rel("rheology"), level=p.get("level", "fast"),
                     jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
                     simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
-                    report=d.get("report", {}), fold_map=d.get("fold_map", {}))
+                    report=d.get("report", {}), fold_map=d.get("fold_map", {}),
+                    prony=rel("prony"), scene=d.get("scene", {}))
+
 
 
 def _effects(spec: dict, prony: Path | None, **over) -> Effects:
@@ -144,8 +154,10 @@ def _effects(spec: dict, prony: Path | None, **over) -> Effects:
                    damping=None if s.get("damping") is None else float(s["damping"]))
 
 
-def expand_sweep(sweep: dict, *, prony: Path | None, level: str) -> list[dict]:
-    """The scenes of a ``[[sweep]]`` table (the product of its lists)."""
+def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
+                 scene: dict | None = None) -> list[dict]:
+    """The scenes of a ``[[sweep]]`` table (the product of its lists), with the fem
+    tables of ``scene`` (the pipeline's ``[scene]``) merged into each."""
     axes = {k: (v if isinstance(v, list) else [v]) for k, v in sweep.items()
             if k in ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels",
                      "surface_element")}
@@ -165,7 +177,7 @@ def expand_sweep(sweep: dict, *, prony: Path | None, level: str) -> list[dict]:
             sc["mesh"]["surface_element"] = float(a["surface_element"])
             sc["meta"]["surface_element_m"] = float(a["surface_element"])
         sc["meta"]["sweep"] = sweep.get("name", "sweep")
-        scenes.append(sc)
+        scenes.append(merge_scene(sc, scene or {}))
     return scenes
 
 
@@ -200,6 +212,8 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
             summary.failures += 1
             prony_json = prony_png = None
         summary.steps["prony"] = time.perf_counter() - t
+    elif pl.prony is not None:  # a ready Prony material file
+        prony_json = pl.prony
     scenes: list[dict] = []
     made_for: list[str | None] = []
     sim = pl.simulate
@@ -216,7 +230,7 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
                                              slide_distance=sim.get("slide_distance")))
             made_for.append(Path(row.file).name)
     for sw in pl.sweeps:
-        new = expand_sweep(sw, prony=prony_json, level=pl.level)
+        new = expand_sweep(sw, prony=prony_json, level=pl.level, scene=pl.scene)
         scenes += new
         made_for += [None] * len(new)
     store_root = out / "store"
@@ -251,7 +265,8 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
         base = {"d_over_R": fm.get("d_over_R", 0.4), "v": fm.get("v", 1e-6),
                 "level": fm.get("level", pl.level),
                 "slide_distance": fm.get("slide_distance", 10e-6),
-                "prony": str(prony_json) if fm.get("viscoelastic") and prony_json else None}
+                "prony": str(prony_json) if fm.get("viscoelastic") and prony_json else None,
+                "scene": pl.scene}
         fold_df = fold_map(fm["W_ad"], store_root, sigma_lo=fm.get("sigma_lo", 1e3),
                            sigma_hi=fm.get("sigma_hi", 12e3), steps=int(fm.get("steps", 3)),
                            base=base, jobs=pl.jobs, scheduler=pl.scheduler)

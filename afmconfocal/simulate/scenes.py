@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 __all__ = ["LEVELS", "Effects", "make_scene", "scene_from_lateral", "load_scene_file",
-           "with_level", "PAPER"]
+           "with_level", "merge_scene", "PAPER"]
 
 #: Mesh and solver settings of each accuracy level.
 LEVELS: dict[str, dict[str, float]] = {
@@ -206,3 +206,13 @@ def load_scene_file(path: str | Path) -> dict:
     """A scene from a TOML file (the tables as dicts)."""
     with open(path, "rb") as fh:
         return tomllib.load(fh)
+
+
+def merge_scene(scene: dict, extra: dict) -> dict:
+    """``scene`` with the fem tables of ``extra`` merged in, key by key (pure)."""
+    out = {k: dict(v) if isinstance(v, dict) else v for k, v in scene.items()}
+    for table, values in extra.items():
+        if not isinstance(values, dict):
+            raise ValueError(f"[scene] {table} must be a table of fem keys, got {values!r}")
+        out[table] = {**out.get(table, {}), **values}
+    return out

@@ -95,3 +95,37 @@ def test_report_in_headless_chromium(pipeline, tmp_path):
 
     img = np.asarray(Image.open(shot).convert("L"), dtype=float)
     assert img.std() > 10, "the page is blank"
+
+
+def test_paper_fig5_pipeline_expands_to_the_fem_physics_points():
+    """``pipelines/paper_fig5.toml`` names every fold / no-fold point of the fem physics
+    acceptance, each scene with the paper scenes' solver, damping and stop settings
+    merged in from its ``[scene]`` table and the paper's Prony series where viscoelastic."""
+    from pathlib import Path
+
+    from afmconfocal.pipeline import expand_sweep
+    from afmconfocal.simulate.foldmap import _scene
+
+    pl = load_pipeline(Path(__file__).parents[2] / "pipelines" / "paper_fig5.toml")
+    assert pl.prony is not None and pl.prony.name == "paper_prony.json"
+    scenes = [sc for sw in pl.sweeps
+              for sc in expand_sweep(sw, prony=pl.prony, level=pl.level, scene=pl.scene)]
+    points = {(sc["interface"]["sigma_max"], round(sc["interface"]["delta_f"] * 1e9),
+               "prony" in sc["material"], sc["meta"]["d_over_R"], sc["meta"]["v_m_per_s"])
+              for sc in scenes}
+    for sigma, delta_f_nm, visco, dR, v in [
+            (2.5e3, 2000, False, 0.4, 1e-6), (5.5e3, 2000, False, 0.4, 1e-6),
+            (8e3, 2000, False, 0.4, 1e-6), (3e3, 667, False, 0.4, 1e-6),
+            (3e3, 10000, False, 0.4, 1e-6), (20e3, 2000, True, 0.4, 1e-6),
+            (4e3, 2000, True, 0.4, 1e-6), (4e3, 2000, True, 0.4, 10e-6),
+            (4e3, 2000, True, 0.2, 1e-6)]:
+        assert (sigma, delta_f_nm, visco, dR, v) in points
+    for sc in scenes:
+        assert sc["mesh"]["surface_element"] == pytest.approx(0.4e-6)
+        assert sc["solver"]["rtol"] == 1e-4 and sc["solver"]["min_increment"] == 1e-7
+        assert sc["damping"] == {"factor": 0.01, "max_scale": 64}
+        assert sc["loading"]["stop"] == "peak" and sc["loading"]["depth"] > 0
+    fm = _scene(8e-3, 4e3, {"level": pl.level, "scene": pl.scene})
+    assert fm["solver"]["rtol"] == 1e-4 and fm["interface"]["delta_f"] == pytest.approx(4e-6)
+    with pytest.raises(ValueError, match="must be a table"):
+        expand_sweep(pl.sweeps[0], prony=None, level="fast", scene={"solver": 1})
