@@ -12,10 +12,11 @@ the external work.
 
 **Adaptive** (as Abaqus' adaptive stabilisation): the solver multiplies ``c`` by
 ``scale`` in [1, ``max_scale``]; :meth:`adapt` doubles it when an increment fails at a
-small step (the slow passage of a fold snap, where Newton converges only for steps
-of ~1e-5 s and the fold creeps at tens of um/s: measured 5.5 kPa, h = 0.25 um; ten
-times the damping passed the same stretch 7 times faster in probe travel) and relaxes
-it by 0.8 per easy increment once the steps are long again. ``scale_max`` records the largest value used.
+small step (the slow passage of a fold snap, where Newton converges only for steps of
+~1e-5 s while the fold creeps: measured 5.5 kPa, h = 0.25 um, where ten times the
+damping passed x = 9.87 -> 10.0 um in 172 s against 243 s, and the fixed damping then
+stopped at the minimum increment) and relaxes it by 0.8 per easy increment once the
+steps are long again. ``scale_max`` records the largest value used.
 """
 
 from __future__ import annotations

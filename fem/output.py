@@ -11,7 +11,8 @@ self-contact run, any size; 0 without self-contact) and ``iterations``. Forces a
 probe's contact plus, when present, its cohesive bonds.
 
 With the physics items, ``summary.json`` also has ``fold_detected``,
-``fold_size_max_m``, ``fold_nucleation_x_m``, ``fold_release_x_m``, ``fold_events``
+``fold_size_max_m``, ``fold_nucleation_x_m``, ``fold_release_x_m``, ``fold_events``,
+``fold_size_at_peak_m`` and ``fold_before_peak`` (a fold nucleated at or before F_peak)
 (see :mod:`fem.folds`), ``damping_energy_fraction`` (damping dissipation over the
 external work; 0 without damping), ``cohesive_dissipation_J_per_m`` and ``W_ad_J_per_m2``;
 ``F_peak_N`` is then the peak before the first fold release. All files are written
@@ -201,6 +202,11 @@ def summary(built, result, recorder: Recorder) -> dict:
     out["F_normal_max_N"] = float(h[:, 3].max()) if len(h) else None
     if fs is not None:
         out.update(fs)
+        # the paper's Fig. 5 quantities: the fold at the peak, and whether one formed first
+        nuc = fs["fold_nucleation_x_m"]
+        if out["x_peak_m"] is not None:
+            out["fold_size_at_peak_m"] = float(h[k, 7])
+            out["fold_before_peak"] = nuc is not None and nuc <= out["x_peak_m"] + 1e-15
     damp = built.item("damping") if hasattr(built, "item") else None
     out["damping_energy_fraction"] = (float(damp.dissipated / recorder.work)
                                       if damp is not None and recorder.work > 0 else 0.0)

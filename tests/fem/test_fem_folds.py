@@ -49,12 +49,14 @@ def test_fem_folds_strong_interface_folds_at_the_leading_edge():
     assert nuc["fold_x_m"] > nuc["x_m"] + 0.5 * R  # ahead of the probe: the leading edge
     assert s["fold_size_max_m"] >= s["fold_threshold_m"]
     assert h[-1, 7] == pytest.approx(max(h[:, 7]), rel=0.5)  # history column fold_size_m
+    assert s["fold_before_peak"] and s["fold_size_at_peak_m"] > 0  # F_L still rising
 
 
 def test_fem_folds_weak_interface_slips_without_folding():
     b, s, h = coarse(2.5e3, 16e-6, 4.5e-6)
     assert not s["fold_detected"]
     assert s["fold_size_raw_max_m"] < s["fold_threshold_m"]
+    assert s["fold_before_peak"] is False and s["fold_size_at_peak_m"] < s["fold_threshold_m"]
 
 
 class _ScriptedContact:

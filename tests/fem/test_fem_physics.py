@@ -105,7 +105,8 @@ def test_fem_physics_summary_fields_and_atomic_outputs(tmp_path):
     b, res, rec = go(scene(interface=INTERFACE, damping={"factor": 0.01}))
     s = write_outputs(tmp_path, b, res, rec)
     for key in ("fold_detected", "fold_size_max_m", "fold_nucleation_x_m", "fold_release_x_m",
-                "F_peak_N", "damping_energy_fraction", "fold_events"):
+                "F_peak_N", "damping_energy_fraction", "fold_events", "fold_size_at_peak_m",
+                "fold_before_peak", "damping_scale_max"):
         assert key in s
     assert 0 <= s["damping_energy_fraction"] < 0.05
     assert json.loads((tmp_path / "summary.json").read_text())["W_ad_J_per_m2"] == \
