@@ -31,7 +31,8 @@ Physics tables (each maps to one item; a table that is absent costs nothing)::
     [damping]   factor (c = factor mu / (slide_speed H)), max_scale (adaptive multiplier,
                 default 1: fixed), off when absent -> fem.damping
     [layer]     thickness (m), modulus_ratio                -> fem.layer
-    [folds]     min_size = 0.5e-6 (m), min_elements = 2     -> fem.folds
+    [folds]     min_size = 0.5e-6 (m), min_elements = 2, release_travel (m, default the
+                threshold)                                  -> fem.folds
 """
 
 from __future__ import annotations
@@ -268,5 +269,7 @@ def build(scene: Scene) -> Built:
     if "selfcontact" in extras:
         f = scene.folds
         folds = FoldTracker(extras["selfcontact"], path.position, mesh.h_min,
-                            float(f.get("min_size", 0.5e-6)), float(f.get("min_elements", 2)))
+                            float(f.get("min_size", 0.5e-6)), float(f.get("min_elements", 2)),
+                            None if f.get("release_travel") is None
+                            else float(f["release_travel"]))
     return Built(scene, mesh, path, solid, probe, model, opts, extras, folds)

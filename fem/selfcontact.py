@@ -345,8 +345,10 @@ class SelfContact:
         """Penalty energy, nodal forces and the low-rank tangent.
 
         The tangent of a pair is ``k (grad g grad g^T + g grad^2 g)``
-        (:func:`gap_hessian`), projected onto its positive part (a pair never makes
-        the tangent indefinite) and returned as the pair's eigenvectors. The curvature
+        (:func:`gap_hessian`), returned as the pair's eigenvectors (eigenvalues below
+        1e-9 of the largest dropped; the curvature part may be slightly negative, the
+        exact tangent converged quadratically where the positive part alone converged
+        linearly). The curvature
         part is essential: inside a closed fold the faces slide along each other,
         where ``grad g`` is small and ``g grad^2 g`` up to 45 times larger (measured at
         the 5.5 kPa fold, h = 0.25 um; with ``k grad g grad g^T`` alone the tangent
