@@ -69,6 +69,15 @@ def gap_gradient(xs, x1, x2):
     return g, xi, dg
 
 
+def _to_vertex(xs, x1, x2, branch):
+    """Slaves whose closest feature is a vertex: mask ``out``, ``end`` (the segment's end
+    vertex, else its start), offsets ``d = xs - v`` and distances ``|d|`` of those."""
+    out = branch > 0
+    end = branch[out] == 2
+    d = xs[out] - np.where(end[:, None], x2[out], x1[out])
+    return out, end, d, np.maximum(np.hypot(*d.T), 1e-300)
+
+
 def closest_gap(xs, x1, x2, node_normals, m, branch=None, sign=None, slave=None):
     """Signed distance of slave points to the closest point of segments (pure).
 
@@ -84,12 +93,8 @@ def closest_gap(xs, x1, x2, node_normals, m, branch=None, sign=None, slave=None)
     g, xi, dg = gap_gradient(xs, x1, x2)
     if branch is None:
         branch, sign = closest_features(xs, x1, x2, node_normals, m, xi, slave)
-    out = branch > 0
+    out, end, d, dist = _to_vertex(xs, x1, x2, branch)
     if out.any():
-        end = branch[out] == 2
-        v = np.where(end[:, None], x2[out], x1[out])
-        d = xs[out] - v
-        dist = np.maximum(np.hypot(*d.T), 1e-300)
         sgn = sign[out]
         e = (sgn / dist)[:, None] * d
         dgo = np.zeros((len(d), 6))
@@ -166,12 +171,8 @@ def gap_hessian(xs, x1, x2, branch, sign):
     H[:] = (C[None] / L[:, None, None] - (outer + np.swapaxes(outer, 1, 2)) / (L**2)[:, None, None]
             - (c / L**2)[:, None, None] * HL
             + (2 * c / L**3)[:, None, None] * dL[:, :, None] * dL[:, None, :])
-    out = branch > 0
+    out, end, e, dist = _to_vertex(xs, x1, x2, branch)
     if out.any():
-        end = branch[out] == 2
-        v = np.where(end[:, None], x2[out], x1[out])
-        e = xs[out] - v
-        dist = np.maximum(np.hypot(*e.T), 1e-300)
         e = e / dist[:, None]
         Pv = (np.eye(2) - e[:, :, None] * e[:, None, :]) * (sign[out] / dist)[:, None, None]
         Hv = np.zeros((len(e), 6, 6))
