@@ -290,8 +290,7 @@ class SelfContact:
             first = np.concatenate([[True], np.diff(s[order]) != 0])
             sel = order[first]
             s, m, g, xi, dg = s[sel], m[sel], g[sel], xi[sel], dg[sel]
-        branch = np.where((xi < 0) & (m != s + 1), 1,
-                          np.where((xi > 1) & (m != s - 2), 2, 0))  # as closest_features
+        branch, _ = closest_features(x[s], x[m], x[m + 1], nn, m, xi, s)
         if self._frozen is not None:
             fs, fm, fb, fsign = self._frozen
             keep = ~np.isin(s, fs)
