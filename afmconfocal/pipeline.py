@@ -31,6 +31,12 @@ A pipeline file (paths relative to the file)::
     solver = { rtol = 1e-4 }       # (optional; e.g. the paper scenes' solver, damping, stop)
     damping = { factor = 0.01 }
 
+    [[expect]]                     # an outcome the simulation should reproduce (optional,
+    sweep = "fig5"                 # repeatable): scenes of that sweep matching the given
+    sigma_max = 2.5e3              # sigma_max / W_ad / delta_f / d_over_R / v / viscoelastic
+    fold = false                   # fold at or before F_peak expected?
+    source = "Fig. 5c"             # shown in the report's outcome table
+
     [report]
     title = "Sample data: measured and simulated"
 
@@ -56,7 +62,8 @@ from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lat
 from afmconfocal.simulate.scenes import merge_scene
 from afmconfocal.simulate.store import SceneStore
 
-__all__ = ["Pipeline", "PipelineSummary", "load_pipeline", "run_pipeline", "expand_sweep"]
+__all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "load_pipeline",
+           "run_pipeline"]
 
 
 @dataclass
@@ -76,6 +83,12 @@ class Pipeline:
     fold_map: dict = field(default_factory=dict)
     prony: Path | None = None
     scene: dict = field(default_factory=dict)
+    expect: list[dict] = field(default_factory=list)
+
+
+# [[expect]] keys matched against a scene's meta (value within 1e-6 relative)
+_EXPECT_MATCH = {"sigma_max": "sigma_max_Pa", "W_ad": "W_ad_J_m2", "delta_f": "delta_f_m",
+                 "d_over_R": "d_over_R", "v": "v_m_per_s"}
 
 
 @dataclass
@@ -111,9 +124,15 @@ def load_pipeline(path: str | Path) -> Pipeline:
             d = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
-    unknown = set(d) - {"pipeline", "simulate", "sweep", "fold_map", "report", "scene"}
+    unknown = set(d) - {"pipeline", "simulate", "sweep", "fold_map", "report", "scene",
+                        "expect"}
     if unknown:
         raise ValueError(f"{path}: unknown tables {sorted(unknown)}")
+    for i, e in enumerate(d.get("expect", [])):
+        bad = set(e) - set(_EXPECT_MATCH) - {"sweep", "viscoelastic", "fold", "source"}
+        if bad or not isinstance(e.get("fold"), bool):
+            raise ValueError(f"{path}: [[expect]] {i + 1}: needs fold = true/false"
+                             + (f"; unknown keys {sorted(bad)}" if bad else ""))
     p = d.get("pipeline", {})
     base = path.parent
 
@@ -130,7 +149,54 @@ def load_pipeline(path: str | Path) -> Pipeline:
                     jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
                     simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
                     report=d.get("report", {}), fold_map=d.get("fold_map", {}),
-                    prony=rel("prony"), scene=d.get("scene", {}))
+                    prony=rel("prony"), scene=d.get("scene", {}),
+                    expect=list(d.get("expect", [])))
+
+
+def _matches(expect: dict, meta: dict) -> bool:
+    if "sweep" in expect and meta.get("sweep") != expect["sweep"]:
+        return False
+    if "viscoelastic" in expect and (
+            "viscoelastic" in meta.get("effects", [])) != bool(expect["viscoelastic"]):
+        return False
+    for key, name in _EXPECT_MATCH.items():
+        if key in expect and (meta.get(name) is None or not np.isclose(
+                float(meta[name]), float(expect[key]), rtol=1e-6, atol=0.0)):
+            return False
+    return True
+
+
+def expected_outcomes(expect: list[dict], simulated: list) -> pd.DataFrame:
+    """One row per expected outcome and matching simulated scene: the fold expected at or
+    before F_peak, the simulated one (``fold_before_peak``) and whether they agree; an
+    expectation without a simulated scene gets a row with ``agrees`` empty.
+
+    Parameters
+    ----------
+    expect : list of dict
+        The pipeline's ``[[expect]]`` tables.
+    simulated : list of SimulatedCurve
+        Simulated scenes (``meta`` and ``summary``).
+    """
+    rows = []
+    for e in expect:
+        hits = [s for s in simulated if _matches(e, s.meta)]
+        for s in hits or [None]:
+            sm = {} if s is None else s.summary
+            got = sm.get("fold_before_peak")
+            rows.append({
+                "source": e.get("source", ""), "scene": "" if s is None else s.label,
+                "sigma_max_Pa": None if s is None else s.meta.get("sigma_max_Pa"),
+                "W_ad_J_m2": None if s is None else s.meta.get("W_ad_J_m2"),
+                "d_over_R": None if s is None else s.meta.get("d_over_R"),
+                "v_m_per_s": None if s is None else s.meta.get("v_m_per_s"),
+                "viscoelastic": None if s is None else "viscoelastic" in s.meta.get(
+                    "effects", []),
+                "fold_expected": e["fold"], "fold_before_peak": got,
+                "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
+                "F_peak_N": sm.get("F_peak_N"),
+                "agrees": None if got is None else bool(got) == e["fold"]})
+    return pd.DataFrame(rows)
 
 
 
@@ -324,17 +390,28 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
         for s in simulated if s.meta.get("sigma_max_Pa") is not None]
     conv = [{"sweep": s.meta.get("sweep"), "surface_element_m": s.meta["surface_element_m"],
              "d_over_R": s.meta.get("d_over_R"), "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
-             "F_peak_N": s.summary.get("F_peak_N"),
+             "F_peak_N": s.summary.get("F_peak_N"), "x_peak_m": s.summary.get("x_peak_m"),
+             "fold_nucleation_x_m": s.summary.get("fold_nucleation_x_m"),
+             "fold_size_at_peak_m": s.summary.get("fold_size_at_peak_m"),
              "fold_size_max_m": s.summary.get("fold_size_max_m"),
-             "dofs": s.summary.get("dofs"), "wall_time_s": s.summary.get("wall_time_s")}
+             "dofs": s.summary.get("dofs"), "wall_time_s": s.summary.get("wall_time_s"),
+             "status": s.summary.get("message")}
             for s in simulated if "surface_element_m" in s.meta]
     convergence = (pd.DataFrame(conv).sort_values(["sweep", "surface_element_m"],
                                                   ascending=[True, False]) if conv else None)
+    notes = [f"pipeline {pl.path.name}, accuracy level {pl.level}"]
+    extra = {}
+    if pl.expect:
+        outcomes = expected_outcomes(pl.expect, simulated)
+        judged = outcomes.agrees.dropna()
+        notes.append(f"expected outcomes reproduced: {int(judged.sum())} of {len(outcomes)} "
+                     f"(fold at or before F_peak; {len(outcomes) - len(judged)} not simulated)")
+        extra["Expected outcomes against the simulation (fold at or before F_peak)"] = outcomes
     return ReportData(title=pl.report.get("title", f"afmconfocal: {pl.name}"), batch=table,
                       convergence=convergence,
                       measured=measured, simulated=simulated, prony_plot=prony_png,
                       fold_map=pd.DataFrame(fold_rows) if fold_rows else None,
-                      notes=[f"pipeline {pl.path.name}, accuracy level {pl.level}"])
+                      notes=notes, extra_tables=extra)
 
 
 def _confocal_frames(table, out: Path, cli_main, per_stack: int = 2) -> list[Path]:

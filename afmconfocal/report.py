@@ -202,6 +202,8 @@ def _sim_table(data: ReportData) -> pd.DataFrame | None:
                      "peak_reached": (sm.get("x_peak_m") is not None and len(s.x_m) > 0
                                       and sm["x_peak_m"] < 0.95 * float(np.max(s.x_m))),
                      "fold_detected": sm.get("fold_detected"),
+                     "fold_before_peak": sm.get("fold_before_peak"),
+                     "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
                      "fold_size_max_m": sm.get("fold_size_max_m"), "dofs": sm.get("dofs"),
                      "wall_time_s": sm.get("wall_time_s")})
     return pd.DataFrame(rows)

@@ -15,8 +15,12 @@ Events (probe travel ``x`` in m): ``contact`` (first self-contact of any size),
 ``nucleation`` (first counted fold), ``under_probe`` (a counted fold's centre passes
 behind the probe centre), ``release`` (a counted fold disappears: its self-contact
 shrinks below half the threshold, a hysteresis so that a fold hovering at the threshold
-is not released and nucleated again; ``trailing`` tells whether it was behind the
-probe centre).
+is not released and nucleated again) and ``reopened`` (it disappears ahead of the probe
+while the lateral force holds up). A disappearance is a release when the fold had
+passed under the probe centre (``trailing``, the paper's trailing-edge release) or when
+the lateral force has dropped ``slip_drop`` below its running maximum (``slip``: the
+interface slips at the static-friction peak and the fold opens, the paper's "F_L drops
+precipitously ... returning the surface to an unfolded state").
 """
 
 from __future__ import annotations
@@ -101,6 +105,9 @@ class FoldTracker:
         one-node contact at the mouth of a crease flickers open and shut between
         increments (measured: a 0.89 um fold at h = 0.4 um read 0 for one increment
         with the lateral force still rising smoothly); that is no release.
+    slip_drop : float
+        Fraction below its running maximum the lateral force must have fallen for a
+        fold that opens ahead of the probe centre to count as released by slip.
     """
 
     selfcontact: object
@@ -109,6 +116,7 @@ class FoldTracker:
     min_size: float = 0.5e-6
     min_elements: float = 2.0
     release_travel: float | None = None
+    slip_drop: float = 0.25
     sizes: list = field(default_factory=list)
     events: list = field(default_factory=list)
     max_size: float = 0.0
@@ -116,6 +124,7 @@ class FoldTracker:
     _behind: bool = False
     _contact: bool = False
     _pending: dict | None = None
+    _force_max: float = 0.0
 
     @property
     def threshold(self) -> float:
@@ -129,8 +138,15 @@ class FoldTracker:
         return [(size, float(x[a:b + 1, 0].mean()))
                 for a, b, size in fold_spans(slaves, masters, x)]
 
-    def __call__(self, t: float, u: np.ndarray, iterations: int = 0) -> None:
+    def __call__(self, t: float, u: np.ndarray, iterations: int = 0,
+                 lateral_force: float | None = None) -> None:
+        """Record the converged state ``u`` at time ``t`` (``lateral_force`` in any unit:
+        only its ratio to the running maximum is used)."""
         c = self.position(t)
+        slip = False
+        if lateral_force is not None:
+            self._force_max = max(self._force_max, float(lateral_force))
+            slip = lateral_force < (1.0 - self.slip_drop) * self._force_max
         folds = self.measure(u)
         size = max((f[0] for f in folds), default=0.0)
         self.sizes.append(size)
@@ -157,14 +173,14 @@ class FoldTracker:
             self._last = big
         elif self._counted:
             if self._pending is None:
-                self._pending = {"event": "release", "x_m": travel, "t_s": t,
-                                 "fold_x_m": self._last[1], "trailing": bool(self._behind)}
+                # released at the trailing edge once under the probe, or by the slip of
+                # the interface; a fold that opens again ahead of the probe centre while
+                # the force holds up has "reopened"
+                self._pending = {"event": "release" if self._behind or slip else "reopened",
+                                 "x_m": travel, "t_s": t, "fold_x_m": self._last[1],
+                                 "trailing": bool(self._behind), "slip": bool(slip)}
             travel_open = self.threshold if self.release_travel is None else self.release_travel
             if travel - self._pending["x_m"] >= travel_open:
-                # released at the trailing edge once under the probe; a fold that opens
-                # again ahead of the probe centre has "reopened"
-                if not self._pending["trailing"]:
-                    self._pending["event"] = "reopened"
                 self.events.append(self._pending)
                 self._pending = None
                 self._counted = False
@@ -180,9 +196,8 @@ class FoldTracker:
         nuc, rel = self.first("nucleation"), self.first("release")
         events = self.events
         if self._pending is not None:  # open at the end, not yet over release_travel
-            name = "release" if self._pending["trailing"] else "reopened"
-            events = events + [dict(self._pending, event=name, confirmed=False)]
-            if name == "release":
+            events = events + [dict(self._pending, confirmed=False)]
+            if self._pending["event"] == "release":
                 rel = rel or events[-1]
         return {
             "fold_detected": nuc is not None,

@@ -120,7 +120,7 @@ class Recorder:
         d = 2 * probe.radius
         folds = getattr(self.built, "folds", None)
         if folds is not None:
-            folds(t, u, iterations)
+            folds(t, u, iterations, lateral_force=fl)
         self._external_work(u, fl, fn)
         fold = folds.sizes[-1] if folds is not None else 0.0
         self.rows.append([t, x, z, fn * d, fl * d, fn, fl, fold, iterations])

@@ -32,7 +32,8 @@ Physics tables (each maps to one item; a table that is absent costs nothing)::
                 default 1: fixed), off when absent -> fem.damping
     [layer]     thickness (m), modulus_ratio                -> fem.layer
     [folds]     min_size = 0.5e-6 (m), min_elements = 2, release_travel (m, default the
-                threshold)                                  -> fem.folds
+                threshold), slip_drop = 0.25 (a fold opening with F_L this fraction
+                below its peak is released by slip)          -> fem.folds
 """
 
 from __future__ import annotations
@@ -271,5 +272,6 @@ def build(scene: Scene) -> Built:
         folds = FoldTracker(extras["selfcontact"], path.position, mesh.h_min,
                             float(f.get("min_size", 0.5e-6)), float(f.get("min_elements", 2)),
                             None if f.get("release_travel") is None
-                            else float(f["release_travel"]))
+                            else float(f["release_travel"]),
+                            float(f.get("slip_drop", 0.25)))
     return Built(scene, mesh, path, solid, probe, model, opts, extras, folds)

@@ -101,3 +101,25 @@ def test_fem_fold_tracker_release_needs_the_fold_to_stay_open():
         assert tr.summary()["fold_size_max_m"] == pytest.approx(0.8e-6)
         released = tr.summary()["fold_release_x_m"]
         assert (released is None) == (name == "reopened")
+
+
+def test_fem_fold_tracker_fold_opening_in_the_slip_is_a_release():
+    """Ahead of the probe centre, a fold that opens while the lateral force has dropped
+    more than ``slip_drop`` below its peak is released by slip (the paper: F_L drops
+    precipitously and the surface unfolds); with the force held up it has reopened."""
+    from fem.folds import FoldTracker
+
+    fold = [(8, 4)]
+    script = [[]] * 3 + [fold] * 6 + [[]] * 12  # opens at step 9
+    for drop, name in ((0.6, "release"), (0.1, "reopened")):
+        force = [1.0 + step for step in range(9)] + [9.0 * (1 - drop)] * 12
+        tr = FoldTracker(_ScriptedContact(script), lambda t: (-5e-6 + t * 0.1e-6, 0.0),
+                         h=0.4e-6)
+        for step in range(len(script)):
+            tr(float(step), np.array([step]), lateral_force=force[step])
+        opened = [e for e in tr.events if e["event"] in ("release", "reopened")]
+        assert [e["event"] for e in opened] == [name]
+        assert opened[0]["slip"] is (name == "release") and opened[0]["trailing"] is False
+        assert opened[0]["x_m"] == pytest.approx(-5e-6 + 0.9e-6)
+        released = tr.summary()["fold_release_x_m"]
+        assert (released is None) == (name == "reopened")

@@ -6,6 +6,7 @@ import re
 import shutil
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -101,8 +102,6 @@ def test_paper_fig5_pipeline_expands_to_the_fem_physics_points():
     """``pipelines/paper_fig5.toml`` names every fold / no-fold point of the fem physics
     acceptance, each scene with the paper scenes' solver, damping and stop settings
     merged in from its ``[scene]`` table and the paper's Prony series where viscoelastic."""
-    from pathlib import Path
-
     from afmconfocal.pipeline import expand_sweep
     from afmconfocal.simulate.foldmap import _scene
 
@@ -129,3 +128,36 @@ def test_paper_fig5_pipeline_expands_to_the_fem_physics_points():
     assert fm["solver"]["rtol"] == 1e-4 and fm["interface"]["delta_f"] == pytest.approx(4e-6)
     with pytest.raises(ValueError, match="must be a table"):
         expand_sweep(pl.sweeps[0], prony=None, level="fast", scene={"solver": 1})
+
+
+def test_expected_outcomes_match_scenes_and_judge_the_fold_before_the_peak(tmp_path):
+    """``[[expect]]`` rows match scenes by sweep and parameters (within 1e-6) and compare
+    the expected fold with ``fold_before_peak`` (not a fold after the peak)."""
+    from afmconfocal.pipeline import expected_outcomes
+    from afmconfocal.report import SimulatedCurve
+
+    def sim(name, sigma, W, before, visco=False):
+        meta = {"sweep": name, "sigma_max_Pa": sigma, "W_ad_J_m2": W, "d_over_R": 0.4,
+                "v_m_per_s": 1e-6, "effects": ["viscoelastic"] if visco else ["elastic"]}
+        summ = {"fold_before_peak": before, "fold_detected": True, "F_peak_N": 4e-7,
+                "fold_size_at_peak_m": 2e-6 if before else 0.0}
+        return SimulatedCurve(f"{name}-{sigma}", meta, summ, np.zeros(1), np.zeros(1))
+
+    sims = [sim("c", 2.5e3, 2.5e-3, False), sim("c", 5.5e3, 5.5e-3, True),
+            sim("e", 3e3, 1e-3, False), sim("e", 3e3, 15e-3, True),
+            sim("v", 20e3, 20e-3, True, visco=True)]
+    expect = [{"sweep": "c", "sigma_max": 2.5e3 * (1 + 1e-9), "fold": False},
+              {"sweep": "c", "sigma_max": 5.5e3, "fold": True},
+              {"sweep": "e", "fold": False, "source": "Fig. 5e"},
+              {"sweep": "v", "viscoelastic": False, "fold": True},
+              {"sweep": "c", "sigma_max": 8e3, "fold": True}]
+    df = expected_outcomes(expect, sims)
+    assert list(df.scene) == ["c-2500.0", "c-5500.0", "e-3000.0", "e-3000.0", "", ""]
+    assert list(df.agrees) == [True, True, True, False, None, None]
+    assert list(df.W_ad_J_m2[2:4]) == [1e-3, 15e-3] and df.source[3] == "Fig. 5e"
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[expect]]\nsweep = "c"\nsigma = 3e3\nfold = true\n')
+    with pytest.raises(ValueError, match=r"\[\[expect\]\] 1: needs fold.*unknown keys \['sigma'\]"):
+        load_pipeline(bad)
+    pl = load_pipeline(Path(__file__).parents[2] / "pipelines" / "paper_fig5.toml")
+    assert {e["source"] for e in pl.expect} >= {"Fig. 5c", "Fig. 5e", "Supplementary Note 2"}
