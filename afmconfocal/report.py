@@ -171,6 +171,43 @@ def _fig_fold_map(data: ReportData, path: Path) -> Path | None:
     return save_figure(fig, path)
 
 
+def _fig_convergence(data: ReportData, path: Path) -> Path | None:
+    cv = data.convergence
+    if cv is None or len(cv) < 2:
+        return None
+    plt = _pyplot()
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(11.0, 3.4))
+    for k, (name, g) in enumerate(cv.groupby("sweep", sort=True)):
+        h = g.surface_element_m.to_numpy(float) * 1e6
+        # a run cut by its wall-time budget has no peak yet: open markers
+        cut = g.status.fillna("").str.contains("wall-time").to_numpy() if "status" in g \
+            else np.zeros(len(g), bool)
+        col = f"C{k}"
+        for ax, y in ((a1, g.F_peak_N.to_numpy(float) * 1e9),
+                      (a2, g.fold_size_at_peak_m.fillna(0).to_numpy(float) * 1e6
+                       if "fold_size_at_peak_m" in g else None),
+                      (a3, g.wall_time_s.to_numpy(float))):
+            if y is None:
+                continue
+            ax.plot(h, y, "-", color=col, label=name)
+            ax.plot(h[~cut], y[~cut], "o", color=col)
+            ax.plot(h[cut], y[cut], "o", mfc="none", color=col)
+    a1.set_ylabel("F_peak (nN)")
+    a2.set_ylabel("fold size at F_peak (µm)")
+    a3.set_ylabel("wall time (s)")
+    a3.set_yscale("log")
+    sizes = np.unique(cv.surface_element_m.to_numpy(float) * 1e6)
+    for ax in (a1, a2, a3):
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_locator(plt.NullLocator())
+        ax.set_xticks(sizes, [f"{v:g}" for v in sizes])
+        ax.set_xlabel("surface element size (µm)")
+        ax.invert_xaxis()
+    a1.legend(fontsize=7)
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.16, top=0.95, wspace=0.32)
+    return save_figure(fig, path)
+
+
 def _img(path: Path | None, caption: str) -> str:
     if path is None or not Path(path).is_file():
         return ""
@@ -238,6 +275,9 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
          "F_peak against d/R and v (filled: measured, open: simulated)"),
         (_fig_sigma(data, out / "sigma_max.png"), "F_peak and fold size against σ_max"),
         (_fig_fold_map(data, out / "fold_map.png"), "Fold map in the (σ_max, W_ad) plane"),
+        (_fig_convergence(data, out / "mesh_convergence.png"),
+         "Mesh convergence and its cost (open markers: stopped by the wall-time budget "
+         "before the peak)"),
     ]
     parts = [f"<h1>{html.escape(data.title)}</h1>"]
     parts += [f"<p>{html.escape(n)}</p>" for n in data.notes]

@@ -161,3 +161,24 @@ def test_expected_outcomes_match_scenes_and_judge_the_fold_before_the_peak(tmp_p
         load_pipeline(bad)
     pl = load_pipeline(Path(__file__).parents[2] / "pipelines" / "paper_fig5.toml")
     assert {e["source"] for e in pl.expect} >= {"Fig. 5c", "Fig. 5e", "Supplementary Note 2"}
+
+
+def test_report_draws_the_mesh_convergence_and_its_cost(tmp_path):
+    """A convergence table gives the F_peak / fold size / wall-time figure in the page
+    and the table with its status column (a run cut by the wall-time budget)."""
+    import pandas as pd
+    from PIL import Image
+
+    from afmconfocal.report import ReportData, write_report
+
+    cv = pd.DataFrame({
+        "sweep": ["a"] * 3 + ["b"] * 2, "surface_element_m": [4e-6, 1e-6, 0.4e-6, 1e-6, 0.4e-6],
+        "F_peak_N": [4e-7, 3.9e-7, 3.91e-7, 7e-7, 7.3e-7],
+        "fold_size_at_peak_m": [0, 0, 0, 2e-6, 2.8e-6],
+        "wall_time_s": [5.0, 30.0, 200.0, 60.0, 900.0],
+        "status": ["completed"] * 4 + ["stopped at t = 30 s: wall-time budget of 900 s reached"]})
+    page = write_report(ReportData(title="conv", convergence=cv), tmp_path)
+    png = tmp_path / "mesh_convergence.png"
+    assert png.is_file() and Image.open(png).size[0] > 500
+    text = page.read_text()
+    assert text.count("<img") == 1 and "wall-time budget of 900 s" in text
