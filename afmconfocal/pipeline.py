@@ -335,7 +335,8 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
                 "scene": pl.scene}
         fold_df = fold_map(fm["W_ad"], store_root, sigma_lo=fm.get("sigma_lo", 1e3),
                            sigma_hi=fm.get("sigma_hi", 12e3), steps=int(fm.get("steps", 3)),
-                           base=base, jobs=pl.jobs, scheduler=pl.scheduler)
+                           base=base, jobs=pl.jobs, scheduler=pl.scheduler,
+                           folded=_folded_before_peak)
         summary.scenes_failed += int(fold_df.fold_detected.isna().sum())
         summary.steps["fold_map"] = time.perf_counter() - t
         write_text(out / "fold_map.csv", fold_df.to_csv(index=False))
@@ -354,6 +355,12 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
         {**{k: v for k, v in vars(summary).items() if k != "report"},
          "report": str(summary.report)}, indent=1) + "\n")
     return summary
+
+
+def _folded_before_peak(summary: dict) -> bool:
+    """The paper's classification: a fold at or before F_peak (``fold_detected`` for a
+    summary without it)."""
+    return bool(summary.get("fold_before_peak", summary.get("fold_detected", False)))
 
 
 def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: SceneStore,
@@ -386,7 +393,7 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
                 force_N=hist.F_lateral_N[slide].to_numpy(), run_dir=store.path(h),
                 measured=target))
     fold_rows = [{"sigma_max_Pa": s.meta.get("sigma_max_Pa"), "W_ad_J_m2": s.meta.get(
-        "W_ad_J_m2"), "fold_detected": bool(s.summary.get("fold_detected", False))}
+        "W_ad_J_m2"), "fold_detected": _folded_before_peak(s.summary)}
         for s in simulated if s.meta.get("sigma_max_Pa") is not None]
     conv = [{"sweep": s.meta.get("sweep"), "surface_element_m": s.meta["surface_element_m"],
              "d_over_R": s.meta.get("d_over_R"), "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
