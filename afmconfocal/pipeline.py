@@ -394,7 +394,8 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
                 measured=target))
     fold_rows = [{"sigma_max_Pa": s.meta.get("sigma_max_Pa"), "W_ad_J_m2": s.meta.get(
         "W_ad_J_m2"), "fold_detected": _folded_before_peak(s.summary)}
-        for s in simulated if s.meta.get("sigma_max_Pa") is not None]
+        for s in simulated if s.meta.get("sigma_max_Pa") is not None
+        and "viscoelastic" not in s.meta.get("effects", [])]  # the elastic plane
     conv = [{"sweep": s.meta.get("sweep"), "surface_element_m": s.meta["surface_element_m"],
              "d_over_R": s.meta.get("d_over_R"), "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
              "F_peak_N": s.summary.get("F_peak_N"), "x_peak_m": s.summary.get("x_peak_m"),

@@ -130,22 +130,33 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
 
 
 def _fig_sigma(data: ReportData, path: Path) -> Path | None:
-    rows = [s for s in data.simulated if s.meta.get("sigma_max_Pa") is not None]
-    if len(rows) < 2:
+    """Fig. 5c style: F_peak and the fold size at F_peak against σ_max, one line per
+    sweep that varies σ_max."""
+    groups: dict[str, list] = {}
+    for s in data.simulated:
+        if s.meta.get("sigma_max_Pa") is not None:
+            groups.setdefault(str(s.meta.get("sweep", s.meta.get("name", ""))), []).append(s)
+    groups = {k: g for k, g in groups.items()
+              if len({s.meta["sigma_max_Pa"] for s in g}) >= 2}
+    if not groups:
         return None
     plt = _pyplot()
-    sig = np.array([s.meta["sigma_max_Pa"] for s in rows]) / 1e3
-    fp = np.array([s.summary.get("F_peak_N") or np.nan for s in rows], dtype=float) * 1e9
-    fold = np.array([(s.summary.get("fold_size_max_m") or 0.0) for s in rows]) * 1e6
-    order = np.argsort(sig)
-    fig, a1 = plt.subplots(figsize=(5.4, 3.4))
-    a1.plot(sig[order], fp[order], "o-", color="C0")
-    a1.set_xlabel("interfacial strength σ_max (kPa)")
-    a1.set_ylabel("F_peak (nN)", color="C0")
-    a2 = a1.twinx()
-    a2.plot(sig[order], fold[order], "s--", color="C3")
-    a2.set_ylabel("fold size (µm)", color="C3")
-    fig.subplots_adjust(left=0.13, right=0.87, bottom=0.15, top=0.95)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.4, 3.4))
+    for k, (name, rows) in enumerate(sorted(groups.items())):
+        sig = np.array([s.meta["sigma_max_Pa"] for s in rows]) / 1e3
+        fp = np.array([s.summary.get("F_peak_N") or np.nan for s in rows], dtype=float) * 1e9
+        fold = np.array([s.summary.get("fold_size_at_peak_m",
+                                       s.summary.get("fold_size_max_m")) or 0.0
+                         for s in rows], dtype=float) * 1e6
+        order = np.argsort(sig)
+        a1.plot(sig[order], fp[order], "o-", color=f"C{k}", label=name)
+        a2.plot(sig[order], fold[order], "s--", color=f"C{k}", label=name)
+    a1.set_ylabel("F_peak (nN)")
+    a2.set_ylabel("fold size at F_peak (µm)")
+    for ax in (a1, a2):
+        ax.set_xlabel("interfacial strength σ_max (kPa)")
+        ax.legend(fontsize=7)
+    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.15, top=0.95, wspace=0.3)
     return save_figure(fig, path)
 
 
@@ -273,7 +284,8 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
          "Lateral force against lateral displacement: measured and simulated"),
         (_fig_peaks(data, out / "peak_force.png"),
          "F_peak against d/R and v (filled: measured, open: simulated)"),
-        (_fig_sigma(data, out / "sigma_max.png"), "F_peak and fold size against σ_max"),
+        (_fig_sigma(data, out / "sigma_max.png"),
+         "F_peak and fold size at F_peak against σ_max (one line per sweep)"),
         (_fig_fold_map(data, out / "fold_map.png"), "Fold map in the (σ_max, W_ad) plane"),
         (_fig_convergence(data, out / "mesh_convergence.png"),
          "Mesh convergence and its cost (open markers: stopped by the wall-time budget "

@@ -182,3 +182,17 @@ def test_report_draws_the_mesh_convergence_and_its_cost(tmp_path):
     assert png.is_file() and Image.open(png).size[0] > 500
     text = page.read_text()
     assert text.count("<img") == 1 and "wall-time budget of 900 s" in text
+
+
+def test_report_sigma_figure_draws_only_sweeps_that_vary_sigma(tmp_path):
+    from afmconfocal.report import ReportData, SimulatedCurve, _fig_sigma
+
+    def sim(sweep, sigma):
+        return SimulatedCurve(sweep, {"sweep": sweep, "sigma_max_Pa": sigma},
+                              {"F_peak_N": sigma * 1e-10, "fold_size_at_peak_m": 1e-6},
+                              np.zeros(1), np.zeros(1))
+
+    one_each = ReportData(title="t", simulated=[sim("a", 3e3), sim("b", 5e3)])
+    assert _fig_sigma(one_each, tmp_path / "none.png") is None
+    two = ReportData(title="t", simulated=[sim("a", 3e3), sim("a", 5e3), sim("b", 4e3)])
+    assert _fig_sigma(two, tmp_path / "s.png").is_file()
