@@ -123,3 +123,36 @@ def test_fem_fold_tracker_fold_opening_in_the_slip_is_a_release():
         assert opened[0]["x_m"] == pytest.approx(-5e-6 + 0.9e-6)
         released = tr.summary()["fold_release_x_m"]
         assert (released is None) == (name == "reopened")
+
+
+def test_fem_folds_fold_before_the_peak_then_released_by_the_slip():
+    """Hard case: a fold that forms at the leading edge, carries F_L to its peak and opens
+    when the interface slips (the paper's release at F_peak), followed through its
+    release without NaN or inverted elements. The paper's 5.5 kPa scene at 0.4 um on a
+    120 x 40 um substrate (measured: nucleation 8.85 um, F_peak 838 nN at 11.3 um with a
+    2.9 um fold, release 11.9 um; docs/benchmarks.md)."""
+    from pathlib import Path
+
+    from fem.scene import load_scene
+
+    sc = load_scene(Path(__file__).parents[2] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml")
+    sc.mesh.update(surface_element=0.4e-6, max_element=3e-6)
+    sc.geometry.update(substrate_width=120e-6, substrate_thickness=40e-6)
+    sc.loading.update(slide_distance=16e-6, stop="release")
+    sc.solver["min_increment"] = 1e-7
+    b = build(sc)
+    rec = Recorder(b)
+    res = run(b.model, b.path, b.options, on_converged=rec)
+    assert res.success and res.message.endswith("first fold released"), res.message
+    assert np.all(np.isfinite(res.u)) and b.solid.fields(res.u)["J_min"].min() > 0
+    s, h = summary(b, res, rec), rec.history()
+    nuc = next(e for e in s["fold_events"] if e["event"] == "nucleation")
+    rel = next(e for e in s["fold_events"] if e["event"] == "release")
+    assert nuc["fold_x_m"] > nuc["x_m"] + 0.5 * R  # ahead of the probe: the leading edge
+    assert s["fold_before_peak"] and s["fold_size_at_peak_m"] >= s["fold_threshold_m"]
+    assert rel["slip"] and not rel["trailing"]  # opened ahead of the probe, in the slip
+    assert nuc["x_m"] < s["x_peak_m"] < rel["x_m"] == s["fold_release_x_m"]
+    slide = h[:, 1] > 0
+    assert h[slide, 4].max() == pytest.approx(s["F_peak_N"])  # the peak before the release
+    assert h[-1, 4] < 0.5 * s["F_peak_N"]  # F_L dropped precipitously
+    assert s["fold_size_max_m"] > 2e-6
