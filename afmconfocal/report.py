@@ -190,9 +190,9 @@ def _fig_convergence(data: ReportData, path: Path) -> Path | None:
     fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(11.0, 3.4))
     for k, (name, g) in enumerate(cv.groupby("sweep", sort=True)):
         h = g.surface_element_m.to_numpy(float) * 1e6
-        # a run cut by its wall-time budget has no peak yet: open markers
-        cut = g.status.fillna("").str.contains("wall-time").to_numpy() if "status" in g \
-            else np.zeros(len(g), bool)
+        # a run cut by its wall-time budget or a failed increment may not have peaked
+        cut = (g.status.fillna("").str.contains("wall-time|below the minimum").to_numpy()
+               if "status" in g else np.zeros(len(g), bool))
         col = f"C{k}"
         for ax, y in ((a1, g.F_peak_N.to_numpy(float) * 1e9),
                       (a2, g.fold_size_at_peak_m.fillna(0).to_numpy(float) * 1e6
@@ -211,7 +211,7 @@ def _fig_convergence(data: ReportData, path: Path) -> Path | None:
     for ax in (a1, a2, a3):
         ax.set_xscale("log")
         ax.xaxis.set_minor_locator(plt.NullLocator())
-        ax.set_xticks(sizes, [f"{v:g}" for v in sizes])
+        ax.set_xticks(sizes, [f"{v:g}" for v in sizes], fontsize=7)
         ax.set_xlabel("surface element size (µm)")
         ax.invert_xaxis()
     a1.legend(fontsize=7)
@@ -289,7 +289,7 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
         (_fig_fold_map(data, out / "fold_map.png"), "Fold map in the (σ_max, W_ad) plane"),
         (_fig_convergence(data, out / "mesh_convergence.png"),
          "Mesh convergence and its cost (open markers: stopped by the wall-time budget "
-         "before the peak)"),
+         "or a failed increment, possibly before the peak)"),
     ]
     parts = [f"<h1>{html.escape(data.title)}</h1>"]
     parts += [f"<p>{html.escape(n)}</p>" for n in data.notes]
