@@ -173,7 +173,7 @@ def _fig_fold_map(data: ReportData, path: Path) -> Path | None:
             mfc="none", color="C0", label="no fold")
     if "boundary_sigma_Pa" in fm:
         b = fm.dropna(subset=["boundary_sigma_Pa"]).drop_duplicates("W_ad_J_m2")
-        ax.plot(b["boundary_sigma_Pa"] / 1e3, b["W_ad_J_m2"] * 1e3, "k-", lw=1,
+        ax.plot(b["boundary_sigma_Pa"] / 1e3, b["W_ad_J_m2"] * 1e3, "kx-", lw=1,
                 label="boundary")
     ax.set_xlabel("σ_max (kPa)")
     ax.set_ylabel("W_ad (mJ/m²)")
