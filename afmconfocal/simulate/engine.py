@@ -111,6 +111,8 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
         if store.done(h):
             rep.reused += 1
             rep.summaries[h] = store.summary(h)
+            if rep.summaries[h].get("success") is False:  # reused, and still a failure
+                rep.failed[h] = rep.summaries[h].get("message", "stopped early") + " (reused)"
         else:
             todo.append(sc)
     total = len(seen)

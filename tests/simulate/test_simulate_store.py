@@ -80,3 +80,17 @@ def test_process_pool_and_dask_agree(tmp_path):
     for h in pool.hashes:
         for key in ("F_normal_end_of_hold_N", "F_peak_N", "increments"):
             assert dask.summaries[h][key] == pool.summaries[h][key]
+
+
+def test_a_reused_failed_scene_is_still_reported_failed(tmp_path):
+    """A scene that stopped early is stored (it would stop again) and reported failed,
+    also when a rerun reuses it instead of simulating it."""
+    bad = make_scene(d_over_R=0.4, v=1e-6, slide_distance=2e-6, hold=1.0, name="bad")
+    bad["solver"].update(max_iterations=0, min_increment=0.01)  # no increment can converge
+    first = run_scenes([bad], tmp_path / "store")
+    h = scene_hash(bad)
+    assert first.simulated == 1 and h in first.failed
+    assert first.summaries[h]["success"] is False
+    again = run_scenes([bad], tmp_path / "store")
+    assert again.simulated == 0 and again.reused == 1
+    assert again.failed[h].endswith("(reused)") and "stopped" in again.failed[h]
