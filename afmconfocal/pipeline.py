@@ -182,15 +182,13 @@ def expected_outcomes(expect: list[dict], simulated: list) -> pd.DataFrame:
     for e in expect:
         hits = [s for s in simulated if _matches(e, s.meta)]
         for s in hits or [None]:
-            sm = {} if s is None else s.summary
+            meta, sm = ({}, {}) if s is None else (s.meta, s.summary)
             got = sm.get("fold_before_peak")
             rows.append({
                 "source": e.get("source", ""), "scene": "" if s is None else s.label,
-                "sigma_max_Pa": None if s is None else s.meta.get("sigma_max_Pa"),
-                "W_ad_J_m2": None if s is None else s.meta.get("W_ad_J_m2"),
-                "d_over_R": None if s is None else s.meta.get("d_over_R"),
-                "v_m_per_s": None if s is None else s.meta.get("v_m_per_s"),
-                "viscoelastic": None if s is None else "viscoelastic" in s.meta.get(
+                **{k: meta.get(k) for k in ("sigma_max_Pa", "W_ad_J_m2", "d_over_R",
+                                            "v_m_per_s")},
+                "viscoelastic": None if s is None else "viscoelastic" in meta.get(
                     "effects", []),
                 "fold_expected": e["fold"], "fold_before_peak": got,
                 "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
