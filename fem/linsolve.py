@@ -2,9 +2,18 @@
 
 The structured substrate mesh numbered column by column has a narrow band (about
 2 (n_y + 1) DOFs), so LAPACK's banded Cholesky (``dpbtrf``) factors the tangent several
-times faster than SuperLU; indefinite tangents fall back to banded LU with partial
-pivoting (``dgbsv``). Any other mesh falls back to a reverse Cuthill-McKee ordering or
-SuperLU.
+times faster than SuperLU. Any other mesh falls back to a reverse Cuthill-McKee
+ordering or SuperLU.
+
+Indefinite tangents (past a crease instability the substrate's tangent has one or a few
+negative eigenvalues localised at the fold) are *pinned*: where ``dpbtrf`` meets a
+pivot that is not positive, that unknown's diagonal is raised by ``pin_factor`` times
+itself and the factorisation repeated; the pins ``E`` are then undone exactly by the
+Woodbury identity, ``A^-1 b = B^-1 b + Z (E^-1 - U^T Z)^-1 Z^T b`` with
+``B = A + U E U^T`` and ``Z = B^-1 U`` (one extra back-substitution per pin). A tangent
+that needs more than ``max_pins`` pins (many negative modes, or a smooth one that no
+single pin removes) falls back to banded LU with partial pivoting (``dgbsv``), which
+costs 3-6 Cholesky factorisations (measured, 24 000 DOFs, band 97).
 """
 
 from __future__ import annotations
@@ -19,6 +28,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import dpbtrf, dpbtrs
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 __all__ = ["LinearSolver", "available_solvers", "single_threaded_blas"]
@@ -90,6 +100,9 @@ class LinearSolver:
     non-finite solution it is repeated with threshold pivoting.
     """
 
+    max_pins = 1  # pinned unknowns before a banded factorisation falls back to LU
+    pin_factor = 1e3  # a pin adds this times the unknown's diagonal
+
     def __init__(self, name: str = "auto"):
         if name not in ("auto", "banded", "superlu", "pardiso"):
             raise ValueError(f"unknown linear solver {name!r}")
@@ -100,7 +113,8 @@ class LinearSolver:
         self.name = name
         self.factor_time = 0.0
         self.solve_time = 0.0
-        self.indefinite = 0  # factorisations that were not positive definite (banded)
+        self.indefinite = 0  # banded factorisations that needed LU
+        self.pinned = 0  # banded Cholesky factorisations completed by pinning
         self._pardiso = None
         self._band = None
 
@@ -173,11 +187,9 @@ class LinearSolver:
         ab[band["chol"]] = K.data[band["up"]]
         bp = b[perm]
         with single_threaded_blas():
-            try:
-                c = sla.cholesky_banded(ab, lower=False, check_finite=False)
-                t1 = time.perf_counter()
-                y = sla.cho_solve_banded((c, False), bp, check_finite=False)
-            except np.linalg.LinAlgError:  # not positive definite: banded LU, pivoting
+            y = self._pinned_cholesky(ab, bp)
+            t1 = time.perf_counter()
+            if y is None:  # many negative pivots: banded LU with partial pivoting
                 self.indefinite += 1
                 full = np.zeros((2 * w + 1, n))
                 full[band["lu"]] = K.data
@@ -188,6 +200,44 @@ class LinearSolver:
         self.factor_time += t1 - t0
         self.solve_time += time.perf_counter() - t1
         return x
+
+    def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+        """Solve with the upper banded matrix ``ab`` by Cholesky; where a pivot is not
+        positive, pin that unknown (add ``pin_factor`` times its diagonal) and factor
+        again, then undo the pins exactly by the Woodbury identity. Returns None after
+        ``max_pins`` pins (the caller falls back to LU)."""
+        w = ab.shape[0] - 1
+        c, info = dpbtrf(ab, lower=0, overwrite_ab=0)
+        if info < 0:
+            raise ValueError(f"dpbtrf: illegal argument {-info}")
+        pins: list[int] = []
+        shifts: list[float] = []
+        while info > 0:
+            if len(pins) == self.max_pins:
+                return None
+            k = info - 1
+            if k in pins:
+                return None
+            pins.append(k)
+            shifts.append(self.pin_factor * max(abs(ab[w, k]), 1e-300))
+            ab_p = ab.copy()
+            ab_p[w, pins] += shifts
+            c, info = dpbtrf(ab_p, lower=0, overwrite_ab=1)
+        y, _ = dpbtrs(c, b, lower=0)
+        if not pins:
+            return y
+        self.pinned += 1
+        idx = np.asarray(pins)
+        m = len(pins)
+        U = np.zeros((len(b), m))
+        U[idx, np.arange(m)] = 1.0
+        Z, _ = dpbtrs(c, U, lower=0)  # B^-1 U with B = A + U E U^T
+        # A^-1 b = B^-1 b + Z (E^-1 - U^T Z)^-1 Z^T b
+        M = np.diag(1.0 / np.asarray(shifts)) - Z[idx, :]
+        try:
+            return y + Z @ np.linalg.solve(M, y[idx])
+        except np.linalg.LinAlgError:
+            return None
 
     def _solve_pardiso(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
         import pypardiso

@@ -18,13 +18,17 @@ def _grid_laplacian(nx: int, ny: int, shift: float) -> sp.csr_matrix:
     return A
 
 
-@pytest.mark.parametrize("shift", [0.0, 1.3])  # SPD (Cholesky) and indefinite (banded LU)
+# SPD (Cholesky); one local negative mode (a softened node: pinned Cholesky); one
+# smooth negative mode and many negative modes (banded LU)
+@pytest.mark.parametrize("shift, soft", [(0.0, 0.0), (0.0, 10.0), (0.28, 0.0), (1.3, 0.0)])
 @pytest.mark.parametrize("name", ["banded", "superlu"])
-def test_fem_linear_solvers_match_spsolve(name, shift):
+def test_fem_linear_solvers_match_spsolve(name, shift, soft):
     nx, ny = 30, 7
     A = _grid_laplacian(nx, ny, shift) + 0.1 * sp.eye(nx * ny)
-    A = A.tocsr()
+    A = (A - soft * sp.coo_matrix(([1.0], ([100], [100])), shape=A.shape)).tocsr()
     A.sort_indices()
+    n_negative = int((np.linalg.eigvalsh(A.toarray()) < 0).sum())
+    assert n_negative == (0 if shift == soft == 0 else 1 if shift < 1 else 17)
     b = np.random.default_rng(0).standard_normal(nx * ny)
     solver = LinearSolver(name)
     # column-major numbering: band nx -> ny
@@ -32,9 +36,14 @@ def test_fem_linear_solvers_match_spsolve(name, shift):
     solver.setup(A.indptr, A.indices, np.lexsort((j, i)))
     x = solver.solve(A, b)
     np.testing.assert_allclose(x, spla.spsolve(A.tocsc(), b), rtol=1e-9, atol=1e-12)
+    X = solver.solve(A, np.column_stack([b, -2 * b]))  # several right-hand sides
+    np.testing.assert_allclose(X, np.column_stack([x, -2 * x]), rtol=1e-9, atol=1e-12)
     if name == "banded":
         assert solver._band["w"] == ny
-        assert solver.indefinite == (1 if shift > 0 else 0)
+        # a pin removes at most one negative eigenvalue; a smooth mode needs more pins
+        # than max_pins (the LU fallback)
+        assert solver.pinned == (2 if soft else 0)
+        assert solver.indefinite == (2 if shift > 0 else 0)
 
 
 def test_fem_sparse_pattern_matches_coo_assembly():
