@@ -15,17 +15,17 @@ from fem.solver import run
 R = 8.5e-6
 
 
-def coarse(sigma, slide, run_to):
+def coarse(sigma, slide, run_to, h=0.5e-6, interface=(), damping=(), hook=None):
     d = {
         "geometry": {"radius": R, "substrate_width": 80e-6, "substrate_thickness": 30e-6},
         "material": {"shear_modulus": 1.89e3, "bulk_ratio": 2000},
         "loading": {"depth": 0.4 * R, "approach_speed": 1e-6, "hold": 17.0,
                     "slide_speed": 1e-6, "slide_distance": slide},
-        "mesh": {"surface_element": 0.5e-6, "growth": 1.25, "max_element": 3e-6,
+        "mesh": {"surface_element": h, "growth": 1.25, "max_element": 3e-6,
                  "fine_margin": 3e-6, "fine_depth": 5e-6},
         "interface": {"sigma_max": sigma, "delta_f": 2e-6, "stiffness": 2e11,
-                      "tangent": "implex"},
-        "damping": {"factor": 0.01},
+                      "tangent": "implex", **dict(interface)},
+        "damping": {"factor": 0.01, **dict(damping)},
         "solver": {"initial_increment": 0.2, "max_increment": 0.05, "rtol": 1e-4,
                    "min_increment": 1e-9, "max_iterations": 20},
     }
@@ -36,7 +36,13 @@ def coarse(sigma, slide, run_to):
     b.probe.path = b.path
     b.folds.position = b.path.position
     rec = Recorder(b)
-    res = run(b.model, b.path, b.options, on_converged=rec)
+
+    def on_converged(t, u, iterations):
+        if hook is not None:
+            hook(b, t, u)
+        return rec(t, u, iterations)
+
+    res = run(b.model, b.path, b.options, on_converged=on_converged)
     assert res.success, res.message
     assert np.all(np.isfinite(res.u)) and b.solid.fields(res.u)["J_min"].min() > 0
     return b, summary(b, res, rec), rec.history()
@@ -57,6 +63,34 @@ def test_fem_folds_weak_interface_slips_without_folding():
     assert not s["fold_detected"]
     assert s["fold_size_raw_max_m"] < s["fold_threshold_m"]
     assert s["fold_before_peak"] is False and s["fold_size_at_peak_m"] < s["fold_threshold_m"]
+
+
+def test_fem_folds_rebonding_fold_passes_under_the_probe():
+    """Hard case: with the re-bonding interface (``reversible``) the contact advances over
+    a fold, whose centre passes behind the probe centre before it opens in a slip of
+    F_L; the run passes that snap without NaN or inverted elements (8 kPa, h = 1 um,
+    80 x 30 um; measured: nucleation at 14.15 um, 5.2 um ahead of the probe, under the
+    probe at 17.12 um with F_L 1944 -> 1056 nN; the adaptive damping reaches 256x, so
+    ``max_scale = 64`` stops at the minimum increment at 17.11 um; docs/benchmarks.md).
+    """
+    track = []  # (probe x, fold centre - probe x) of the largest fold of each increment
+
+    def hook(b, t, u):
+        folds = b.folds.measure(u)
+        if folds:
+            track.append((b.path.position(t)[0], max(folds)[1] - b.path.position(t)[0]))
+
+    b, s, h = coarse(8e3, 26e-6, 18e-6, h=1e-6, interface={"reversible": True},
+                     damping={"max_scale": 1024}, hook=hook)
+    nuc = next(e for e in s["fold_events"] if e["event"] == "nucleation")
+    under = next(e for e in s["fold_events"] if e["event"] == "under_probe")
+    assert nuc["fold_x_m"] > nuc["x_m"] + 0.5 * R  # born at the leading edge
+    assert under["fold_x_m"] < under["x_m"] < 18e-6  # then behind the probe centre
+    # the fold ahead went under, not a new fold behind: it was ahead just before
+    assert any(d > 0 for x, d in track if under["x_m"] - 1e-6 < x < under["x_m"])
+    slide = h[:, 1] > 0
+    assert h[slide, 4][-1] < 0.7 * h[slide, 4].max()  # F_L slipped as the fold went under
+    assert s["damping_scale_max"] > 64  # the snap needed more than the paper scenes' 64x
 
 
 class _ScriptedContact:

@@ -1,0 +1,120 @@
+"""Benchmark of the fem linear solvers on the paper-scene tangent: banded Cholesky, the
+pinned Cholesky for one local negative mode, banded LU and SuperLU (scipy, the peer).
+
+Usage::
+
+    python benchmarks/bench_linsolve.py [--h 0.4 0.25 0.2] [--repeat 5]
+
+The tangent is the one of ``fem/scenes/paper_fig5_sigma5p5.toml`` (200 x 50 um substrate,
+surface element ``--h`` um) at the undeformed state. Three matrices per size:
+
+* ``spd``: the tangent itself;
+* ``one local negative mode``: the vertical DOF of the top node on the probe axis with
+  its diagonal lowered to -0.5 times itself (a rank-one negative update: exactly one
+  negative eigenvalue, local, as a softening node at a fold's tip);
+* ``many negative modes``: the same for the vertical DOFs of the top nodes within 2 um
+  of the axis (about 2 per um and element size), as at the trial states of a failing
+  increment.
+
+Prints one row per matrix and solver with the median wall time of ``--repeat`` solves
+and its ratio to SuperLU.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from fem.linsolve import LinearSolver, single_threaded_blas  # noqa: E402
+from fem.scene import build, load_scene  # noqa: E402
+
+SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
+
+
+def matrices(h_um: float):
+    """(name, reduced tangent, band ordering) of the paper scene at ``h_um``."""
+    scene = load_scene(SCENE)
+    scene.mesh["surface_element"] = h_um * 1e-6
+    built = build(scene)
+    model = built.model
+    _, _, K = model.evaluate(np.zeros(model.n_dofs), matrix=True)
+    A = K.A if hasattr(K, "A") else K
+    A = A.tocsr()
+    A.sort_indices()
+    free = model.pattern.free_dofs
+    pts = built.mesh.points[free // 2]
+    d = A.diagonal()
+    top = np.flatnonzero((pts[:, 1] == 0) & (free % 2 == 1))  # vertical DOFs, surface
+    axis = top[np.argmin(np.abs(pts[top, 0]))]
+    near = top[np.abs(pts[top, 0]) <= 2e-6]
+
+    def softened(dofs):
+        M = (A - sp.csr_matrix((1.5 * d[dofs], (dofs, dofs)), shape=A.shape)).tocsr()
+        M.sort_indices()
+        return M
+
+    perm = (getattr(model.linear, "_band", None) or {}).get("perm")
+    return [("spd", A), ("one local negative mode", softened(np.array([axis]))),
+            ("many negative modes", softened(near))], perm, built.mesh.n_dofs
+
+
+def time_solver(name: str, A, perm, b, repeat: int, max_pins: int | None = None):
+    s = LinearSolver(name)
+    if max_pins is not None:
+        s.max_pins = max_pins
+    s.setup(A.indptr, A.indices, perm)
+    times = []
+    with single_threaded_blas():
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            x = s.solve(A, b)
+            times.append(time.perf_counter() - t0)
+    res = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
+    path = ("LU" if s.indefinite else "pinned Cholesky" if s.pinned else "Cholesky"
+            if name == "banded" else "SuperLU")
+    return float(np.median(times)), res, path
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--h", type=float, nargs="*", default=[0.4, 0.25, 0.2], help="um")
+    p.add_argument("--repeat", type=int, default=5)
+    a = p.parse_args(argv)
+    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.node()}, "
+          f"{os.cpu_count()} cores, python {platform.python_version()}")
+    print("| h (um) | DOFs | matrix | negative eigenvalues | solver | path | time (ms) | "
+          "/ SuperLU | rel. residual |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    rng = np.random.default_rng(0)
+    for h in a.h:
+        mats, perm, n_dofs = matrices(h)
+        for label, A in mats:
+            lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
+                           options={"SymmetricMode": True})
+            n_neg = int((lu.U.diagonal() < 0).sum())  # inertia (Sylvester)
+            b = rng.standard_normal(A.shape[0])
+            t_ref, r_ref, _ = time_solver("superlu", A, perm, b, a.repeat)
+            rows = [("superlu", None), ("banded", None)]
+            if n_neg:
+                rows.append(("banded", 0))  # LU straight away, for comparison
+            for name, pins in rows:
+                t, r, path = ((t_ref, r_ref, "SuperLU") if name == "superlu"
+                              else time_solver(name, A, perm, b, a.repeat, pins))
+                label_s = name if pins is None else f"{name}, max_pins=0"
+                print(f"| {h:g} | {n_dofs} | {label} | {n_neg} | {label_s} | {path} | "
+                      f"{t * 1e3:.1f} | {t / t_ref:.2f} | {r:.1e} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
