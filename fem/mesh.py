@@ -110,7 +110,7 @@ def _grow(length: float, h: float, growth: float, h_max: float) -> np.ndarray:
     ``n`` is the smallest count with ratio ``growth`` that reaches ``length``; the ratio
     ``q <= growth`` is then found by bisection, so neighbour ratios never exceed ``growth``.
     """
-    if length <= 0:
+    if length <= 1e-9 * h:  # a band ending at the domain's end up to round-off
         return np.zeros(0)
 
     def sizes(q: float, n: int) -> np.ndarray:

@@ -43,3 +43,12 @@ def test_fem_graded_axis_band_at_boundary():
     x = graded_axis(-5.0, 0.0, -1.0, 0.0, 0.1, 1.2, 1.0)
     np.testing.assert_allclose(np.diff(x)[-10:], 0.1)
     assert x[-1] == 0.0 and x[0] == -5.0
+
+
+def test_fem_graded_axis_band_reaching_the_end_by_round_off():
+    """A 30 um slide on an 80 um substrate at h = 1 um: the band's end falls on the
+    domain's end up to 7e-21 m; that sliver must not become a degenerate element (it
+    made ``quad_geometry`` refuse the mesh)."""
+    half = np.sqrt(3.4e-6 * (17e-6 - 3.4e-6))  # the scene's contact half-width
+    x = graded_axis(-40e-6, 40e-6, -half - 3e-6, 30e-6 + half + 3e-6, 1e-6, 1.25, 3e-6)
+    assert x[-1] == 40e-6 and np.diff(x).min() > 0.99e-6
