@@ -187,7 +187,7 @@ class LinearSolver:
         ab[band["chol"]] = K.data[band["up"]]
         bp = b[perm]
         with single_threaded_blas():
-            y = self._pinned_cholesky(ab, bp)
+            y = self._pinned_cholesky(ab, bp)  # its back-substitutions count as factor time
             t1 = time.perf_counter()
             if y is None:  # many negative pivots: banded LU with partial pivoting
                 self.indefinite += 1
