@@ -41,7 +41,9 @@ def test_26_decade_master_curve_completes_with_warning(pyvisco_master_csv):
     d = read_rheology(pyvisco_master_csv)
     t0 = time.perf_counter()
     f = fit_prony(d)
-    assert time.perf_counter() - t0 < 30
+    # a guard against a runaway fit only (its speed is benchmarks/bench_prony.py's): a
+    # 30 s bound failed at 32 s with four processes on the two CI cores
+    assert time.perf_counter() - t0 < 120
     s = f.series
     assert np.all(s.G_Pa >= 0) and s.G_inf_Pa >= 0
     assert np.all(np.isfinite(s.G_Pa)) and s.G0_Pa < 2e10  # bounded: no ±1e9 kPa excursions
