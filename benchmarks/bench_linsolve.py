@@ -41,8 +41,9 @@ from fem.scene import build, load_scene  # noqa: E402
 SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
 
 
-def matrices(h_um: float):
-    """(name, reduced tangent, band ordering) of the paper scene at ``h_um``."""
+def matrices(h_um: float) -> tuple[list[tuple[str, sp.csr_matrix]], np.ndarray | None, int]:
+    """The three (name, reduced tangent) pairs of the paper scene at ``h_um`` um, the
+    band ordering of its free DOFs and the mesh's DOF count."""
     scene = load_scene(SCENE)
     scene.mesh["surface_element"] = h_um * 1e-6
     built = build(scene)
@@ -68,7 +69,9 @@ def matrices(h_um: float):
             ("many negative modes", softened(near))], perm, built.mesh.n_dofs
 
 
-def time_solver(name: str, A, perm, b, repeat: int, max_pins: int | None = None):
+def time_solver(name: str, A: sp.csr_matrix, perm: np.ndarray | None, b: np.ndarray,
+                repeat: int, max_pins: int | None = None) -> tuple[float, float, str]:
+    """Median solve time (s), relative residual and the path taken by ``name``."""
     s = LinearSolver(name)
     if max_pins is not None:
         s.max_pins = max_pins
