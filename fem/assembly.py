@@ -50,6 +50,9 @@ class SparsePattern:
         counts = np.bincount(uniq // nf, minlength=nf)
         self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self.shape = (nf, nf)
+        rows_csr = np.repeat(np.arange(nf), counts)
+        # CSR positions of the diagonal (every free DOF has one: the solid's block)
+        self.diagonal = np.flatnonzero(self.indices == rows_csr)
         self.setup_time = time.perf_counter() - t0
 
     def matrix(self, values: Sequence[np.ndarray]) -> sp.csr_matrix:

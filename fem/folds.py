@@ -12,7 +12,8 @@ nucleates at the singular contact line and its first slit is one element wide, a
 0.35 um slit can appear at the force peak of a non-folding case (``fem.md`` section 9).
 
 Events (probe travel ``x`` in m): ``contact`` (first self-contact of any size),
-``nucleation`` (first counted fold), ``under_probe`` (a counted fold's centre passes
+``nucleation`` (a fold is counted; the first one is the summary's nucleation point),
+``under_probe`` (a counted fold's centre passes
 behind the probe centre), ``release`` (a counted fold disappears: its self-contact
 shrinks below half the threshold, a hysteresis so that a fold hovering at the threshold
 is not released and nucleated again) and ``reopened`` (it disappears ahead of the probe
@@ -20,7 +21,9 @@ while the lateral force holds up). A disappearance is a release when the fold ha
 passed under the probe centre (``trailing``, the paper's trailing-edge release) or when
 the lateral force has dropped ``slip_drop`` below its running maximum (``slip``: the
 interface slips at the static-friction peak and the fold opens, the paper's "F_L drops
-precipitously ... returning the surface to an unfolded state").
+precipitously ... returning the surface to an unfolded state"). One fold is tracked at a
+time, from its nucleation to its release; a fold that forms ahead meanwhile is
+nucleated once the tracked one has been released.
 """
 
 from __future__ import annotations
@@ -108,6 +111,11 @@ class FoldTracker:
     slip_drop : float
         Fraction below its running maximum the lateral force must have fallen for a
         fold that opens ahead of the probe centre to count as released by slip.
+    match_distance : float
+        A counted fold within this distance (m) of the tracked fold's last centre is the
+        tracked fold, unless the tracked fold had passed behind the probe centre and
+        this one is ahead of it. Any other fold is a new one: it is nucleated (a
+        ``nucleation`` event per fold) once the tracked fold has been released.
     """
 
     selfcontact: object
@@ -117,6 +125,7 @@ class FoldTracker:
     min_elements: float = 2.0
     release_travel: float | None = None
     slip_drop: float = 0.25
+    match_distance: float = 3e-6
     sizes: list = field(default_factory=list)
     events: list = field(default_factory=list)
     max_size: float = 0.0
@@ -159,19 +168,16 @@ class FoldTracker:
         keep = 0.5 * self.threshold if self._counted else self.threshold
         counted = [f for f in folds if f[0] >= keep]
         if counted:
-            self._pending = None  # it closed again: no release
             self.max_size = max(self.max_size, max(f[0] for f in counted))
-            big = max(counted)
-            if not self._counted:
-                self.events.append({"event": "nucleation", "x_m": travel, "t_s": t,
-                                    "fold_x_m": big[1], "size_m": big[0]})
-                self._behind = False
-            if not self._behind and big[1] < c[0]:
-                self._behind = True
-                self.events.append({"event": "under_probe", "x_m": travel, "t_s": t,
-                                    "fold_x_m": big[1], "size_m": big[0]})
-            self._last = big
-        elif self._counted:
+        if self._counted:
+            # the tracked fold is the counted one nearest its last centre; a fold born
+            # ahead of the probe is another fold once the tracked one was behind it
+            near = [f for f in counted if abs(f[1] - self._last[1]) <= self.match_distance
+                    and not (self._behind and f[1] > c[0])]
+            if near:
+                self._pending = None  # it closed again: no release
+                self._follow(min(near, key=lambda f: abs(f[1] - self._last[1])), travel, t, c)
+                return
             if self._pending is None:
                 # released at the trailing edge once under the probe, or by the slip of
                 # the interface; a fold that opens again ahead of the probe centre while
@@ -185,7 +191,21 @@ class FoldTracker:
                 self._pending = None
                 self._counted = False
             return
-        self._counted = bool(counted)
+        new = [f for f in counted if f[0] >= self.threshold]
+        if new:
+            big = max(new)
+            self.events.append({"event": "nucleation", "x_m": travel, "t_s": t,
+                                "fold_x_m": big[1], "size_m": big[0]})
+            self._counted, self._behind = True, False
+            self._follow(big, travel, t, c)
+
+    def _follow(self, fold: tuple[float, float], travel: float, t: float, c) -> None:
+        """Update the tracked fold; date its passage behind the probe centre."""
+        if not self._behind and fold[1] < c[0]:
+            self._behind = True
+            self.events.append({"event": "under_probe", "x_m": travel, "t_s": t,
+                                "fold_x_m": fold[1], "size_m": fold[0]})
+        self._last = fold
 
     def first(self, name: str) -> dict | None:
         """The first event called ``name`` (or None)."""

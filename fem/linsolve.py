@@ -115,6 +115,7 @@ class LinearSolver:
         self.solve_time = 0.0
         self.indefinite = 0  # banded factorisations that needed LU
         self.pinned = 0  # banded Cholesky factorisations completed by pinning
+        self.definite: bool | None = None  # last banded solve: plain Cholesky (None: unknown)
         self._pardiso = None
         self._band = None
 
@@ -150,14 +151,21 @@ class LinearSolver:
                       "chol": (w + rows[up] - cols[up], cols[up]),
                       "lu": (w + rows - cols, cols)}
 
-    def solve(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
-        """Solve ``K x = b``; factorisation and solve times are accumulated."""
+    def solve(self, K: sp.csr_matrix, b: np.ndarray,
+              definite_only: bool = False) -> np.ndarray | None:
+        """Solve ``K x = b``; factorisation and solve times are accumulated.
+
+        ``definite_only``: the banded solver returns None instead of pinning or
+        pivoting when ``K`` is not positive definite (the other back ends cannot tell
+        and solve anyway).
+        """
         if self.name == "auto":
             self.name = "superlu"
         if self.name == "pardiso":
             return self._solve_pardiso(K, b)
         if self.name == "banded":
-            return self._solve_banded(K, b)
+            return self._solve_banded(K, b, definite_only)
+        self.definite = None
         t0 = time.perf_counter()
         Kc = K.tocsc()
         try:
@@ -176,7 +184,8 @@ class LinearSolver:
         self.solve_time += t2 - t1
         return x
 
-    def _solve_banded(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
+    def _solve_banded(self, K: sp.csr_matrix, b: np.ndarray,
+                      definite_only: bool = False) -> np.ndarray | None:
         band = self._band
         if band is None:
             self.setup(K.indptr, K.indices)
@@ -186,15 +195,29 @@ class LinearSolver:
         ab = np.zeros((w + 1, n))
         ab[band["chol"]] = K.data[band["up"]]
         bp = b[perm]
+        pinned = self.pinned
+        if definite_only:
+            with single_threaded_blas():
+                c, info = dpbtrf(ab, lower=0, overwrite_ab=1)
+                y = dpbtrs(c, bp, lower=0)[0] if info == 0 else None
+            self.definite = info == 0
+            self.factor_time += time.perf_counter() - t0
+            if y is None:
+                return None
+            x = np.empty_like(y)
+            x[perm] = y
+            return x
         with single_threaded_blas():
             y = self._pinned_cholesky(ab, bp)  # its back-substitutions count as factor time
             t1 = time.perf_counter()
+            definite = y is not None and self.pinned == pinned
             if y is None:  # many negative pivots: banded LU with partial pivoting
                 self.indefinite += 1
                 full = np.zeros((2 * w + 1, n))
                 full[band["lu"]] = K.data
                 y = sla.solve_banded((w, w), full, bp, check_finite=False)
                 t1 = time.perf_counter()
+        self.definite = definite
         x = np.empty_like(y)
         x[perm] = y
         self.factor_time += t1 - t0

@@ -67,13 +67,22 @@ class CoupledModel(Model):
             self._red = red
         return self._red
 
-    def solve(self, K, b: np.ndarray) -> np.ndarray:
+    def shifted(self, K, s: float):
         if not isinstance(K, CoupledTangent):
-            return super().solve(K, b)
+            return super().shifted(K, s)
+        return CoupledTangent(super().shifted(K.A, s), K.V, K.k)
+
+    def solve(self, K, b: np.ndarray, definite_only: bool = False) -> np.ndarray | None:
+        """``definite_only`` asks the sparse part to be positive definite (with
+        ``k > 0`` the low-rank terms keep it so)."""
+        if not isinstance(K, CoupledTangent):
+            return super().solve(K, b, definite_only)
         if K.V is None:
-            return super().solve(K.A, b)
+            return super().solve(K.A, b, definite_only)
         Vd = K.V.toarray()
-        X = super().solve(K.A, np.column_stack([b, Vd]))
+        X = super().solve(K.A, np.column_stack([b, Vd]), definite_only)
+        if X is None:
+            return None
         y, Z = X[:, 0], X[:, 1:]
         M = np.diag(1.0 / K.k) + K.V.T @ Z
         w = np.linalg.solve(M, K.V.T @ y)

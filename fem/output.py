@@ -225,6 +225,7 @@ def summary(built, result, recorder: Recorder) -> dict:
         elements=int(built.mesh.n_cells), mesh=built.mesh.describe(),
         increments=int(result.increments), newton_iterations=int(result.newton_iterations),
         cutbacks=int(result.cutbacks), cutback_reasons=dict(getattr(result, "failures", {})),
+        relaxed_increments=int(getattr(result, "relaxed", 0)),
         final_time_s=float(result.time),
         wall_time_s=float(result.wall_time), linear_solver=built.model.linear.name,
         timings_s={k: float(v) for k, v in vars(built.model.timings).items()},

@@ -14,7 +14,10 @@ A scene lists the tables below; missing optional keys take the defaults shown::
     [boundary]  bottom = "fixed" | "roller" ; sides = "roller" | "fixed" | "free"
     [contact]   penalty = 100 (eps_n in units of mu / h_min), curvature = "converged"
     [solver]    initial_increment, max_increment, min_increment (s), rtol,
-                max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso"
+                max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso",
+                relax_below = 0 (fraction of max_increment below which an increment
+                Newton fails is solved again by relaxation; 0 never), and the other
+                fields of fem.solver.SolverOptions
     [output]    snapshot_interval = 1e-6 (m of probe travel)
 
 Physics tables (each maps to one item; a table that is absent costs nothing)::
@@ -273,5 +276,6 @@ def build(scene: Scene) -> Built:
                             float(f.get("min_size", 0.5e-6)), float(f.get("min_elements", 2)),
                             None if f.get("release_travel") is None
                             else float(f["release_travel"]),
-                            float(f.get("slip_drop", 0.25)))
+                            float(f.get("slip_drop", 0.25)),
+                            float(f.get("match_distance", 3e-6)))
     return Built(scene, mesh, path, solid, probe, model, opts, extras, folds)

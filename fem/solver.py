@@ -54,6 +54,15 @@ class SolverOptions:
     (solve with the converged tangent for the load change, as a code with the probe as
     a prescribed DOF linearises its motion) or ``"none"``.
 
+    ``relax_below`` (a fraction of ``max_increment``; 0 never): an increment shorter than
+    that which Newton fails is solved again, from the same trial state, by
+    :func:`relax` (at most ``relax_iterations``; shift ``relax_shift`` raised by
+    ``relax_raise`` until positive definite, at most ``relax_max_shift``; plain Newton
+    within ``relax_newton`` times the tolerance) before it is cut back. It passes
+    snaps that the adaptive damping alone does not (the re-bonding fold under the probe
+    with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it saved
+    5-25 % of the wall time (docs/benchmarks.md), so it is off in the paper scenes.
+
     An increment has converged when ``|r_free| <= rtol * max(|reactions|, force_floor)``
     (N/m) or when the last Newton correction is below ``utol * length_scale`` (m, the
     model's smallest element; this ends iterations stalled at round-off).
@@ -79,6 +88,12 @@ class SolverOptions:
     diverge_factor: float = float("inf")
     adapt_below: float = 0.01
     max_wall_time: float = float("inf")
+    relax_below: float = 0.0
+    relax_iterations: int = 150
+    relax_shift: float = 1e-4
+    relax_max_shift: float = 1e3
+    relax_raise: float = 3.0
+    relax_newton: float = 30.0
 
 
 @dataclass
@@ -168,9 +183,16 @@ class Model:
         self.timings.assembly += time.perf_counter() - t0
         return energy, r, K
 
-    def solve(self, K, b: np.ndarray) -> np.ndarray:
+    def shifted(self, K, s: float):
+        """The tangent with ``s |K_ii|`` added to its diagonal (see :func:`relax`)."""
+        A = K.copy()
+        A.data[self.pattern.diagonal] *= 1.0 + s * np.sign(A.data[self.pattern.diagonal])
+        return A
+
+    def solve(self, K, b: np.ndarray, definite_only: bool = False) -> np.ndarray | None:
         f0, s0 = self.linear.factor_time, self.linear.solve_time
-        x = self.linear.solve(K, b)
+        x = self.linear.solve(K, b, definite_only=True) if definite_only else \
+            self.linear.solve(K, b)
         self.timings.factorisation += self.linear.factor_time - f0
         self.timings.solve += self.linear.solve_time - s0
         return x
@@ -195,6 +217,20 @@ def _tolerance(model: Model, r: np.ndarray, opts: SolverOptions) -> float:
     return opts.rtol * max(reaction, opts.force_floor)
 
 
+def _settled(model: Model, u: np.ndarray, r: np.ndarray, K, it: int, norms: list,
+             du_max: float, opts: SolverOptions) -> NewtonResult | None:
+    """The outcome of an iterate whose residual norm is ``norms[-1]``, if it ends the
+    iterations: non-finite, converged, or stalled below ``utol``."""
+    norm = norms[-1]
+    if not np.isfinite(norm):
+        return NewtonResult(u, False, it, norms, "non-finite residual")
+    if norm <= _tolerance(model, r, opts):
+        return NewtonResult(u, True, it, norms, "converged", K, r)
+    if du_max <= opts.utol * model.length_scale:
+        return NewtonResult(u, True, it, norms, "converged (correction below utol)", K, r)
+    return None
+
+
 def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
            patient: bool = False) -> NewtonResult:
     """Newton-Raphson with backtracking line search from the trial state ``u0``
@@ -214,12 +250,8 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
         rf = r[free]
         norm = float(np.linalg.norm(rf))
         norms.append(norm)
-        if not np.isfinite(norm):
-            return NewtonResult(u, False, it, norms, "non-finite residual")
-        if norm <= _tolerance(model, r, opts):
-            return NewtonResult(u, True, it, norms, "converged", K, r)
-        if du_max <= opts.utol * model.length_scale:
-            return NewtonResult(u, True, it, norms, "converged (correction below utol)", K, r)
+        if (done := _settled(model, u, r, K, it, norms, du_max, opts)) is not None:
+            return done
         if it == opts.max_iterations:
             break
         if not patient and it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
@@ -256,6 +288,87 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
         if K is None:
             energy, r, K = model.evaluate(u, matrix=True)
     return NewtonResult(u, False, opts.max_iterations, norms, "too many iterations")
+
+
+def relax(model: Model, u0: np.ndarray, opts: SolverOptions,
+          patient: bool = False) -> NewtonResult:
+    """Pseudo-transient continuation of one increment from the trial state ``u0``.
+
+    Solves the same equations as :func:`newton`, but each correction solves
+    ``(K + s D) du = -r`` with ``D = |diag K|`` and a shift ``s`` (relative, starting at
+    ``relax_shift``) that is raised by ``relax_raise`` until the shifted tangent is positive
+    definite (a plain Cholesky succeeds) and the step lowers the incremental potential
+    (Armijo; a step backtracked below a tenth raises the shift instead), then lowered
+    after each full step (by the residual's ratio, at least halved: the switched
+    evolution relaxation of Kelley & Keyes, SIAM J. Numer. Anal. 35 (1998) 508) or
+    raised fourfold after a shortened one. Within ``relax_newton`` times the
+    tolerance the shift is dropped: plain Newton, which also converges to the saddle
+    points that a loaded crease can rest on.
+    Far from equilibrium it is a damped descent on the potential that walks through a
+    snap (the fold tip's advance) instead of asking Newton to jump it; near equilibrium
+    the shift vanishes and it is Newton. ``patient`` is accepted for the signature of
+    :func:`newton`.
+    """
+    u = u0.copy()
+    free = model.free
+    norms: list[float] = []
+    s = opts.relax_shift
+    floor = 1e-6 * opts.relax_shift  # the smallest positive shift
+    du_max = np.inf
+    try:
+        energy, r, K = model.evaluate(u, matrix=True)
+    except FloatingPointError as exc:
+        return NewtonResult(u0, False, 0, norms, str(exc))
+    for it in range(opts.relax_iterations + 1):
+        rf = r[free]
+        norm = float(np.linalg.norm(rf))
+        norms.append(norm)
+        if (done := _settled(model, u, r, K, it, norms, du_max, opts)) is not None:
+            return done
+        if it == opts.relax_iterations:
+            break
+        accepted = False
+        if norm <= opts.relax_newton * _tolerance(model, r, opts):
+            s = 0.0  # close: plain Newton (it converges to a saddle too)
+        elif s == 0.0:
+            s = opts.relax_shift
+        while s <= opts.relax_max_shift:
+            du_f = model.solve(model.shifted(K, s), -rf, definite_only=s > 0)
+            if du_f is None or not np.all(np.isfinite(du_f)):
+                s = max(opts.relax_raise * s, floor)
+                continue
+            du = np.zeros_like(u)
+            du[free] = du_f
+            slope = float(rf @ du_f)
+            alpha = 1.0
+            t0 = time.perf_counter()
+            while alpha >= 0.1:  # a shorter step is better bought by a larger shift
+                ut = u + alpha * du
+                if model.admissible(ut):
+                    try:
+                        e_t, r_t, K_t = model.evaluate(ut, matrix=True)
+                    except FloatingPointError:
+                        e_t = np.inf
+                    if np.isfinite(e_t) and slope < 0 and e_t <= energy + 1e-4 * alpha * slope:
+                        accepted = True
+                        break
+                    if (np.isfinite(e_t) and s == 0
+                            and np.linalg.norm(r_t[free]) < (1 - 1e-4 * alpha) * norm):
+                        accepted = True  # plain Newton near a saddle: the residual decreases
+                        break
+                alpha *= 0.5
+            model.timings.line_search += time.perf_counter() - t0
+            if accepted:
+                break
+            s = max(opts.relax_raise * s, floor)
+        if not accepted:
+            return NewtonResult(u, False, it + 1, norms, "relaxation: no descent step")
+        if s > 0:  # lower the shift after a full step (by the residual's ratio), else raise it
+            norm_t = float(np.linalg.norm(r_t[free]))
+            s = max(s * min(0.5, max(norm_t / norm, 0.01)), floor) if alpha == 1.0 else 4 * s
+        du_max = float(np.abs(alpha * du).max())
+        u, energy, r, K = ut, e_t, r_t, K_t
+    return NewtonResult(u, False, opts.relax_iterations, norms, "relaxation: too many iterations")
 
 
 def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
@@ -313,6 +426,8 @@ class RunResult:
     cutbacks: int
     wall_time: float
     failures: dict = field(default_factory=dict)  # cutbacks by Newton message
+    relaxed: int = 0  # increments that Newton failed and the relaxation solved
+    relax_failed: int = 0  # relaxations that failed too (then cut back)
 
 
 def run(
@@ -356,6 +471,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
     model.commit(u)
     n_inc = n_it = n_cut = 0
     failures: dict[str, int] = {}
+    relaxations = [0, 0]  # failed, converged
     last = None
     success, message = True, "completed"
     try:
@@ -374,8 +490,16 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
             if opts.predictor == "tangent":
                 trial = tangent_predictor(model, u, t, t_new, K=last)
             small = step <= 4 * opts.min_increment
+            solve = newton
             res = newton(model, trial, opts, patient=small)
             n_it += res.iterations
+            if not res.success and step < opts.relax_below * opts.max_increment:
+                model.revert()  # forget the failed iterations' frozen selections
+                model.update(t_new)
+                solve = relax
+                res = relax(model, trial, opts)
+                n_it += res.iterations
+                relaxations[res.success] += 1
             for k in range(opts.max_corrections + 1):
                 state = model.correct(res.u, small) if res.success else "ok"
                 if state == "ok":
@@ -385,7 +509,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                     res.message = ("an item's history outran the increment" if state == "reject"
                                    else "item corrections did not settle")
                     break
-                res = newton(model, res.u, opts, patient=small)  # with the corrected history
+                res = solve(model, res.u, opts, patient=small)  # with the corrected history
                 n_it += res.iterations
             if not res.success:
                 n_cut += 1
@@ -424,4 +548,5 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
         success, message = False, f"interrupted at t = {t:.6g} s"
     return RunResult(u=u, time=t, success=success, message=message, increments=n_inc,
                      newton_iterations=n_it, cutbacks=n_cut,
-                     wall_time=time.perf_counter() - t_wall, failures=failures)
+                     wall_time=time.perf_counter() - t_wall, failures=failures,
+                     relaxed=relaxations[1], relax_failed=relaxations[0])

@@ -15,7 +15,7 @@ from fem.solver import run
 R = 8.5e-6
 
 
-def coarse(sigma, slide, run_to, h=0.5e-6, interface=(), damping=(), hook=None):
+def coarse(sigma, slide, run_to, h=0.5e-6, interface=(), damping=(), hook=None, solver=()):
     d = {
         "geometry": {"radius": R, "substrate_width": 80e-6, "substrate_thickness": 30e-6},
         "material": {"shear_modulus": 1.89e3, "bulk_ratio": 2000},
@@ -27,7 +27,7 @@ def coarse(sigma, slide, run_to, h=0.5e-6, interface=(), damping=(), hook=None):
                       "tangent": "implex", **dict(interface)},
         "damping": {"factor": 0.01, **dict(damping)},
         "solver": {"initial_increment": 0.2, "max_increment": 0.05, "rtol": 1e-4,
-                   "min_increment": 1e-9, "max_iterations": 20},
+                   "min_increment": 1e-9, "max_iterations": 20, **dict(solver)},
     }
     sc = Scene.from_dict(d)
     b = build(sc)  # mesh of the long slide, path cut short
@@ -65,29 +65,50 @@ def test_fem_folds_weak_interface_slips_without_folding():
     assert s["fold_before_peak"] is False and s["fold_size_at_peak_m"] < s["fold_threshold_m"]
 
 
-def test_fem_folds_rebonding_fold_passes_under_the_probe():
+def test_fem_folds_rebonding_fold_reaches_the_trailing_edge():
     """Hard case: with the re-bonding interface (``reversible``) the contact advances over
-    a fold, whose centre passes behind the probe centre before it opens in a slip of
-    F_L; the run passes that snap without NaN or inverted elements (8 kPa, h = 1 um,
-    80 x 30 um; measured: nucleation at 14.15 um, 5.2 um ahead of the probe, under the
-    probe at 17.12 um with F_L 1944 -> 1056 nN; the adaptive damping reaches 256x, so
-    ``max_scale = 64`` stops at the minimum increment at 17.11 um; docs/benchmarks.md).
+    a fold born at the leading edge. In a slip of F_L its centre passes behind the probe
+    centre, it is carried back to the contact's trailing edge and opens there (the
+    paper's trailing-edge release, Fig. 2a.3-4); the run passes that snap without NaN or
+    inverted elements (8 kPa, h = 1 um, 80 x 30 um; measured: nucleation at 14.15 um,
+    5.2 um ahead of the probe, under the probe at 17.12 um with F_L 1944 -> 1056 nN, its
+    rear end up to 1.2 um past the contact's trailing edge (4.9 um behind the centre),
+    opened at 17.65 um; the adaptive damping reaches 256x, so ``max_scale = 64`` stops at the
+    minimum increment at 17.11 um; docs/benchmarks.md).
     """
-    track = []  # (probe x, fold centre - probe x) of the largest fold of each increment
+    from fem.folds import fold_spans
+
+    track = []  # probe x, largest fold's centre - probe x, and fold / contact rear ends
 
     def hook(b, t, u):
+        c = b.path.position(t)[0]
         folds = b.folds.measure(u)
-        if folds:
-            track.append((b.path.position(t)[0], max(folds)[1] - b.path.position(t)[0]))
+        if not folds:
+            return
+        sc = b.folds.selfcontact
+        x = sc.positions(u)
+        spans = [(x[i:j + 1, 0].min(), x[i:j + 1, 0].max(), size)
+                 for i, j, size in fold_spans(*sc.active_pairs(u)[:2], x)]
+        gap = b.probe.gaps(u)[0]
+        touching = (b.probe.X[:, 0] + u[b.probe.dofs][:, 0])[gap < 0.02e-6]
+        behind = [(lo, hi) for lo, hi, size in spans if hi < c and size >= 0.5e-6]
+        track.append((c, max(folds)[1] - c, min((lo for lo, hi in behind), default=np.inf),
+                      touching.min() if len(touching) else np.nan))
 
     b, s, h = coarse(8e3, 26e-6, 18e-6, h=1e-6, interface={"reversible": True},
                      damping={"max_scale": 1024}, hook=hook)
-    nuc = next(e for e in s["fold_events"] if e["event"] == "nucleation")
-    under = next(e for e in s["fold_events"] if e["event"] == "under_probe")
+    events = {e["event"]: e for e in reversed(s["fold_events"])}  # the first of each
+    nuc, under, rel = events["nucleation"], events["under_probe"], events["release"]
     assert nuc["fold_x_m"] > nuc["x_m"] + 0.5 * R  # born at the leading edge
     assert under["fold_x_m"] < under["x_m"] < 18e-6  # then behind the probe centre
     # the fold ahead went under, not a new fold behind: it was ahead just before
-    assert any(d > 0 for x, d in track if under["x_m"] - 1e-6 < x < under["x_m"])
+    assert any(d > 0 for x, d, *_ in track if under["x_m"] - 1e-6 < x < under["x_m"])
+    # carried back to the trailing edge: a fold behind the centre ends past the last
+    # node touching the probe, and it opens there
+    reach = [(x, rear - edge) for x, _, rear, edge in track if under["x_m"] <= x < rel["x_m"]]
+    assert min(d for _, d in reach) < 0
+    assert rel["trailing"] and rel["fold_x_m"] < rel["x_m"] - 0.5 * R
+    assert under["x_m"] < rel["x_m"] < 18e-6
     slide = h[:, 1] > 0
     assert h[slide, 4][-1] < 0.7 * h[slide, 4].max()  # F_L slipped as the fold went under
     assert s["damping_scale_max"] > 64  # the snap needed more than the paper scenes' 64x
@@ -135,6 +156,28 @@ def test_fem_fold_tracker_release_needs_the_fold_to_stay_open():
         assert tr.summary()["fold_size_max_m"] == pytest.approx(0.8e-6)
         released = tr.summary()["fold_release_x_m"]
         assert (released is None) == (name == "reopened")
+
+
+def test_fem_fold_tracker_new_fold_ahead_does_not_hide_a_release_behind():
+    """The tracked fold passes behind the probe centre and opens while a new fold forms
+    ahead: the first is released (at the trailing edge) where it opened, and the new one
+    is nucleated after it, not taken for the first closing again."""
+    from fem.folds import FoldTracker
+
+    first, second = [(8, 4)], [(18, 14)]  # 0.8 um folds centred at 2.4 and 6.4 um
+    script = [[]] * 3 + [first] * 9 + [[]] * 2 + [second] * 12
+    tr = FoldTracker(_ScriptedContact(script), lambda t: (1.5e-6 + t * 0.1e-6, 0.0),
+                     h=0.4e-6)
+    for step in range(len(script)):
+        tr(float(step), np.array([step]))
+    assert [e["event"] for e in tr.events] == ["contact", "nucleation", "under_probe",
+                                               "release", "nucleation"]
+    nuc1, under, rel, nuc2 = tr.events[1:]
+    assert nuc1["x_m"] == pytest.approx(1.8e-6) and under["x_m"] == pytest.approx(2.5e-6)
+    assert rel["trailing"] and rel["x_m"] == pytest.approx(2.7e-6)  # where it opened
+    assert rel["fold_x_m"] == pytest.approx(2.4e-6)
+    assert nuc2["x_m"] == pytest.approx(3.6e-6) and nuc2["fold_x_m"] == pytest.approx(6.4e-6)
+    assert tr.summary()["fold_release_x_m"] == pytest.approx(2.7e-6)
 
 
 def test_fem_fold_tracker_fold_opening_in_the_slip_is_a_release():
@@ -190,3 +233,19 @@ def test_fem_folds_fold_before_the_peak_then_released_by_the_slip():
     assert h[slide, 4].max() == pytest.approx(s["F_peak_N"])  # the peak before the release
     assert h[-1, 4] < 0.5 * s["F_peak_N"]  # F_L dropped precipitously
     assert s["fold_size_max_m"] > 2e-6
+
+
+def test_fem_folds_relaxation_passes_the_snap_the_damping_cannot():
+    """Hard case: the re-bonding fold's snap under the probe (the scene of the trailing-edge
+    test) with the paper scenes' adaptive damping of at most 64x stops at the minimum
+    increment at x = 17.11 um (measured: 'increment 8.5e-10 s below the minimum'). With
+    the pseudo-transient relaxation for increments that Newton fails below
+    ``relax_below`` of the largest, the same damping passes it: the fold goes under the
+    probe and opens behind its centre."""
+    b, s, h = coarse(8e3, 26e-6, 17.4e-6, h=1e-6, interface={"reversible": True},
+                     damping={"max_scale": 64}, solver={"relax_below": 0.01})
+    events = {e["event"]: e for e in reversed(s["fold_events"])}
+    assert events["nucleation"]["x_m"] < events["under_probe"]["x_m"] < 17.3e-6
+    assert s["relaxed_increments"] > 0 and s["damping_scale_max"] <= 64
+    slide = h[:, 1] > 0
+    assert h[slide, 4][-1] < 0.7 * h[slide, 4].max()

@@ -44,6 +44,12 @@ def test_fem_linear_solvers_match_spsolve(name, shift, soft):
         # than max_pins (the LU fallback)
         assert solver.pinned == (2 if soft else 0)
         assert solver.indefinite == (2 if shift > 0 else 0)
+        # asked for a definite matrix only: the Cholesky's answer, or None (no pin, no LU)
+        y = solver.solve(A, b, definite_only=True)
+        assert solver.definite is (n_negative == 0) and (y is None) is (n_negative > 0)
+        if y is not None:
+            np.testing.assert_allclose(y, x, rtol=1e-12, atol=1e-14)
+        assert solver.pinned == (2 if soft else 0) and solver.indefinite == (2 if shift else 0)
 
 
 def test_fem_sparse_pattern_matches_coo_assembly():
@@ -54,7 +60,10 @@ def test_fem_sparse_pattern_matches_coo_assembly():
     blocks = [(rng.integers(0, n, 300), rng.integers(0, n, 300)) for _ in range(2)]
     pattern = SparsePattern(n, free, blocks)
     values = [rng.standard_normal(300) for _ in range(2)]
-    K = pattern.matrix(values).toarray()
+    K = pattern.matrix(values)
+    rows_of = np.repeat(np.arange(K.shape[0]), np.diff(K.indptr))
+    assert np.all(K.indices[pattern.diagonal] == rows_of[pattern.diagonal])
+    K = K.toarray()
     rows = np.concatenate([r for r, _ in blocks])
     cols = np.concatenate([c for _, c in blocks])
     full = sp.coo_matrix((np.concatenate(values), (rows, cols)), shape=(n, n)).toarray()

@@ -1,0 +1,69 @@
+"""The pseudo-transient relaxation (``fem.solver.relax``): a descent that walks through
+negative curvature where Newton stops at a saddle or diverges."""
+
+import numpy as np
+import pytest
+
+from fem.items import Evaluation
+from fem.solver import Model, SolverOptions, newton, relax
+
+
+class DoubleWell:
+    """Two DOFs: ``a (u0^2 - 1)^2 / 4 + k (u1 - u0)^2 / 2``; minima at u0 = u1 = +-1 (m),
+    a saddle at 0 (energy a/4 above them)."""
+
+    def __init__(self, a=1.0, k=50.0):
+        self.a, self.k = a, k
+
+    def pattern(self):
+        return np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
+
+    def update(self, time):
+        pass
+
+    def admissible(self, u):
+        return True
+
+    def commit(self, u):
+        pass
+
+    def revert(self):
+        pass
+
+    def evaluate(self, u, matrix=True):
+        a, k = self.a, self.k
+        x, y = u
+        e = a * (x * x - 1) ** 2 / 4 + k * (y - x) ** 2 / 2
+        r = np.array([a * (x**3 - x) - k * (y - x), k * (y - x)])
+        K = np.array([a * (3 * x * x - 1) + k, -k, -k, k]) if matrix else None
+        return Evaluation(float(e), r, K)
+
+
+@pytest.mark.parametrize("solver", ["banded", "superlu"])
+def test_fem_relax_leaves_the_saddle_that_newton_converges_to(solver):
+    """From u = (0.1, 0.1) Newton converges to the saddle at 0 (its first step lands on
+    it); the relaxation goes downhill to the minimum at +1 (the energy and the residual
+    at the end are checked against the exact minimum)."""
+    opts = SolverOptions(rtol=1e-8, force_floor=1e-10, max_iterations=30)
+    model = Model([DoubleWell()], 2, np.array([], dtype=int), linear_solver=solver)
+    u0 = np.array([0.1, 0.1])
+    res_n = newton(model, u0, opts)
+    assert res_n.success and np.allclose(res_n.u, 0.0, atol=1e-8)  # the saddle
+    res_r = relax(model, u0, opts)
+    assert res_r.success, res_r.message
+    assert res_r.u == pytest.approx([1.0, 1.0], abs=1e-8)
+    energy, r, _ = model.evaluate(res_r.u, matrix=False)
+    assert energy == pytest.approx(0.0, abs=1e-14) and np.abs(r).max() < 1e-10
+    assert res_r.iterations < 30
+
+
+def test_fem_relax_gives_newtons_answer_where_newton_works():
+    """Near a minimum the shift vanishes: the same converged state as Newton."""
+    opts = SolverOptions(rtol=1e-8, force_floor=1e-10)
+    model = Model([DoubleWell()], 2, np.array([], dtype=int), linear_solver="banded")
+    u0 = np.array([0.8, 0.9])
+    res_n, res_r = newton(model, u0, opts), relax(model, u0, opts)
+    assert res_n.success and res_r.success
+    assert res_r.u == pytest.approx(res_n.u, abs=1e-9)
+    assert res_r.u == pytest.approx([1.0, 1.0], abs=1e-9)
+    assert res_r.iterations <= res_n.iterations + 3
