@@ -152,19 +152,20 @@ class LinearSolver:
                       "lu": (w + rows - cols, cols)}
 
     def solve(self, K: sp.csr_matrix, b: np.ndarray,
-              definite_only: bool = False) -> np.ndarray | None:
+              require: str = "any") -> np.ndarray | None:
         """Solve ``K x = b``; factorisation and solve times are accumulated.
 
-        ``definite_only``: the banded solver returns None instead of pinning or
-        pivoting when ``K`` is not positive definite (the other back ends cannot tell
-        and solve anyway).
+        ``require``: ``"any"`` (pinned Cholesky, else banded LU), ``"pinned"`` (None
+        where the pinned Cholesky does not do) or ``"definite"`` (plain Cholesky, None
+        when ``K`` is not positive definite). Only the banded solver can tell; the
+        other back ends solve anyway.
         """
         if self.name == "auto":
             self.name = "superlu"
         if self.name == "pardiso":
             return self._solve_pardiso(K, b)
         if self.name == "banded":
-            return self._solve_banded(K, b, definite_only)
+            return self._solve_banded(K, b, require)
         self.definite = None
         t0 = time.perf_counter()
         Kc = K.tocsc()
@@ -185,7 +186,7 @@ class LinearSolver:
         return x
 
     def _solve_banded(self, K: sp.csr_matrix, b: np.ndarray,
-                      definite_only: bool = False) -> np.ndarray | None:
+                      require: str = "any") -> np.ndarray | None:
         band = self._band
         if band is None:
             self.setup(K.indptr, K.indices)
@@ -196,7 +197,7 @@ class LinearSolver:
         ab[band["chol"]] = K.data[band["up"]]
         bp = b[perm]
         pinned = self.pinned
-        if definite_only:
+        if require == "definite":
             with single_threaded_blas():
                 c, info = dpbtrf(ab, lower=0, overwrite_ab=1)
                 y = dpbtrs(c, bp, lower=0)[0] if info == 0 else None
@@ -211,6 +212,10 @@ class LinearSolver:
             y = self._pinned_cholesky(ab, bp)  # its back-substitutions count as factor time
             t1 = time.perf_counter()
             definite = y is not None and self.pinned == pinned
+            if y is None and require == "pinned":
+                self.definite = False
+                self.factor_time += time.perf_counter() - t0
+                return None
             if y is None:  # many negative pivots: banded LU with partial pivoting
                 self.indefinite += 1
                 full = np.zeros((2 * w + 1, n))

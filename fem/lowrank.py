@@ -72,15 +72,15 @@ class CoupledModel(Model):
             return super().shifted(K, s)
         return CoupledTangent(super().shifted(K.A, s), K.V, K.k)
 
-    def solve(self, K, b: np.ndarray, definite_only: bool = False) -> np.ndarray | None:
-        """``definite_only`` asks the sparse part to be positive definite (with
-        ``k > 0`` the low-rank terms keep it so)."""
+    def solve(self, K, b: np.ndarray, require: str = "any") -> np.ndarray | None:
+        """``require`` applies to the sparse part (with ``k > 0`` the low-rank terms
+        keep a positive definite matrix so)."""
         if not isinstance(K, CoupledTangent):
-            return super().solve(K, b, definite_only)
+            return super().solve(K, b, require)
         if K.V is None:
-            return super().solve(K.A, b, definite_only)
+            return super().solve(K.A, b, require)
         Vd = K.V.toarray()
-        X = super().solve(K.A, np.column_stack([b, Vd]), definite_only)
+        X = super().solve(K.A, np.column_stack([b, Vd]), require)
         if X is None:
             return None
         y, Z = X[:, 0], X[:, 1:]

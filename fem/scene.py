@@ -16,8 +16,9 @@ A scene lists the tables below; missing optional keys take the defaults shown::
     [solver]    initial_increment, max_increment, min_increment (s), rtol,
                 max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso",
                 relax_below = 0 (fraction of max_increment below which an increment
-                Newton fails is solved again by relaxation; 0 never), and the other
-                fields of fem.solver.SolverOptions
+                Newton fails is solved again by relaxation; 0 never), indefinite =
+                "lu" | "shift" (Levenberg steps on indefinite tangents), and the
+                other fields of fem.solver.SolverOptions
     [output]    snapshot_interval = 1e-6 (m of probe travel)
 
 Physics tables (each maps to one item; a table that is absent costs nothing)::

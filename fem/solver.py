@@ -63,6 +63,14 @@ class SolverOptions:
     with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it saved
     5-25 % of the wall time (docs/benchmarks.md), so it is off in the paper scenes.
 
+    ``indefinite`` is ``"lu"`` (a tangent that is not positive definite is solved
+    exactly: pinned Cholesky, else banded LU) or ``"shift"`` (away from convergence,
+    beyond ``relax_newton`` times the tolerance, it is shifted by a multiple of its
+    diagonal until a Cholesky succeeds: a Levenberg step that descends, one Cholesky
+    per try instead of an LU of 3-6; measured on the 0.25 um fold creep: 1.7x faster to
+    x = 9.5 um). ``"shift"`` can lead a snap to another branch than the LU steps, so
+    the paper scenes keep ``"lu"``.
+
     An increment has converged when ``|r_free| <= rtol * max(|reactions|, force_floor)``
     (N/m) or when the last Newton correction is below ``utol * length_scale`` (m, the
     model's smallest element; this ends iterations stalled at round-off).
@@ -94,6 +102,7 @@ class SolverOptions:
     relax_max_shift: float = 1e3
     relax_raise: float = 3.0
     relax_newton: float = 30.0
+    indefinite: str = "lu"
 
 
 @dataclass
@@ -136,6 +145,7 @@ class Model:
         self.timings = Timings()
         self.length_scale = 1.0
         self.reaction = 0.0
+        self.shift = 0.0  # the last diagonal shift that made a tangent definite (relative)
 
     def update(self, t: float) -> None:
         for it in self.items:
@@ -189,9 +199,11 @@ class Model:
         A.data[self.pattern.diagonal] *= 1.0 + s * np.sign(A.data[self.pattern.diagonal])
         return A
 
-    def solve(self, K, b: np.ndarray, definite_only: bool = False) -> np.ndarray | None:
+    def solve(self, K, b: np.ndarray, require: str = "any") -> np.ndarray | None:
+        """``K^-1 b``; ``require`` as :meth:`fem.linsolve.LinearSolver.solve` (None when
+        the matrix is not as required)."""
         f0, s0 = self.linear.factor_time, self.linear.solve_time
-        x = self.linear.solve(K, b, definite_only=True) if definite_only else \
+        x = self.linear.solve(K, b, require) if require != "any" else \
             self.linear.solve(K, b)
         self.timings.factorisation += self.linear.factor_time - f0
         self.timings.solve += self.linear.solve_time - s0
@@ -231,6 +243,26 @@ def _settled(model: Model, u: np.ndarray, r: np.ndarray, K, it: int, norms: list
     return None
 
 
+def _newton_step(model: Model, K, rf: np.ndarray, opts: SolverOptions,
+                 close: bool) -> np.ndarray:
+    """``-K^-1 r``; with ``indefinite = "shift"`` a tangent that is not positive definite
+    is shifted by a multiple ``s`` of its diagonal until it is (a Levenberg step, one
+    Cholesky per try) instead of being solved by pinning or LU, unless the iterate is
+    ``close`` to convergence (there the exact step converges to a saddle point too).
+    ``s`` starts at half the last one that worked (``Model.shift``, at least
+    ``relax_shift``) and is raised by ``relax_raise`` per try."""
+    if opts.indefinite != "shift" or close:
+        return model.solve(K, -rf)
+    x = model.solve(K, -rf, "definite")
+    s = max(0.5 * model.shift, opts.relax_shift)
+    while x is None and s <= opts.relax_max_shift:
+        x = model.solve(model.shifted(K, s), -rf, "definite")
+        if x is not None:
+            model.shift = s
+        s *= opts.relax_raise
+    return model.solve(K, -rf) if x is None else x
+
+
 def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
            patient: bool = False) -> NewtonResult:
     """Newton-Raphson with backtracking line search from the trial state ``u0``
@@ -257,7 +289,8 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
         if not patient and it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
             return NewtonResult(u, False, it, norms, "diverging")
         du = np.zeros_like(u)
-        du[free] = model.solve(K, -rf)
+        close = norm <= opts.relax_newton * _tolerance(model, r, opts)
+        du[free] = _newton_step(model, K, rf, opts, close)
         if not np.all(np.isfinite(du)):
             return NewtonResult(u, False, it, norms, "linear solve failed")
         du_max = float(np.abs(du).max())
@@ -333,7 +366,7 @@ def relax(model: Model, u0: np.ndarray, opts: SolverOptions,
         elif s == 0.0:
             s = opts.relax_shift
         while s <= opts.relax_max_shift:
-            du_f = model.solve(model.shifted(K, s), -rf, definite_only=s > 0)
+            du_f = model.solve(model.shifted(K, s), -rf, "definite" if s > 0 else "any")
             if du_f is None or not np.all(np.isfinite(du_f)):
                 s = max(opts.relax_raise * s, floor)
                 continue

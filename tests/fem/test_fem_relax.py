@@ -67,3 +67,21 @@ def test_fem_relax_gives_newtons_answer_where_newton_works():
     assert res_r.u == pytest.approx(res_n.u, abs=1e-9)
     assert res_r.u == pytest.approx([1.0, 1.0], abs=1e-9)
     assert res_r.iterations <= res_n.iterations + 3
+
+
+def test_fem_newton_with_shifted_indefinite_steps_goes_downhill():
+    """``indefinite = "shift"``: where the tangent is not positive definite Newton takes a
+    Levenberg step (tangent + s |diag|, s raised until a Cholesky succeeds) instead of
+    the LU step, so from the same start it reaches the minimum, not the saddle; the
+    shift that worked is remembered on the model."""
+    opts = SolverOptions(rtol=1e-8, force_floor=1e-10, max_iterations=30,
+                         indefinite="shift")
+    model = Model([DoubleWell()], 2, np.array([], dtype=int), linear_solver="banded")
+    res = newton(model, np.array([0.1, 0.1]), opts)
+    assert res.success and res.u == pytest.approx([1.0, 1.0], abs=1e-8)
+    assert opts.relax_shift <= model.shift <= opts.relax_max_shift
+    # near a converged saddle the exact step is kept: from next to it, it converges there
+    # (residual 1e-9 within relax_newton x tolerance = 1e6 x 1e-14)
+    res = newton(model, np.array([1e-9, 1e-9]), SolverOptions(
+        rtol=1e-8, force_floor=1e-6, indefinite="shift", relax_newton=1e6))
+    assert res.success and np.abs(res.u).max() < 1e-12
