@@ -60,14 +60,14 @@ class SolverOptions:
     ``relax_raise`` until positive definite, at most ``relax_max_shift``; plain Newton
     within ``relax_newton`` times the tolerance) before it is cut back. It passes
     snaps that the adaptive damping alone does not (the re-bonding fold under the probe
-    with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it saved
-    5-25 % of the wall time (docs/benchmarks.md), so it is off in the paper scenes.
+    with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it does not
+    save time (docs/benchmarks.md), so it is off in the paper scenes.
 
     ``indefinite`` is ``"lu"`` (a tangent that is not positive definite is solved
     exactly: pinned Cholesky, else banded LU) or ``"shift"`` (away from convergence,
     beyond ``relax_newton`` times the tolerance, it is shifted by a multiple of its
     diagonal until a Cholesky succeeds: a Levenberg step that descends, one Cholesky
-    per try instead of an LU of 3-6; measured on the 0.25 um fold creep: 1.7x faster to
+    per try instead of an LU of 3-6; measured on the 0.25 um fold creep: 1.4x faster to
     x = 9.5 um). ``"shift"`` can lead a snap to another branch than the LU steps, so
     the paper scenes keep ``"lu"``.
 
@@ -103,6 +103,11 @@ class SolverOptions:
     relax_raise: float = 3.0
     relax_newton: float = 30.0
     indefinite: str = "lu"
+
+    def __post_init__(self):
+        if self.indefinite not in ("lu", "shift"):
+            raise ValueError(f"[solver] indefinite must be 'lu' or 'shift', not "
+                             f"{self.indefinite!r}")
 
 
 @dataclass
@@ -334,13 +339,11 @@ def relax(model: Model, u0: np.ndarray, opts: SolverOptions,
     (Armijo; a step backtracked below a tenth raises the shift instead), then lowered
     after each full step (by the residual's ratio, at least halved: the switched
     evolution relaxation of Kelley & Keyes, SIAM J. Numer. Anal. 35 (1998) 508) or
-    raised fourfold after a shortened one. Within ``relax_newton`` times the
-    tolerance the shift is dropped: plain Newton, which also converges to the saddle
-    points that a loaded crease can rest on.
-    Far from equilibrium it is a damped descent on the potential that walks through a
-    snap (the fold tip's advance) instead of asking Newton to jump it; near equilibrium
-    the shift vanishes and it is Newton. ``patient`` is accepted for the signature of
-    :func:`newton`.
+    raised fourfold after a shortened one. Far from equilibrium it is a damped descent
+    on the potential that walks through a snap (the fold tip's advance) instead of
+    asking Newton to jump it; within ``relax_newton`` times the tolerance the shift is
+    dropped: plain Newton, which also converges to the saddle points that a loaded
+    crease can rest on. ``patient`` is accepted for the signature of :func:`newton`.
     """
     u = u0.copy()
     free = model.free

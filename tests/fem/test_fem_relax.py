@@ -85,3 +85,8 @@ def test_fem_newton_with_shifted_indefinite_steps_goes_downhill():
     res = newton(model, np.array([1e-9, 1e-9]), SolverOptions(
         rtol=1e-8, force_floor=1e-6, indefinite="shift", relax_newton=1e6))
     assert res.success and np.abs(res.u).max() < 1e-12
+
+
+def test_fem_solver_options_refuse_an_unknown_indefinite_mode():
+    with pytest.raises(ValueError, match="indefinite"):
+        SolverOptions(indefinite="ldlt")
