@@ -65,11 +65,11 @@ class SolverOptions:
 
     ``indefinite`` is ``"lu"`` (a tangent that is not positive definite is solved
     exactly: pinned Cholesky, else banded LU) or ``"shift"`` (away from convergence,
-    beyond ``relax_newton`` times the tolerance, it is shifted by a multiple of its
-    diagonal until a Cholesky succeeds: a Levenberg step that descends, one Cholesky
-    per try instead of an LU of 3-6; measured on the 0.25 um fold creep: 1.4x faster to
-    x = 9.5 um). ``"shift"`` can lead a snap to another branch than the LU steps, so
-    the paper scenes keep ``"lu"``.
+    beyond ``relax_newton`` times the tolerance, a tangent that the pinned Cholesky does
+    not factor is shifted by a multiple of its diagonal until a Cholesky succeeds: a
+    Levenberg step that descends, one Cholesky per try instead of an LU of 3-6;
+    measured on the 0.25 um fold creep: 2x faster to x = 9.5 um). ``"shift"`` can lead
+    a snap to another branch than the LU steps, so the paper scenes keep ``"lu"``.
 
     An increment has converged when ``|r_free| <= rtol * max(|reactions|, force_floor)``
     (N/m) or when the last Newton correction is below ``utol * length_scale`` (m, the
@@ -250,15 +250,15 @@ def _settled(model: Model, u: np.ndarray, r: np.ndarray, K, it: int, norms: list
 
 def _newton_step(model: Model, K, rf: np.ndarray, opts: SolverOptions,
                  close: bool) -> np.ndarray:
-    """``-K^-1 r``; with ``indefinite = "shift"`` a tangent that is not positive definite
-    is shifted by a multiple ``s`` of its diagonal until it is (a Levenberg step, one
-    Cholesky per try) instead of being solved by pinning or LU, unless the iterate is
-    ``close`` to convergence (there the exact step converges to a saddle point too).
-    ``s`` starts at half the last one that worked (``Model.shift``, at least
-    ``relax_shift``) and is raised by ``relax_raise`` per try."""
+    """``-K^-1 r``; with ``indefinite = "shift"`` a tangent that the pinned Cholesky does
+    not factor is shifted by a multiple ``s`` of its diagonal until it is positive
+    definite (a Levenberg step, one Cholesky per try) instead of being solved by LU,
+    unless the iterate is ``close`` to convergence (there the exact step converges to a
+    saddle point too). ``s`` starts at half the last one that worked (``Model.shift``,
+    at least ``relax_shift``) and is raised by ``relax_raise`` per try."""
     if opts.indefinite != "shift" or close:
         return model.solve(K, -rf)
-    x = model.solve(K, -rf, "definite")
+    x = model.solve(K, -rf, "pinned")
     s = max(0.5 * model.shift, opts.relax_shift)
     while x is None and s <= opts.relax_max_shift:
         x = model.solve(model.shifted(K, s), -rf, "definite")

@@ -9,11 +9,12 @@ from fem.solver import Model, SolverOptions, newton, relax
 
 
 class DoubleWell:
-    """Two DOFs: ``a (u0^2 - 1)^2 / 4 + k (u1 - u0)^2 / 2``; minima at u0 = u1 = +-1 (m),
-    a saddle at 0 (energy a/4 above them)."""
+    """Two DOFs: ``a (u0^2 - 1)^2 / 4 + b (u1^2 - 1)^2 / 4 + k (u1 - u0)^2 / 2``. With
+    ``b = 0`` minima at u0 = u1 = +-1 (m) and a saddle at 0 (energy a/4 above them);
+    with ``b = a`` and a weak ``k`` the tangent at 0 has two negative eigenvalues."""
 
-    def __init__(self, a=1.0, k=50.0):
-        self.a, self.k = a, k
+    def __init__(self, a=1.0, k=50.0, b=0.0):
+        self.a, self.k, self.b = a, k, b
 
     def pattern(self):
         return np.array([0, 0, 1, 1]), np.array([0, 1, 0, 1])
@@ -31,11 +32,12 @@ class DoubleWell:
         pass
 
     def evaluate(self, u, matrix=True):
-        a, k = self.a, self.k
+        a, k, b = self.a, self.k, self.b
         x, y = u
-        e = a * (x * x - 1) ** 2 / 4 + k * (y - x) ** 2 / 2
-        r = np.array([a * (x**3 - x) - k * (y - x), k * (y - x)])
-        K = np.array([a * (3 * x * x - 1) + k, -k, -k, k]) if matrix else None
+        e = a * (x * x - 1) ** 2 / 4 + b * (y * y - 1) ** 2 / 4 + k * (y - x) ** 2 / 2
+        r = np.array([a * (x**3 - x) - k * (y - x), b * (y**3 - y) + k * (y - x)])
+        K = (np.array([a * (3 * x * x - 1) + k, -k, -k, b * (3 * y * y - 1) + k])
+             if matrix else None)
         return Evaluation(float(e), r, K)
 
 
@@ -70,14 +72,19 @@ def test_fem_relax_gives_newtons_answer_where_newton_works():
 
 
 def test_fem_newton_with_shifted_indefinite_steps_goes_downhill():
-    """``indefinite = "shift"``: where the tangent is not positive definite Newton takes a
-    Levenberg step (tangent + s |diag|, s raised until a Cholesky succeeds) instead of
-    the LU step, so from the same start it reaches the minimum, not the saddle; the
-    shift that worked is remembered on the model."""
+    """``indefinite = "shift"``: where the tangent has more negative modes than the pinned
+    Cholesky removes (two here), Newton takes a Levenberg step (tangent + s |diag|, s
+    raised until a Cholesky succeeds) instead of the LU step, so from the same start it
+    reaches a minimum, not the saddle; the shift that worked is remembered."""
+    well = DoubleWell(k=0.1, b=1.0)
+    model = Model([well], 2, np.array([], dtype=int), linear_solver="banded")
+    assert (np.linalg.eigvalsh(model.evaluate(np.array([0.1, 0.12]))[2].toarray()) < 0).all()
+    lu = newton(model, np.array([0.1, 0.12]),
+                SolverOptions(rtol=1e-8, force_floor=1e-10, max_iterations=30))
+    assert lu.success and np.abs(lu.u).max() < 1e-8  # LU steps: to the saddle
     opts = SolverOptions(rtol=1e-8, force_floor=1e-10, max_iterations=30,
                          indefinite="shift")
-    model = Model([DoubleWell()], 2, np.array([], dtype=int), linear_solver="banded")
-    res = newton(model, np.array([0.1, 0.1]), opts)
+    res = newton(model, np.array([0.1, 0.12]), opts)
     assert res.success and res.u == pytest.approx([1.0, 1.0], abs=1e-8)
     assert opts.relax_shift <= model.shift <= opts.relax_max_shift
     # near a converged saddle the exact step is kept: from next to it, it converges there
