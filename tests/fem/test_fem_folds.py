@@ -240,8 +240,8 @@ def test_fem_folds_relaxation_passes_the_snap_the_damping_cannot():
     test) with the paper scenes' adaptive damping of at most 64x stops at the minimum
     increment at x = 17.11 um (measured: 'increment 8.5e-10 s below the minimum'). With
     the pseudo-transient relaxation for increments that Newton fails below
-    ``relax_below`` of the largest, the same damping passes it: the fold goes under the
-    probe and opens behind its centre."""
+    ``relax_below`` of the largest, the same damping passes it (measured: 52 s to 18 um,
+    F_L 1945 -> 1276 nN with a 6.9 um fold under the probe)."""
     b, s, h = coarse(8e3, 26e-6, 17.4e-6, h=1e-6, interface={"reversible": True},
                      damping={"max_scale": 64}, solver={"relax_below": 0.01})
     events = {e["event"]: e for e in reversed(s["fold_events"])}
