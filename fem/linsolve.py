@@ -115,7 +115,6 @@ class LinearSolver:
         self.solve_time = 0.0
         self.indefinite = 0  # banded factorisations that needed LU
         self.pinned = 0  # banded Cholesky factorisations completed by pinning
-        self.definite: bool | None = None  # last banded solve: plain Cholesky (None: unknown)
         self._pardiso = None
         self._band = None
 
@@ -166,7 +165,6 @@ class LinearSolver:
             return self._solve_pardiso(K, b)
         if self.name == "banded":
             return self._solve_banded(K, b, require)
-        self.definite = None
         t0 = time.perf_counter()
         Kc = K.tocsc()
         try:
@@ -196,12 +194,10 @@ class LinearSolver:
         ab = np.zeros((w + 1, n))
         ab[band["chol"]] = K.data[band["up"]]
         bp = b[perm]
-        pinned = self.pinned
         if require == "definite":
             with single_threaded_blas():
                 c, info = dpbtrf(ab, lower=0, overwrite_ab=1)
                 y = dpbtrs(c, bp, lower=0)[0] if info == 0 else None
-            self.definite = info == 0
             self.factor_time += time.perf_counter() - t0
             if y is None:
                 return None
@@ -211,9 +207,7 @@ class LinearSolver:
         with single_threaded_blas():
             y = self._pinned_cholesky(ab, bp)  # its back-substitutions count as factor time
             t1 = time.perf_counter()
-            definite = y is not None and self.pinned == pinned
             if y is None and require == "pinned":
-                self.definite = False
                 self.factor_time += time.perf_counter() - t0
                 return None
             if y is None:  # many negative pivots: banded LU with partial pivoting
@@ -222,7 +216,6 @@ class LinearSolver:
                 full[band["lu"]] = K.data
                 y = sla.solve_banded((w, w), full, bp, check_finite=False)
                 t1 = time.perf_counter()
-        self.definite = definite
         x = np.empty_like(y)
         x[perm] = y
         self.factor_time += t1 - t0

@@ -46,7 +46,7 @@ def test_fem_linear_solvers_match_spsolve(name, shift, soft):
         assert solver.indefinite == (2 if shift > 0 else 0)
         # asked for a definite matrix only: the Cholesky's answer, or None (no pin, no LU)
         y = solver.solve(A, b, require="definite")
-        assert solver.definite is (n_negative == 0) and (y is None) is (n_negative > 0)
+        assert (y is None) is (n_negative > 0)
         if y is not None:
             np.testing.assert_allclose(y, x, rtol=1e-12, atol=1e-14)
         assert solver.pinned == (2 if soft else 0) and solver.indefinite == (2 if shift else 0)
