@@ -381,8 +381,8 @@ def relax(model: Model, u0: np.ndarray, opts: SolverOptions,
             while alpha >= 0.1:  # a shorter step is better bought by a larger shift
                 ut = u + alpha * du
                 if model.admissible(ut):
-                    try:
-                        e_t, r_t, K_t = model.evaluate(ut, matrix=True)
+                    try:  # the full step is the usual one: assemble its tangent at once
+                        e_t, r_t, K_t = model.evaluate(ut, matrix=alpha == 1.0)
                     except FloatingPointError:
                         e_t = np.inf
                     if np.isfinite(e_t) and slope < 0 and e_t <= energy + 1e-4 * alpha * slope:
@@ -404,6 +404,8 @@ def relax(model: Model, u0: np.ndarray, opts: SolverOptions,
             s = max(s * min(0.5, max(norm_t / norm, 0.01)), floor) if alpha == 1.0 else 4 * s
         du_max = float(np.abs(alpha * du).max())
         u, energy, r, K = ut, e_t, r_t, K_t
+        if K is None:  # a shortened step: its tangent was not assembled
+            energy, r, K = model.evaluate(u, matrix=True)
     return NewtonResult(u, False, opts.relax_iterations, norms, "relaxation: too many iterations")
 
 
