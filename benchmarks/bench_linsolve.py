@@ -1,5 +1,6 @@
 """Benchmark of the fem linear solvers on the paper-scene tangent: banded Cholesky, the
-pinned Cholesky for one local negative mode, banded LU and SuperLU (scipy, the peer).
+pinned Cholesky for one local negative mode, the block LDL^T and banded LU for indefinite
+tangents, and SuperLU (scipy, the peer).
 
 Usage::
 
@@ -70,11 +71,14 @@ def matrices(h_um: float) -> tuple[list[tuple[str, sp.csr_matrix]], np.ndarray |
 
 
 def time_solver(name: str, A: sp.csr_matrix, perm: np.ndarray | None, b: np.ndarray,
-                repeat: int, max_pins: int | None = None) -> tuple[float, float, str]:
-    """Median solve time (s), relative residual and the path taken by ``name``."""
+                repeat: int, max_pins: int | None = None,
+                method: str = "block") -> tuple[float, float, str]:
+    """Median solve time (s), relative residual and the path taken by ``name``
+    (``method``: the banded solver's ``indefinite_method``)."""
     s = LinearSolver(name)
     if max_pins is not None:
         s.max_pins = max_pins
+    s.indefinite_method = method
     s.setup(A.indptr, A.indices, perm)
     times = []
     with single_threaded_blas():
@@ -83,8 +87,8 @@ def time_solver(name: str, A: sp.csr_matrix, perm: np.ndarray | None, b: np.ndar
             x = s.solve(A, b)
             times.append(time.perf_counter() - t0)
     res = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
-    path = ("LU" if s.indefinite else "pinned Cholesky" if s.pinned else "Cholesky"
-            if name == "banded" else "SuperLU")
+    path = ("LU" if s.lu else "block LDL^T" if s.indefinite else "pinned Cholesky"
+            if s.pinned else "Cholesky" if name == "banded" else "SuperLU")
     return float(np.median(times)), res, path
 
 
@@ -107,13 +111,14 @@ def main(argv=None) -> int:
             n_neg = int((lu.U.diagonal() < 0).sum())  # inertia (Sylvester)
             b = rng.standard_normal(A.shape[0])
             t_ref, r_ref, _ = time_solver("superlu", A, perm, b, a.repeat)
-            rows = [("superlu", None), ("banded", None)]
-            if n_neg:
-                rows.append(("banded", 0))  # LU straight away, for comparison
-            for name, pins in rows:
+            rows = [("superlu", None, "block"), ("banded", None, "block")]
+            if n_neg:  # without the pin; and banded LU instead of the block LDL^T
+                rows += [("banded", 0, "block"), ("banded", None, "lu"), ("banded", 0, "lu")]
+            for name, pins, method in rows:
                 t, r, path = ((t_ref, r_ref, "SuperLU") if name == "superlu"
-                              else time_solver(name, A, perm, b, a.repeat, pins))
-                label_s = name if pins is None else f"{name}, max_pins=0"
+                              else time_solver(name, A, perm, b, a.repeat, pins, method))
+                label_s = ", ".join([name] + ([f"max_pins={pins}"] if pins is not None else [])
+                                    + ([f"{method}"] if method == "lu" else []))
                 print(f"| {h:g} | {n_dofs} | {label} | {n_neg} | {label_s} | {path} | "
                       f"{t * 1e3:.1f} | {t / t_ref:.2f} | {r:.1e} |", flush=True)
     return 0

@@ -12,8 +12,15 @@ itself and the factorisation repeated; the pins ``E`` are then undone exactly by
 Woodbury identity, ``A^-1 b = B^-1 b + Z (E^-1 - U^T Z)^-1 Z^T b`` with
 ``B = A + U E U^T`` and ``Z = B^-1 U`` (one extra back-substitution per pin). A tangent
 that needs more than ``max_pins`` pins (many negative modes, or a smooth one that no
-single pin removes) falls back to banded LU with partial pivoting (``dgbsv``), which
-costs 3-6 Cholesky factorisations (measured, 24 000 DOFs, band 97).
+single pin removes) is factored as a block tridiagonal matrix, ``A = L D L^T`` with
+band-wide diagonal blocks: each Schur complement ``S_k`` by Cholesky where it is positive
+definite, by LU with partial pivoting within the block where not (Sylvester: ``A`` is
+positive definite iff every ``S_k`` is). That costs about two banded Cholesky
+factorisations, against 3-6 for banded LU with partial pivoting (``dgbsv``), which stays
+the fallback where the block factorisation has no pivoting to rely on (a singular
+block, or a relative residual above ``block_residual``). Once a tangent needed it, the
+next ones go to the block factorisation straight away (the tangents of a fold's creep
+stay indefinite for many iterations) until one is positive definite again.
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.linalg.lapack import dpbtrf, dpbtrs
+from scipy.linalg.lapack import dgetrf, dgetrs, dpbtrf, dpbtrs, dpotrf, dtrtrs
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 __all__ = ["LinearSolver", "available_solvers", "single_threaded_blas"]
@@ -102,6 +109,8 @@ class LinearSolver:
 
     max_pins = 1  # pinned unknowns before a banded factorisation falls back to LU
     pin_factor = 1e3  # a pin adds this times the unknown's diagonal
+    indefinite_method = "block"  # "block" (block LDL^T, LU fallback) or "lu" (banded LU)
+    block_residual = 1e-8  # largest relative residual of a block LDL^T solve
 
     def __init__(self, name: str = "auto"):
         if name not in ("auto", "banded", "superlu", "pardiso"):
@@ -113,8 +122,10 @@ class LinearSolver:
         self.name = name
         self.factor_time = 0.0
         self.solve_time = 0.0
-        self.indefinite = 0  # banded factorisations that needed LU
+        self.indefinite = 0  # banded factorisations of indefinite matrices (block or LU)
         self.pinned = 0  # banded Cholesky factorisations completed by pinning
+        self.lu = 0  # banded LU factorisations (``indefinite_method`` "lu", or fallbacks)
+        self._was_indefinite = False
         self._pardiso = None
         self._band = None
 
@@ -146,9 +157,15 @@ class LinearSolver:
             if self.name != "banded":
                 return
         up = cols >= rows
-        self._band = {"n": n, "w": w, "perm": ordering, "up": up,
+        bs = max(w, 1)  # block size: the band, so that the blocks are tridiagonal
+        bi, bj = rows // bs, cols // bs
+        flat = (bi * bs + rows % bs) * bs + cols % bs
+        diag, off = np.flatnonzero(bi == bj), np.flatnonzero(bj == bi + 1)
+        self._band = {"n": n, "w": w, "perm": ordering, "inv": inv, "up": up,
                       "chol": (w + rows[up] - cols[up], cols[up]),
-                      "lu": (w + rows - cols, cols)}
+                      "lu": (w + rows - cols, cols),
+                      "blocks": {"bs": bs, "nb": -(-n // bs), "diag": (diag, flat[diag]),
+                                 "off": (off, flat[off])}}
 
     def solve(self, K: sp.csr_matrix, b: np.ndarray,
               require: str = "any") -> np.ndarray | None:
@@ -205,13 +222,24 @@ class LinearSolver:
             x[perm] = y
             return x
         with single_threaded_blas():
-            y = self._pinned_cholesky(ab, bp)  # its back-substitutions count as factor time
+            y = None
+            if not (self._was_indefinite and require == "any"
+                    and self.indefinite_method == "block"):
+                y = self._pinned_cholesky(ab, bp)  # back-substitutions count as factor time
+                self._was_indefinite = False
             t1 = time.perf_counter()
             if y is None and require == "pinned":
                 self.factor_time += time.perf_counter() - t0
                 return None
-            if y is None:  # many negative pivots: banded LU with partial pivoting
+            if y is None and self.indefinite_method == "block":
+                y, definite = self._block_ldl(K, bp)
+                self._was_indefinite = not definite
+                self.indefinite += not definite
+                t1 = time.perf_counter()
+            if y is None:  # banded LU with partial pivoting
                 self.indefinite += 1
+                self.lu += 1
+                self._was_indefinite = True
                 full = np.zeros((2 * w + 1, n))
                 full[band["lu"]] = K.data
                 y = sla.solve_banded((w, w), full, bp, check_finite=False)
@@ -221,6 +249,67 @@ class LinearSolver:
         self.factor_time += t1 - t0
         self.solve_time += time.perf_counter() - t1
         return x
+
+    def _block_ldl(self, K: sp.csr_matrix, b: np.ndarray) -> tuple[np.ndarray | None, bool]:
+        """Solve the permuted system by the block tridiagonal ``L D L^T`` factorisation
+        (see the module notes); ``b`` is permuted. Returns ``(y, definite)``, ``y`` None
+        where the factorisation is not to be trusted (the caller uses LU)."""
+        band = self._band
+        n, perm, blk = band["n"], band["perm"], band["blocks"]
+        bs, nb = blk["bs"], blk["nb"]
+        D = np.zeros(nb * bs * bs)
+        C = np.zeros(nb * bs * bs)
+        D[blk["diag"][1]] = K.data[blk["diag"][0]]
+        C[blk["off"][1]] = K.data[blk["off"][0]]
+        D, C = D.reshape(nb, bs, bs), C.reshape(nb, bs, bs)
+        pad = nb * bs - n
+        if pad:
+            D[-1, bs - pad:, bs - pad:] = np.eye(pad)
+        # C_k couples block k to k + 1; X_k = U_k^-T C_k where S_k = U_k^T U_k, else
+        # S_k^-1 C_k (an LU block)
+        factors, X, definite = [], np.empty_like(C), True
+        S = D[0]
+        for k in range(nb):
+            U, info = dpotrf(S, lower=0, clean=1)
+            if info == 0:
+                factors.append((U, None))
+                if k + 1 < nb:
+                    X[k] = dtrtrs(U, C[k], lower=0, trans=1)[0]
+                    S = D[k + 1] - X[k].T @ X[k]
+                continue
+            definite = False
+            lu, piv, info = dgetrf(S)
+            if info != 0:
+                return None, False
+            factors.append((lu, piv))
+            if k + 1 < nb:
+                X[k] = dgetrs(lu, piv, C[k])[0]
+                S = D[k + 1] - C[k].T @ X[k]
+        z = np.zeros((nb * bs,) + b.shape[1:])
+        z[:n] = b
+        z = z.reshape((nb, bs) + b.shape[1:])
+        y = np.empty_like(z)
+        for k, (f, piv) in enumerate(factors):  # forward: L z = b, y = D^-1 z (in part)
+            if piv is None:
+                y[k] = dtrtrs(f, z[k], lower=0, trans=1)[0]
+                if k + 1 < nb:
+                    z[k + 1] -= X[k].T @ y[k]
+            else:
+                y[k] = dgetrs(f, piv, z[k])[0]
+                if k + 1 < nb:
+                    z[k + 1] -= X[k].T @ z[k]
+        for k in range(nb - 1, -1, -1):  # backward: L^T x = y
+            f, piv = factors[k]
+            rhs = y[k] if k + 1 == nb else y[k] - X[k] @ y[k + 1]
+            y[k] = dtrtrs(f, rhs, lower=0)[0] if piv is None else rhs
+        y = y.reshape((nb * bs,) + b.shape[1:])[:n]
+        if not definite:  # no pivoting across blocks: check the answer
+            x = np.empty_like(y)
+            x[perm] = y
+            r = np.linalg.norm(K @ x - b[band["inv"]])
+            if not np.isfinite(r) or r > self.block_residual * np.linalg.norm(b):
+                return None, False
+        return y, definite
 
     def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         """Solve with the upper banded matrix ``ab`` by Cholesky; where a pivot is not

@@ -72,3 +72,57 @@ def test_fem_sparse_pattern_matches_coo_assembly():
     cols = np.concatenate([c for _, c in blocks])
     full = sp.coo_matrix((np.concatenate(values), (rows, cols)), shape=(n, n)).toarray()
     np.testing.assert_allclose(K, full[np.ix_(free, free)], atol=1e-14)
+
+
+def _column_major(nx: int, ny: int) -> np.ndarray:
+    j, i = np.divmod(np.arange(nx * ny), nx)
+    return np.lexsort((j, i))
+
+
+@pytest.mark.parametrize("method", ["block", "lu"])
+def test_fem_banded_indefinite_block_ldl_matches_spsolve(method):
+    # 17 negative eigenvalues: the pin cannot help; the block L D L^T (LU blocks where a
+    # Schur complement is indefinite) or banded LU solves it exactly
+    nx, ny = 30, 7
+    A = _grid_laplacian(nx, ny, 1.3) + 0.1 * sp.eye(nx * ny)
+    A = A.tocsr()
+    A.sort_indices()
+    rng = np.random.default_rng(1)
+    B = rng.standard_normal((nx * ny, 3))
+    solver = LinearSolver("banded")
+    solver.indefinite_method = method
+    solver.setup(A.indptr, A.indices, _column_major(nx, ny))
+    for _ in range(2):  # the second goes to the block factorisation straight away
+        X = solver.solve(A, B)
+        np.testing.assert_allclose(A @ X, B, rtol=0, atol=1e-10 * np.abs(B).max())
+        np.testing.assert_allclose(X, spla.spsolve(A.tocsc(), B), rtol=1e-9, atol=1e-12)
+    assert solver.indefinite == 2 and solver.pinned == 0
+    assert solver.lu == (2 if method == "lu" else 0)
+    # back to a positive definite matrix: block Cholesky throughout, then plain Cholesky
+    P = (_grid_laplacian(nx, ny, 0.0) + 0.1 * sp.eye(nx * ny)).tocsr()
+    P.sort_indices()
+    for _ in range(2):
+        x = solver.solve(P, B[:, 0])
+        np.testing.assert_allclose(x, spla.spsolve(P.tocsc(), B[:, 0]), rtol=1e-10)
+    assert solver.indefinite == 2 and solver.lu == (2 if method == "lu" else 0)
+    assert solver.solve(A, B[:, 0], require="definite") is None
+
+
+def test_fem_banded_block_ldl_falls_back_to_lu_on_a_singular_block():
+    # a leading diagonal block made exactly singular (its smallest eigenvalue removed):
+    # no pivoting across blocks cannot factor it, the banded LU can
+    nx, ny = 30, 7
+    order = _column_major(nx, ny)
+    A = (_grid_laplacian(nx, ny, 1.3) + 0.1 * sp.eye(nx * ny)).toarray()
+    first = order[:ny]  # the unknowns of the first block in the band ordering
+    lam, vec = np.linalg.eigh(A[np.ix_(first, first)])
+    A[np.ix_(first, first)] -= lam[0] * np.outer(vec[:, 0], vec[:, 0])
+    assert abs(np.linalg.det(A[np.ix_(first, first)])) < 1e-12
+    A = sp.csr_matrix(A)
+    A.sort_indices()
+    b = np.random.default_rng(2).standard_normal(nx * ny)
+    solver = LinearSolver("banded")
+    solver.setup(A.indptr, A.indices, order)
+    x = solver.solve(A, b)
+    assert solver.lu == 1
+    np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8, atol=1e-10)
