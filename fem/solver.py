@@ -44,6 +44,14 @@ class SolverOptions:
     a subcritical instability and Newton's long way into the creased state is how it
     nucleates (measured: with a factor of 10 the coarse 8 kPa scene, h = 0.5 um, followed
     the smooth branch to x = 11 um without a fold; without it the fold forms).
+    An increment is abandoned as *stalled* (``stall_after`` iterations or more; 0 never)
+    when its last ``stall_window`` residual norms all exceed ``stall_factor`` times its
+    first and each lies within ``stall_band`` of the one before: after the residual
+    jumped, the line search creeps along an indefinite valley and does not come back
+    within ``max_iterations`` (measured on the 5.5 kPa fold creep at 0.25 um: 17-20 % of
+    the Newton iterations went into such increments, and over 14 600 logged iterations
+    the rule never stopped an increment that converged), except at the smallest
+    increments, as for ``diverge_factor``.
     Items with ``adapt`` (adaptive damping) are told to stiffen after a failed
     increment shorter than ``adapt_below * max_increment`` and to relax after each
     easy increment at least that long (so the damping stays up through a snap).
@@ -94,6 +102,10 @@ class SolverOptions:
     max_corrections: int = 4
     freeze_after: int = 6
     diverge_factor: float = float("inf")
+    stall_after: int = 6
+    stall_factor: float = 10.0
+    stall_window: int = 4
+    stall_band: tuple = (0.7, 1.3)
     adapt_below: float = 0.01
     max_wall_time: float = float("inf")
     relax_below: float = 0.0
@@ -248,6 +260,18 @@ def _settled(model: Model, u: np.ndarray, r: np.ndarray, K, it: int, norms: list
     return None
 
 
+def _stalled(norms: list, opts: SolverOptions) -> bool:
+    """Whether the residual norms show a stalled increment (see :class:`SolverOptions`)."""
+    m = opts.stall_window
+    if not opts.stall_after or len(norms) <= max(opts.stall_after, m - 1):
+        return False
+    last = np.asarray(norms[-m:])
+    ratios = last[1:] / last[:-1]
+    lo, hi = opts.stall_band
+    return bool(np.all(last > opts.stall_factor * norms[0])
+                and np.all((ratios >= lo) & (ratios <= hi)))
+
+
 def _newton_step(model: Model, K, rf: np.ndarray, opts: SolverOptions,
                  close: bool) -> np.ndarray:
     """``-K^-1 r``; with ``indefinite = "shift"`` a tangent that the pinned Cholesky does
@@ -293,6 +317,8 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
             break
         if not patient and it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
             return NewtonResult(u, False, it, norms, "diverging")
+        if not patient and _stalled(norms, opts):
+            return NewtonResult(u, False, it, norms, "stalled")
         du = np.zeros_like(u)
         close = norm <= opts.relax_newton * _tolerance(model, r, opts)
         du[free] = _newton_step(model, K, rf, opts, close)

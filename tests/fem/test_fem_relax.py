@@ -97,3 +97,26 @@ def test_fem_newton_with_shifted_indefinite_steps_goes_downhill():
 def test_fem_solver_options_refuse_an_unknown_indefinite_mode():
     with pytest.raises(ValueError, match="indefinite"):
         SolverOptions(indefinite="ldlt")
+
+
+# residual norms (N/m) of two increments of the 5.5 kPa fold creep at h = 0.25 um
+CREEPING = [6.7e-03, 1.2e-01, 2.6e+00, 1.9e+00, 1.9e+00, 1.8e+00, 1.7e+00, 1.6e+00, 1.6e+00,
+            1.6e+00, 1.6e+00, 1.6e+00, 1.6e+00, 1.6e+00, 1.5e+00, 1.5e+00, 1.5e+00, 1.4e+00,
+            1.4e+00, 1.4e+00, 1.3e+00]  # failed after 20 iterations
+RECOVERING = [1.2e-03, 3.8e-02, 7.5e-02, 2.1e-02, 9.1e-03, 1.5e-03, 8.5e-04, 6.5e-04, 4.2e-04,
+              3.1e-04, 2.5e-04, 2.1e-04, 1.8e-04, 1.6e-04, 1.4e-04, 1.3e-04, 1.2e-04, 2.8e-02,
+              7.0e-05, 1.1e-04, 3.0e-08]  # jumped 60-fold, converged at iteration 20
+
+
+def test_fem_newton_stall_rule_stops_a_creeping_increment_only():
+    from fem.solver import _stalled
+
+    opts = SolverOptions()
+    first = next(k for k in range(1, len(CREEPING) + 1) if _stalled(CREEPING[:k], opts))
+    assert first == opts.stall_after + 1  # abandoned at iteration 6 instead of 20
+    assert not any(_stalled(RECOVERING[:k], opts) for k in range(1, len(RECOVERING) + 1))
+    # a 2-cycle just above the tolerance is not a stall (it is no higher than its start)
+    cycle = [3.0e-03, 4.1e-05] + [2.0e-05, 2.1e-05] * 9
+    assert not any(_stalled(cycle[:k], opts) for k in range(1, len(cycle) + 1))
+    off = SolverOptions(stall_after=0)
+    assert not any(_stalled(CREEPING[:k], off) for k in range(1, len(CREEPING) + 1))
