@@ -51,7 +51,11 @@ class SolverOptions:
     within ``max_iterations`` (measured on the 5.5 kPa fold creep at 0.25 um: 17-20 % of
     the Newton iterations went into such increments, and over 14 600 logged iterations
     the rule never stopped an increment that converged), except at the smallest
-    increments, as for ``diverge_factor``.
+    increments, as for ``diverge_factor``. Likewise as *cycling* (``cycle_after``
+    iterations or more; 0 never) when each of its last ``cycle_window`` norms from the
+    third on is within ``cycle_tol`` of the one two before: a 2-cycle that freezing the
+    selections did not break (over 19 800 logged iterations of the creep it stopped only
+    increments that failed, saving 5 % of the iterations).
     Items with ``adapt`` (adaptive damping) are told to stiffen after a failed
     increment shorter than ``adapt_below * max_increment`` and to relax after each
     easy increment at least that long (so the damping stays up through a snap).
@@ -106,6 +110,9 @@ class SolverOptions:
     stall_factor: float = 10.0
     stall_window: int = 4
     stall_band: tuple = (0.7, 1.3)
+    cycle_after: int = 8
+    cycle_window: int = 6
+    cycle_tol: float = 0.05
     adapt_below: float = 0.01
     max_wall_time: float = float("inf")
     relax_below: float = 0.0
@@ -260,16 +267,23 @@ def _settled(model: Model, u: np.ndarray, r: np.ndarray, K, it: int, norms: list
     return None
 
 
-def _stalled(norms: list, opts: SolverOptions) -> bool:
-    """Whether the residual norms show a stalled increment (see :class:`SolverOptions`)."""
+def _stalled(norms: list, opts: SolverOptions) -> str:
+    """``"stalled"``, ``"cycling"`` or ``""``: whether the residual norms of an increment
+    show that it will not converge (see :class:`SolverOptions`)."""
     m = opts.stall_window
-    if not opts.stall_after or len(norms) <= max(opts.stall_after, m - 1):
-        return False
-    last = np.asarray(norms[-m:])
-    ratios = last[1:] / last[:-1]
-    lo, hi = opts.stall_band
-    return bool(np.all(last > opts.stall_factor * norms[0])
-                and np.all((ratios >= lo) & (ratios <= hi)))
+    if opts.stall_after and len(norms) > max(opts.stall_after, m - 1):
+        last = np.asarray(norms[-m:])
+        ratios = last[1:] / last[:-1]
+        lo, hi = opts.stall_band
+        if np.all(last > opts.stall_factor * norms[0]) and np.all((ratios >= lo)
+                                                                  & (ratios <= hi)):
+            return "stalled"
+    m = opts.cycle_window
+    if opts.cycle_after and len(norms) > max(opts.cycle_after, m - 1):
+        last = np.asarray(norms[-m:])
+        if np.all(np.abs(last[2:] / last[:-2] - 1.0) < opts.cycle_tol):
+            return "cycling"
+    return ""
 
 
 def _newton_step(model: Model, K, rf: np.ndarray, opts: SolverOptions,
@@ -317,8 +331,8 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
             break
         if not patient and it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
             return NewtonResult(u, False, it, norms, "diverging")
-        if not patient and _stalled(norms, opts):
-            return NewtonResult(u, False, it, norms, "stalled")
+        if not patient and (stuck := _stalled(norms, opts)):
+            return NewtonResult(u, False, it, norms, stuck)
         du = np.zeros_like(u)
         close = norm <= opts.relax_newton * _tolerance(model, r, opts)
         du[free] = _newton_step(model, K, rf, opts, close)

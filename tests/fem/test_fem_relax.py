@@ -108,15 +108,23 @@ RECOVERING = [1.2e-03, 3.8e-02, 7.5e-02, 2.1e-02, 9.1e-03, 1.5e-03, 8.5e-04, 6.5
               7.0e-05, 1.1e-04, 3.0e-08]  # jumped 60-fold, converged at iteration 20
 
 
-def test_fem_newton_stall_rule_stops_a_creeping_increment_only():
+def test_fem_newton_stall_rules_stop_hopeless_increments_only():
     from fem.solver import _stalled
 
     opts = SolverOptions()
-    first = next(k for k in range(1, len(CREEPING) + 1) if _stalled(CREEPING[:k], opts))
-    assert first == opts.stall_after + 1  # abandoned at iteration 6 instead of 20
-    assert not any(_stalled(RECOVERING[:k], opts) for k in range(1, len(RECOVERING) + 1))
-    # a 2-cycle just above the tolerance is not a stall (it is no higher than its start)
+
+    def first(norms, o=opts):
+        return next(((k, m) for k in range(1, len(norms) + 1) if (m := _stalled(norms[:k], o))),
+                    None)
+
+    assert first(CREEPING) == (opts.stall_after + 1, "stalled")  # at iteration 6, not 20
+    assert first(RECOVERING) is None
+    # a 2-cycle just above the tolerance: no higher than its start, but cycling
     cycle = [3.0e-03, 4.1e-05] + [2.0e-05, 2.1e-05] * 9
-    assert not any(_stalled(cycle[:k], opts) for k in range(1, len(cycle) + 1))
-    off = SolverOptions(stall_after=0)
-    assert not any(_stalled(CREEPING[:k], off) for k in range(1, len(CREEPING) + 1))
+    assert first(cycle) == (opts.cycle_after + 1, "cycling")  # at iteration 8
+    assert first(cycle[:opts.cycle_after]) is None
+    # a cycle whose amplitude still shrinks is left alone
+    damped = [3.0e-03] + [2.0e-05 * 0.8**k * (1 + 0.5 * (k % 2)) for k in range(19)]
+    assert first(damped) is None
+    off = SolverOptions(stall_after=0, cycle_after=0)
+    assert first(CREEPING, off) is None and first(cycle, off) is None
