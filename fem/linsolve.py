@@ -234,7 +234,7 @@ class LinearSolver:
             if y is None and self.indefinite_method == "block":
                 y, definite = self._block_ldl(K, bp)
                 self._was_indefinite = not definite
-                self.indefinite += not definite
+                self.indefinite += y is not None and not definite  # else LU counts it
                 t1 = time.perf_counter()
             if y is None:  # banded LU with partial pivoting
                 self.indefinite += 1

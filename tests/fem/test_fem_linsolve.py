@@ -124,5 +124,5 @@ def test_fem_banded_block_ldl_falls_back_to_lu_on_a_singular_block():
     solver = LinearSolver("banded")
     solver.setup(A.indptr, A.indices, order)
     x = solver.solve(A, b)
-    assert solver.lu == 1
+    assert solver.lu == 1 and solver.indefinite == 1
     np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8, atol=1e-10)
