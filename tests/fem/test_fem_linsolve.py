@@ -110,7 +110,8 @@ def test_fem_banded_indefinite_block_ldl_matches_spsolve(method):
 
 def test_fem_banded_block_ldl_falls_back_to_lu_on_a_singular_block():
     # a leading diagonal block made exactly singular (its smallest eigenvalue removed):
-    # no pivoting across blocks cannot factor it, the banded LU can
+    # the block factorisation, which does not pivot across blocks, cannot factor it; the
+    # banded LU can
     nx, ny = 30, 7
     order = _column_major(nx, ny)
     A = (_grid_laplacian(nx, ny, 1.3) + 0.1 * sp.eye(nx * ny)).toarray()
