@@ -208,9 +208,12 @@ class LinearSolver:
             band = self._band
         n, w, perm = band["n"], band["w"], band["perm"]
         t0 = time.perf_counter()
-        ab = np.zeros((w + 1, n))
-        ab[band["chol"]] = K.data[band["up"]]
         bp = b[perm]
+        skip_cholesky = (self._was_indefinite and require == "any"
+                         and self.indefinite_method == "block")
+        if not skip_cholesky:  # the upper band for dpbtrf
+            ab = np.zeros((w + 1, n))
+            ab[band["chol"]] = K.data[band["up"]]
         if require == "definite":
             with single_threaded_blas():
                 c, info = dpbtrf(ab, lower=0, overwrite_ab=1)
@@ -223,8 +226,7 @@ class LinearSolver:
             return x
         with single_threaded_blas():
             y = None
-            if not (self._was_indefinite and require == "any"
-                    and self.indefinite_method == "block"):
+            if not skip_cholesky:
                 y = self._pinned_cholesky(ab, bp)  # back-substitutions count as factor time
                 self._was_indefinite = False
             t1 = time.perf_counter()
