@@ -267,9 +267,11 @@ def _settled(model: Model, u: np.ndarray, r: np.ndarray, K, it: int, norms: list
     return None
 
 
-def _stalled(norms: list, opts: SolverOptions) -> str:
-    """``"stalled"``, ``"cycling"`` or ``""``: whether the residual norms of an increment
-    show that it will not converge (see :class:`SolverOptions`)."""
+def _hopeless(norms: list, opts: SolverOptions) -> str:
+    """``"diverging"``, ``"stalled"``, ``"cycling"`` or ``""``: whether the residual norms
+    of an increment show that it will not converge (see :class:`SolverOptions`)."""
+    if len(norms) > 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
+        return "diverging"
     m = opts.stall_window
     if opts.stall_after and len(norms) > max(opts.stall_after, m - 1):
         last = np.asarray(norms[-m:])
@@ -329,10 +331,8 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
             return done
         if it == opts.max_iterations:
             break
-        if not patient and it >= 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
-            return NewtonResult(u, False, it, norms, "diverging")
-        if not patient and (stuck := _stalled(norms, opts)):
-            return NewtonResult(u, False, it, norms, stuck)
+        if not patient and (hopeless := _hopeless(norms, opts)):
+            return NewtonResult(u, False, it, norms, hopeless)
         du = np.zeros_like(u)
         close = norm <= opts.relax_newton * _tolerance(model, r, opts)
         du[free] = _newton_step(model, K, rf, opts, close)

@@ -109,12 +109,12 @@ RECOVERING = [1.2e-03, 3.8e-02, 7.5e-02, 2.1e-02, 9.1e-03, 1.5e-03, 8.5e-04, 6.5
 
 
 def test_fem_newton_stall_rules_stop_hopeless_increments_only():
-    from fem.solver import _stalled
+    from fem.solver import _hopeless
 
     opts = SolverOptions()
 
     def first(norms, o=opts):
-        return next(((k, m) for k in range(1, len(norms) + 1) if (m := _stalled(norms[:k], o))),
+        return next(((k, m) for k in range(1, len(norms) + 1) if (m := _hopeless(norms[:k], o))),
                     None)
 
     assert first(CREEPING) == (opts.stall_after + 1, "stalled")  # at iteration 6, not 20
@@ -128,3 +128,5 @@ def test_fem_newton_stall_rules_stop_hopeless_increments_only():
     assert first(damped) is None
     off = SolverOptions(stall_after=0, cycle_after=0)
     assert first(CREEPING, off) is None and first(cycle, off) is None
+    # diverge_factor (off by default) comes first where set
+    assert first(CREEPING, SolverOptions(diverge_factor=10.0)) == (5, "diverging")
