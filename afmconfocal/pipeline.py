@@ -401,6 +401,7 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
              "fold_size_at_peak_m": s.summary.get("fold_size_at_peak_m"),
              "fold_size_max_m": s.summary.get("fold_size_max_m"),
              "dofs": s.summary.get("dofs"), "wall_time_s": s.summary.get("wall_time_s"),
+             "wall_time_to_peak_s": s.summary.get("wall_time_to_peak_s"),
              "status": s.summary.get("message")}
             for s in simulated if "surface_element_m" in s.meta]
     convergence = (pd.DataFrame(conv).sort_values(["sweep", "surface_element_m"],

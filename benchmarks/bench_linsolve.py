@@ -19,6 +19,13 @@ surface element ``--h`` um) at the undeformed state. Three matrices per size:
 
 Prints one row per matrix and solver with the median wall time of ``--repeat`` solves
 and its ratio to SuperLU.
+
+A second table times the solve with ``--pairs`` self-contact pairs added by the Woodbury
+identity (:class:`fem.lowrank.CoupledModel`; random pair vectors on the surface DOFs of
+x = 10-16 um, where a fold stands ahead of the probe) on the ``spd`` and the ``many
+negative modes`` matrices: the banded solver's capacitance ``V^T A^-1 V`` from forward
+substitutions (one factorisation, two solves) against the ``1 + p``-column solve it
+replaced.
 """
 
 from __future__ import annotations
@@ -66,8 +73,46 @@ def matrices(h_um: float) -> tuple[list[tuple[str, sp.csr_matrix]], np.ndarray |
         return M
 
     perm = (getattr(model.linear, "_band", None) or {}).get("perm")
+    fold = top[(pts[top, 0] > 10e-6) & (pts[top, 0] < 16e-6)]
     return [("spd", A), ("one local negative mode", softened(np.array([axis]))),
-            ("many negative modes", softened(near))], perm, built.mesh.n_dofs
+            ("many negative modes", softened(near))], perm, built.mesh.n_dofs, fold
+
+
+def time_coupled(A: sp.csr_matrix, perm: np.ndarray | None, fold: np.ndarray, p: int,
+                 repeat: int, rng: np.random.Generator) -> tuple[float, float, float]:
+    """Median times (s) of the Woodbury solve with ``p`` random pairs on the ``fold``
+    DOFs, by the capacitance and by the ``1 + p``-column solve, and the relative
+    difference of their answers."""
+    from fem.lowrank import CoupledModel, CoupledTangent
+    from fem.solver import Timings
+
+    model = CoupledModel.__new__(CoupledModel)  # only its linear algebra
+    model.linear, model.timings = LinearSolver("banded"), Timings()
+    model.linear.setup(A.indptr, A.indices, perm)
+    rows = rng.choice(fold, size=(p, 6))
+    V = sp.csc_matrix((rng.standard_normal(6 * p), (rows.ravel(), np.repeat(np.arange(p), 6))),
+                      shape=(A.shape[0], p))
+    k = rng.uniform(1.0, 10.0, p) * A.diagonal().mean()
+    b = rng.standard_normal(A.shape[0])
+
+    def old():
+        X = model.linear.solve(A, np.column_stack([b, V.toarray()]))
+        y, Z = X[:, 0], X[:, 1:]
+        w = np.linalg.solve(np.diag(1.0 / k) + V.T @ Z, V.T @ y)
+        return y - Z @ w
+
+    times: dict[str, list[float]] = {"new": [], "old": []}
+    answers = {}
+    with single_threaded_blas():
+        for _ in range(repeat):
+            for key, f in (("new", lambda: model.solve(CoupledTangent(A, V, k), b)),
+                           ("old", old)):
+                t0 = time.perf_counter()
+                answers[key] = f()
+                times[key].append(time.perf_counter() - t0)
+    diff = float(np.linalg.norm(answers["new"] - answers["old"])
+                 / np.linalg.norm(answers["old"]))
+    return float(np.median(times["new"])), float(np.median(times["old"])), diff
 
 
 def time_solver(name: str, A: sp.csr_matrix, perm: np.ndarray | None, b: np.ndarray,
@@ -96,6 +141,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--h", type=float, nargs="*", default=[0.4, 0.25, 0.2], help="um")
     p.add_argument("--repeat", type=int, default=5)
+    p.add_argument("--pairs", type=int, nargs="*", default=[10, 20, 40])
     a = p.parse_args(argv)
     print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.node()}, "
           f"{os.cpu_count()} cores, python {platform.python_version()}")
@@ -103,8 +149,9 @@ def main(argv=None) -> int:
           "/ SuperLU | rel. residual |")
     print("|---|---|---|---|---|---|---|---|---|")
     rng = np.random.default_rng(0)
+    coupled = []
     for h in a.h:
-        mats, perm, n_dofs = matrices(h)
+        mats, perm, n_dofs, fold = matrices(h)
         for label, A in mats:
             lu = spla.splu(A.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
                            options={"SymmetricMode": True})
@@ -121,6 +168,15 @@ def main(argv=None) -> int:
                                     + ([f"{method}"] if method == "lu" else []))
                 print(f"| {h:g} | {n_dofs} | {label} | {n_neg} | {label_s} | {path} | "
                       f"{t * 1e3:.1f} | {t / t_ref:.2f} | {r:.1e} |", flush=True)
+            if label != "one local negative mode":
+                coupled += [(h, n_dofs, label, q, *time_coupled(A, perm, fold, q, a.repeat, rng))
+                            for q in a.pairs]
+    print("\n| h (um) | DOFs | matrix | pairs | capacitance (ms) | 1 + p columns (ms) | "
+          "ratio | rel. difference |")
+    print("|---|---|---|---|---|---|---|---|")
+    for h, n_dofs, label, q, t_new, t_old, diff in coupled:
+        print(f"| {h:g} | {n_dofs} | {label} | {q} | {t_new * 1e3:.1f} | {t_old * 1e3:.1f} | "
+              f"{t_old / t_new:.2f} | {diff:.1e} |")
     return 0
 
 

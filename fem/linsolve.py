@@ -21,6 +21,14 @@ the fallback where the block factorisation has no pivoting to rely on (a singula
 block, or a relative residual above ``block_residual``). Once a tangent needed it, the
 next ones go to the block factorisation straight away (the tangents of a fold's creep
 stay indefinite for many iterations) until one is positive definite again.
+
+The banded solver keeps its last factorisation: :meth:`LinearSolver.resolve` solves
+another right-hand side with it, and :meth:`LinearSolver.capacitance` gives
+``V^T A^-1 V`` for a few columns ``V`` that vanish before some row ``r0`` of the band
+order (self-contact pairs, :mod:`fem.lowrank`) from forward substitutions alone, which
+start at ``r0``: with ``A = U^T U``, ``V^T A^-1 V = W^T W``, ``U^T W = V``, ``W`` zero before
+``r0``; with the block ``L D L^T``, ``sum_k Z_k^T D_k^-1 Z_k`` over the blocks from ``r0``'s
+on. That costs a fraction of the ``p`` full solves of ``A^-1 V``.
 """
 
 from __future__ import annotations
@@ -32,10 +40,19 @@ import re
 import time
 
 import numpy as np
-import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.linalg.lapack import dgetrf, dgetrs, dpbtrf, dpbtrs, dpotrf, dtrtrs
+from scipy.linalg.lapack import (
+    dgbtrf,
+    dgbtrs,
+    dgetrf,
+    dgetrs,
+    dpbtrf,
+    dpbtrs,
+    dpotrf,
+    dtbtrs,
+    dtrtrs,
+)
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 __all__ = ["LinearSolver", "available_solvers", "single_threaded_blas"]
@@ -111,6 +128,7 @@ class LinearSolver:
     pin_factor = 1e3  # a pin adds this times the unknown's diagonal
     indefinite_method = "block"  # "block" (block LDL^T, LU fallback) or "lu" (banded LU)
     block_residual = 1e-8  # largest relative residual of a block LDL^T solve
+    block_capacitance = 16  # fewest columns for a capacitance from a block L D L^T
 
     def __init__(self, name: str = "auto"):
         if name not in ("auto", "banded", "superlu", "pardiso"):
@@ -128,6 +146,7 @@ class LinearSolver:
         self._was_indefinite = False
         self._pardiso = None
         self._band = None
+        self._last = None  # (solve, capacitance, path) of the last banded factorisation
 
     def setup(self, indptr: np.ndarray, indices: np.ndarray,
               ordering: np.ndarray | None = None) -> None:
@@ -200,6 +219,41 @@ class LinearSolver:
         self.solve_time += t2 - t1
         return x
 
+    def resolve(self, b: np.ndarray) -> np.ndarray | None:
+        """``A^-1 b`` with the last banded factorisation (None if there is none); the
+        time counts as solve time."""
+        last = getattr(self, "_last", None)
+        if last is None:
+            return None
+        t0 = time.perf_counter()
+        perm = self._band["perm"]
+        with single_threaded_blas():
+            y = last[0](b[perm])
+        x = np.empty_like(y)
+        x[perm] = y
+        self.solve_time += time.perf_counter() - t0
+        return x
+
+    def capacitance(self, V: np.ndarray) -> np.ndarray | None:
+        """``V^T A^-1 V`` (``V`` dense, n x p) with the last banded factorisation by
+        forward substitutions from ``V``'s first non-zero row in the band order (see the
+        module notes); None where the factorisation offers none (LU, pins) or where it
+        would not save time (a block ``L D L^T`` and fewer than ``block_capacitance``
+        columns: its ``p``-column solves are level-3 BLAS, and each sweep over the blocks
+        costs a Python loop)."""
+        last = getattr(self, "_last", None)
+        if last is None or last[1] is None:
+            return None
+        if last[2] == "block" and V.shape[1] < self.block_capacitance:
+            return None
+        t0 = time.perf_counter()
+        Vp = V[self._band["perm"]]
+        nz = np.flatnonzero(np.any(Vp != 0, axis=1))
+        with single_threaded_blas():
+            C = last[1](Vp, int(nz[0]) if len(nz) else len(Vp))
+        self.solve_time += time.perf_counter() - t0
+        return C
+
     def _solve_banded(self, K: sp.csr_matrix, b: np.ndarray,
                       require: str = "any") -> np.ndarray | None:
         band = self._band
@@ -208,6 +262,7 @@ class LinearSolver:
             band = self._band
         n, w, perm = band["n"], band["w"], band["perm"]
         t0 = time.perf_counter()
+        self._last = None  # set again by a factorisation that can be kept
         bp = b[perm]
         skip_cholesky = (self._was_indefinite and require == "any"
                          and self.indefinite_method == "block")
@@ -221,6 +276,7 @@ class LinearSolver:
             self.factor_time += time.perf_counter() - t0
             if y is None:
                 return None
+            self._keep_cholesky(c)
             x = np.empty_like(y)
             x[perm] = y
             return x
@@ -242,9 +298,16 @@ class LinearSolver:
                 self.indefinite += 1
                 self.lu += 1
                 self._was_indefinite = True
-                full = np.zeros((2 * w + 1, n))
-                full[band["lu"]] = K.data
-                y = sla.solve_banded((w, w), full, bp, check_finite=False)
+                full = np.zeros((3 * w + 1, n))  # dgbtrf's layout: w more rows for fill
+                full[w:][band["lu"]] = K.data
+                lu, piv, info = dgbtrf(full, w, w, overwrite_ab=1)
+                if info < 0:
+                    raise ValueError(f"dgbtrf: illegal argument {-info}")
+                if info > 0:  # exactly singular: no solution (the caller cuts back)
+                    y = np.full_like(bp, np.nan)
+                else:
+                    y = dgbtrs(lu, w, w, bp, piv)[0]
+                    self._last = (lambda z: dgbtrs(lu, w, w, z, piv)[0], None, "lu")
                 t1 = time.perf_counter()
         x = np.empty_like(y)
         x[perm] = y
@@ -287,31 +350,60 @@ class LinearSolver:
             if k + 1 < nb:
                 X[k] = dgetrs(lu, piv, C[k])[0]
                 S = D[k + 1] - C[k].T @ X[k]
-        z = np.zeros((nb * bs,) + b.shape[1:])
-        z[:n] = b
-        z = z.reshape((nb, bs) + b.shape[1:])
-        y = np.empty_like(z)
-        for k, (f, piv) in enumerate(factors):  # forward: L z = b, y = D^-1 z (in part)
-            if piv is None:
-                y[k] = dtrtrs(f, z[k], lower=0, trans=1)[0]
-                if k + 1 < nb:
-                    z[k + 1] -= X[k].T @ y[k]
-            else:
-                y[k] = dgetrs(f, piv, z[k])[0]
-                if k + 1 < nb:
-                    z[k + 1] -= X[k].T @ z[k]
-        for k in range(nb - 1, -1, -1):  # backward: L^T x = y
-            f, piv = factors[k]
-            rhs = y[k] if k + 1 == nb else y[k] - X[k] @ y[k + 1]
-            y[k] = dtrtrs(f, rhs, lower=0)[0] if piv is None else rhs
-        y = y.reshape((nb * bs,) + b.shape[1:])[:n]
+        def forward(b, k0=0):
+            """``z`` (block rows of ``L^-1 b``) and ``y`` (``D^-1 z``, for a Cholesky
+            block its half ``U_k^-T z_k``) from block ``k0`` on (``b`` zero before)."""
+            z = np.zeros((nb * bs,) + b.shape[1:])
+            z[:n] = b
+            z = z.reshape((nb, bs) + b.shape[1:])
+            y = np.zeros_like(z)
+            for k in range(k0, nb):
+                f, piv = factors[k]
+                if piv is None:
+                    y[k] = dtrtrs(f, z[k], lower=0, trans=1)[0]
+                    if k + 1 < nb:
+                        z[k + 1] -= X[k].T @ y[k]
+                else:
+                    y[k] = dgetrs(f, piv, z[k])[0]
+                    if k + 1 < nb:
+                        z[k + 1] -= X[k].T @ z[k]
+            return z, y
+
+        def solve(b):
+            _, y = forward(b)
+            for k in range(nb - 1, -1, -1):  # backward: L^T x = y
+                f, piv = factors[k]
+                rhs = y[k] if k + 1 == nb else y[k] - X[k] @ y[k + 1]
+                y[k] = dtrtrs(f, rhs, lower=0)[0] if piv is None else rhs
+            return y.reshape((nb * bs,) + b.shape[1:])[:n]
+
+        def capacitance(V, r0):
+            k0 = min(r0 // bs, nb - 1)
+            z, y = forward(V, k0)
+            C = np.zeros((V.shape[1], V.shape[1]))
+            for k in range(k0, nb):  # b^T A^-1 b = sum_k z_k^T D_k^-1 z_k
+                C += (y[k].T @ y[k]) if factors[k][1] is None else (z[k].T @ y[k])
+            return 0.5 * (C + C.T)
+
+        y = solve(b)
         if not definite:  # no pivoting across blocks: check the answer
             x = np.empty_like(y)
             x[perm] = y
             r = np.linalg.norm(K @ x - b[band["inv"]])
             if not np.isfinite(r) or r > self.block_residual * np.linalg.norm(b):
                 return None, False
+        self._last = (solve, capacitance, "block")
         return y, definite
+
+    def _keep_cholesky(self, c: np.ndarray) -> None:
+        """Keep the upper banded Cholesky factor ``c`` (``A = U^T U``) for
+        :meth:`resolve` and :meth:`capacitance`."""
+
+        def capacitance(V, r0):
+            W = dtbtrs(c[:, r0:], V[r0:], uplo="U", trans="T")[0]  # U^T W = V
+            return W.T @ W
+
+        self._last = (lambda z: dpbtrs(c, z, lower=0)[0], capacitance, "cholesky")
 
     def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         """Solve with the upper banded matrix ``ab`` by Cholesky; where a pivot is not
@@ -337,6 +429,7 @@ class LinearSolver:
             c, info = dpbtrf(ab_p, lower=0, overwrite_ab=1)
         y, _ = dpbtrs(c, b, lower=0)
         if not pins:
+            self._keep_cholesky(c)
             return y
         self.pinned += 1
         idx = np.asarray(pins)
@@ -347,9 +440,16 @@ class LinearSolver:
         # A^-1 b = B^-1 b + Z (E^-1 - U^T Z)^-1 Z^T b
         M = np.diag(1.0 / np.asarray(shifts)) - Z[idx, :]
         try:
-            return y + Z @ np.linalg.solve(M, y[idx])
+            x = y + Z @ np.linalg.solve(M, y[idx])
         except np.linalg.LinAlgError:
             return None
+
+        def solve(z):
+            yz = dpbtrs(c, z, lower=0)[0]
+            return yz + Z @ np.linalg.solve(M, yz[idx])
+
+        self._last = (solve, None, "pinned")
+        return x
 
     def _solve_pardiso(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
         import pypardiso

@@ -7,7 +7,10 @@ Woodbury identity with the banded (or sparse) factorisation of the rest::
 
     (A + V D V^T)^-1 b = y - Z (D^-1 + V^T Z)^-1 V^T y,   y = A^-1 b,  Z = A^-1 V,
 
-i.e. one factorisation and ``1 + p`` back-substitutions for ``p`` active pairs.
+i.e. one factorisation and ``1 + p`` back-substitutions for ``p`` active pairs. The
+banded solver needs fewer: it solves ``A y = b``, forms the capacitance
+``V^T A^-1 V`` by forward substitutions that start at the fold's rows
+(:meth:`fem.linsolve.LinearSolver.capacitance`) and solves once more for ``A^-1 V w``.
 """
 
 from __future__ import annotations
@@ -80,6 +83,18 @@ class CoupledModel(Model):
         if K.V is None:
             return super().solve(K.A, b, require)
         Vd = K.V.toarray()
+        if getattr(self.linear, "name", None) == "banded":  # keeps its factorisation
+            y = super().solve(K.A, b, require)
+            if y is None:
+                return None
+            s0 = self.linear.solve_time
+            C = self.linear.capacitance(Vd)
+            Z = self.linear.resolve(Vd) if C is None else None
+            M = np.diag(1.0 / K.k) + (C if C is not None else K.V.T @ Z)
+            w = np.linalg.solve(M, K.V.T @ y)
+            x = y - (Z @ w if C is None else self.linear.resolve(K.V @ w))
+            self.timings.solve += self.linear.solve_time - s0
+            return x
         X = super().solve(K.A, np.column_stack([b, Vd]), require)
         if X is None:
             return None

@@ -7,15 +7,17 @@ line force times the probe diameter (2R = 17 um), reported in N.
 (indentation depth of the probe's lowest point below the undeformed surface, positive
 into the substrate), ``F_normal_N``, ``F_lateral_N`` (total forces), the line forces
 ``F_normal_line_N_per_m``, ``F_lateral_line_N_per_m``, ``fold_size_m`` (largest
-self-contact run, any size; 0 without self-contact) and ``iterations``. Forces are the
-probe's contact plus, when present, its cohesive bonds.
+self-contact run, any size; 0 without self-contact), ``iterations`` and ``wall_s`` (wall
+clock since the recorder was made, at that increment's convergence: what each stretch of
+the path costs). Forces are the probe's contact plus, when present, its cohesive bonds.
 
 With the physics items, ``summary.json`` also has ``fold_detected``,
 ``fold_size_max_m``, ``fold_nucleation_x_m``, ``fold_release_x_m``, ``fold_events``,
 ``fold_size_at_peak_m`` and ``fold_before_peak`` (a fold nucleated at or before F_peak)
 (see :mod:`fem.folds`), ``damping_energy_fraction`` (damping dissipation over the
 external work; 0 without damping), ``cohesive_dissipation_J_per_m`` and ``W_ad_J_per_m2``;
-``F_peak_N`` is then the peak before the first fold release. All files are written
+``F_peak_N`` is then the peak before the first fold release; ``wall_time_to_peak_s`` is
+the wall clock at the converged increment of ``F_peak_N``. All files are written
 atomically (temporary file beside the target, then ``os.replace``).
 
 ``result.h5``: ``/mesh/points`` (m), ``/mesh/cells``, ``/mesh/top``, and one group per
@@ -32,6 +34,7 @@ import csv
 import json
 import os
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,7 +44,7 @@ __all__ = ["Recorder", "atomic_path", "write_outputs"]
 
 HISTORY_COLUMNS = ["time_s", "x_m", "z_m", "F_normal_N", "F_lateral_N",
                    "F_normal_line_N_per_m", "F_lateral_line_N_per_m", "fold_size_m",
-                   "iterations"]
+                   "iterations", "wall_s"]
 
 
 @contextlib.contextmanager
@@ -103,6 +106,7 @@ class Recorder:
             raise ValueError(f"[loading] stop must be 'end', 'peak' or 'release': {self.stop!r}")
         self.peak_drop = float(ld.get("peak_drop", 0.25))
         self._fl_max = 0.0
+        self._t0 = time.perf_counter()
 
     def kinematics(self, t: float) -> tuple[float, float]:
         """Lateral travel and indentation depth of the probe (m) at time ``t``."""
@@ -123,7 +127,8 @@ class Recorder:
             folds(t, u, iterations, lateral_force=fl)
         self._external_work(u, fl, fn)
         fold = folds.sizes[-1] if folds is not None else 0.0
-        self.rows.append([t, x, z, fn * d, fl * d, fn, fl, fold, iterations])
+        self.rows.append([t, x, z, fn * d, fl * d, fn, fl, fold, iterations,
+                          time.perf_counter() - self._t0])
         path = self.built.path
         ends = {ph.t1: ph.name for ph in path.phases}
         label = next((f"end of {name}" for t1, name in ends.items()
@@ -194,8 +199,9 @@ def summary(built, result, recorder: Recorder) -> dict:
     if slide.any():
         k = np.flatnonzero(slide)[np.argmax(h[slide, 4])]
         out["F_peak_N"], out["x_peak_m"] = float(h[k, 4]), float(h[k, 1])
+        out["wall_time_to_peak_s"] = float(h[k, 9])
     else:
-        out["F_peak_N"], out["x_peak_m"] = None, None
+        out["F_peak_N"], out["x_peak_m"], out["wall_time_to_peak_s"] = None, None, None
     hold = [ph for ph in built.path.phases if ph.name in ("hold", "approach")][-1]
     at = np.flatnonzero(np.isclose(h[:, 0], hold.t1, rtol=1e-9, atol=0)) if len(h) else []
     out["F_normal_end_of_hold_N"] = float(h[at[0], 3]) if len(at) else None
@@ -248,7 +254,7 @@ def write_outputs(out_dir: str | Path, built, result, recorder: Recorder) -> dic
         w = csv.writer(fh)
         w.writerow(HISTORY_COLUMNS)
         for row in recorder.history():
-            w.writerow([f"{v:.9g}" for v in row[:-1]] + [int(row[-1])])
+            w.writerow([f"{v:.9g}" for v in row[:-2]] + [int(row[-2]), f"{row[-1]:.6g}"])
     mesh = built.mesh
     with atomic_path(out / "result.h5") as tmp, h5py.File(tmp, "w") as f:
         f.attrs["radius_m"] = built.probe.radius

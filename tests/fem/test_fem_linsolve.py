@@ -127,3 +127,66 @@ def test_fem_banded_block_ldl_falls_back_to_lu_on_a_singular_block():
     x = solver.solve(A, b)
     assert solver.lu == 1 and solver.indefinite == 1
     np.testing.assert_allclose(x, np.linalg.solve(A.toarray(), b), rtol=1e-8, atol=1e-10)
+
+
+# every banded path keeps its factorisation: SPD (Cholesky), one local negative mode
+# (pinned Cholesky), many negative modes (block L D L^T, or banded LU)
+@pytest.mark.parametrize("shift, soft, method, path", [
+    (0.0, 0.0, "block", "cholesky"), (0.0, 10.0, "block", "pinned"),
+    (1.3, 0.0, "block", "block"), (1.3, 0.0, "lu", "lu")])
+def test_fem_banded_resolve_and_capacitance_match_dense(shift, soft, method, path):
+    nx, ny = 30, 7
+    A = _grid_laplacian(nx, ny, shift) + 0.1 * sp.eye(nx * ny)
+    A = (A - soft * sp.coo_matrix(([1.0], ([100], [100])), shape=A.shape)).tocsr()
+    A.sort_indices()
+    rng = np.random.default_rng(4)
+    # columns supported on a few unknowns in the right half of the band (as the DOFs of
+    # a fold's self-contact pairs): the forward substitutions start there
+    V = np.zeros((nx * ny, 5))
+    for j in range(5):
+        V[rng.choice(np.arange(150, 190), 6, replace=False), j] = rng.standard_normal(6)
+    b = rng.standard_normal(nx * ny)
+    solver = LinearSolver("banded")
+    solver.indefinite_method = method
+    solver.block_capacitance = 1  # also for few columns (by default from 16 on)
+    solver.setup(A.indptr, A.indices, _column_major(nx, ny))
+    assert solver.resolve(b) is None and solver.capacitance(V) is None  # nothing factored
+    x = solver.solve(A, b)
+    taken = ("lu" if solver.lu else "block" if solver.indefinite else "pinned"
+             if solver.pinned else "cholesky")
+    assert taken == path
+    Ad = A.toarray()
+    np.testing.assert_allclose(solver.resolve(-3 * b), -3 * x, rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(solver.resolve(V), np.linalg.solve(Ad, V), rtol=1e-9,
+                               atol=1e-11)
+    C = solver.capacitance(V)
+    if path in ("cholesky", "block"):  # forward substitutions only
+        np.testing.assert_allclose(C, V.T @ np.linalg.solve(Ad, V), rtol=1e-9, atol=1e-11)
+    else:  # no capacitance from a pinned or an LU factorisation
+        assert C is None
+    solver.block_capacitance = 16
+    assert (solver.capacitance(V) is None) is (path != "cholesky")  # 5 columns < 16
+
+
+@pytest.mark.parametrize("shift", [0.0, 1.3])
+def test_fem_coupled_woodbury_solve_matches_the_assembled_matrix(shift):
+    from fem.lowrank import CoupledModel, CoupledTangent
+    from fem.solver import Timings
+
+    nx, ny = 30, 7
+    A = (_grid_laplacian(nx, ny, shift) + 0.1 * sp.eye(nx * ny)).tocsr()
+    A.sort_indices()
+    rng = np.random.default_rng(5)
+    p = 4
+    rows = rng.choice(np.arange(120, 200), (p, 6))
+    V = sp.csc_matrix((rng.standard_normal(p * 6), (rows.ravel(), np.repeat(np.arange(p), 6))),
+                      shape=(nx * ny, p))
+    k = rng.uniform(1.0, 5.0, p)
+    b = rng.standard_normal(nx * ny)
+    reference = np.linalg.solve((A + V @ sp.diags(k) @ V.T).toarray(), b)
+    for name in ("banded", "superlu"):
+        model = CoupledModel.__new__(CoupledModel)  # only its linear algebra
+        model.linear, model.timings = LinearSolver(name), Timings()
+        model.linear.setup(A.indptr, A.indices, _column_major(nx, ny))
+        x = model.solve(CoupledTangent(A, V, k), b)
+        np.testing.assert_allclose(x, reference, rtol=1e-9, atol=1e-11)
