@@ -26,6 +26,8 @@ A pipeline file (paths relative to the file)::
     sigma_max = [2.5e3, 5.5e3]     # or W_ad = [...] with delta_f, or delta_f = [...]
     delta_f = [2e-6]
     levels = ["fast"]              # several levels: a convergence/cost table
+    # surface_element = [0.4e-6]   # or explicit element sizes (m), and mesh_shift =
+                                   # [0, 0.05e-6, ...] (m): each mesh also moved along x
 
     [scene]                        # fem tables merged into every sweep / fold-map scene
     solver = { rtol = 1e-4 }       # (optional; e.g. the paper scenes' solver, damping, stop)
@@ -224,7 +226,7 @@ def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
     tables of ``scene`` (the pipeline's ``[scene]``) merged into each."""
     axes = {k: (v if isinstance(v, list) else [v]) for k, v in sweep.items()
             if k in ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels",
-                     "surface_element")}
+                     "surface_element", "mesh_shift")}
     axes.setdefault("levels", [level])
     axes.setdefault("delta_f", [2e-6])
     keys = list(axes)
@@ -240,6 +242,9 @@ def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
         if "surface_element" in a:  # an explicit mesh (a convergence study)
             sc["mesh"]["surface_element"] = float(a["surface_element"])
             sc["meta"]["surface_element_m"] = float(a["surface_element"])
+        if "mesh_shift" in a:  # the same mesh moved along x (an ensemble per size)
+            sc["mesh"]["shift"] = float(a["mesh_shift"])
+            sc["meta"]["mesh_shift_m"] = float(a["mesh_shift"])
         sc["meta"]["sweep"] = sweep.get("name", "sweep")
         scenes.append(merge_scene(sc, scene or {}))
     return scenes
@@ -395,6 +400,7 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
         for s in simulated if s.meta.get("sigma_max_Pa") is not None
         and "viscoelastic" not in s.meta.get("effects", [])]  # the elastic plane
     conv = [{"sweep": s.meta.get("sweep"), "surface_element_m": s.meta["surface_element_m"],
+             "mesh_shift_m": s.meta.get("mesh_shift_m", 0.0),
              "d_over_R": s.meta.get("d_over_R"), "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
              "F_peak_N": s.summary.get("F_peak_N"), "x_peak_m": s.summary.get("x_peak_m"),
              "fold_nucleation_x_m": s.summary.get("fold_nucleation_x_m"),
@@ -404,8 +410,9 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
              "wall_time_to_peak_s": s.summary.get("wall_time_to_peak_s"),
              "status": s.summary.get("message")}
             for s in simulated if "surface_element_m" in s.meta]
-    convergence = (pd.DataFrame(conv).sort_values(["sweep", "surface_element_m"],
-                                                  ascending=[True, False]) if conv else None)
+    convergence = (pd.DataFrame(conv).sort_values(["sweep", "surface_element_m", "mesh_shift_m"],
+                                                  ascending=[True, False, True])
+                   if conv else None)
     notes = [f"pipeline {pl.path.name}, accuracy level {pl.level}"]
     extra = {}
     if pl.expect:

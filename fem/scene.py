@@ -10,7 +10,10 @@ A scene lists the tables below; missing optional keys take the defaults shown::
                 first fold release, or also once F_L fell peak_drop = 0.25 below its
                 peak; see fem.output.Recorder)
     [mesh]      surface_element, growth = 1.15, max_element = thickness / 12,
-                fine_margin = 4e-6, fine_depth = depth + 1e-6
+                fine_margin = 4e-6, fine_depth = depth + 1e-6, shift = 0 (moves the
+                fine band and its grid lines along x relative to the probe: an
+                ensemble of sub-element shifts measures how much a result depends on
+                where the nodes happen to lie)
     [boundary]  bottom = "fixed" | "roller" ; sides = "roller" | "fixed" | "free"
     [contact]   penalty = 100 (eps_n in units of mu / h_min), curvature = "converged"
     [solver]    initial_increment, max_increment, min_increment (s), rtol,
@@ -129,7 +132,8 @@ def make_mesh(scene: Scene) -> Mesh:
     half = np.sqrt(max(d * (2 * R - d), 0.0))  # geometric contact half-width
     margin = float(m.get("fine_margin", 4e-6))
     slide = float(ld.get("slide_distance", 0.0))
-    fine_x = (-half - margin, slide + half + margin)
+    shift = float(m.get("shift", 0.0))
+    fine_x = (-half - margin + shift, slide + half + margin + shift)
     H = float(g["substrate_thickness"])
     return substrate_mesh(
         float(g["substrate_width"]), H, float(m["surface_element"]), fine_x,

@@ -52,3 +52,26 @@ def test_fem_graded_axis_band_reaching_the_end_by_round_off():
     half = np.sqrt(3.4e-6 * (17e-6 - 3.4e-6))  # the scene's contact half-width
     x = graded_axis(-40e-6, 40e-6, -half - 3e-6, 30e-6 + half + 3e-6, 1e-6, 1.25, 3e-6)
     assert x[-1] == 40e-6 and np.diff(x).min() > 0.99e-6
+
+
+def test_fem_scene_mesh_shift_moves_the_fine_band_grid_lines():
+    """``[mesh] shift`` moves the band's grid lines along x by exactly that much (a
+    sub-element shift for a mesh-sensitivity ensemble); the band keeps its elements."""
+    from pathlib import Path
+
+    from fem.scene import load_scene, make_mesh
+
+    scene = load_scene(Path(__file__).parents[2] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml")
+    scene.mesh["surface_element"] = 1e-6
+    base = make_mesh(scene)
+    scene.mesh["shift"] = 0.25e-6
+    moved = make_mesh(scene)
+    h = 1e-6
+    inside = lambda m: m.xs[(m.xs > -5e-6) & (m.xs < 20e-6)]  # noqa: E731
+    a, b = inside(base), inside(moved)
+    np.testing.assert_allclose(np.diff(a), h, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(b), h, rtol=1e-9)
+    # every band line moved by the shift (mod h: the window may gain or lose a line)
+    offset = np.mod(b[:, None] - a[None, :], h)
+    assert np.min(np.abs(offset - 0.25e-6), axis=1).max() < 1e-12
+    assert moved.nx == base.nx and moved.xs[0] == base.xs[0] and moved.xs[-1] == base.xs[-1]

@@ -130,6 +130,19 @@ def test_paper_fig5_pipeline_expands_to_the_fem_physics_points():
         expand_sweep(pl.sweeps[0], prony=None, level="fast", scene={"solver": 1})
 
 
+def test_sweep_mesh_shift_gives_one_scene_per_shift():
+    """``mesh_shift`` is a sweep axis: each value moves that scene's mesh (``[mesh]
+    shift``) and is kept in the scene's meta for the convergence table."""
+    from afmconfocal.pipeline import expand_sweep
+
+    sweep = {"name": "shifts", "sigma_max": [5.5e3], "surface_element": [0.4e-6],
+             "mesh_shift": [0.0, 0.05e-6, 0.1e-6]}
+    scenes = expand_sweep(sweep, prony=None, level="fast")
+    assert [sc["mesh"]["shift"] for sc in scenes] == [0.0, 0.05e-6, 0.1e-6]
+    assert [sc["meta"]["mesh_shift_m"] for sc in scenes] == [0.0, 0.05e-6, 0.1e-6]
+    assert all(sc["mesh"]["surface_element"] == 0.4e-6 for sc in scenes)
+
+
 def test_expected_outcomes_match_scenes_and_judge_the_fold_before_the_peak(tmp_path):
     """``[[expect]]`` rows match scenes by sweep and parameters (within 1e-6) and compare
     the expected fold with ``fold_before_peak`` (not a fold after the peak)."""
