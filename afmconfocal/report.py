@@ -194,13 +194,16 @@ def _fig_convergence(data: ReportData, path: Path) -> Path | None:
         cut = (g.status.fillna("").str.contains("wall-time|below the minimum").to_numpy()
                if "status" in g else np.zeros(len(g), bool))
         col = f"C{k}"
+        sizes_g = np.unique(h)  # several runs per size (mesh_shift): the line joins medians
         for ax, y in ((a1, g.F_peak_N.to_numpy(float) * 1e9),
                       (a2, g.fold_size_at_peak_m.fillna(0).to_numpy(float) * 1e6
                        if "fold_size_at_peak_m" in g else None),
                       (a3, g.wall_time_s.to_numpy(float))):
             if y is None:
                 continue
-            ax.plot(h, y, "-", color=col, label=name)
+            med = [np.nanmedian(y[h == v]) for v in sizes_g]
+            ax.plot(sizes_g, med, "-", color=col,
+                    label=name if len(sizes_g) == len(h) else f"{name} (median)")
             ax.plot(h[~cut], y[~cut], "o", color=col)
             ax.plot(h[cut], y[cut], "o", mfc="none", color=col)
     a1.set_ylabel("F_peak (nN)")

@@ -195,6 +195,14 @@ def test_report_draws_the_mesh_convergence_and_its_cost(tmp_path):
     assert png.is_file() and Image.open(png).size[0] > 500
     text = page.read_text()
     assert text.count("<img") == 1 and "wall-time budget of 900 s" in text
+    # an ensemble (mesh_shift): several runs per size, the line through their medians
+    ens = pd.DataFrame({"sweep": ["e"] * 4, "surface_element_m": [0.4e-6] * 3 + [0.25e-6],
+                        "mesh_shift_m": [0, 5e-8, 1e-7, 0],
+                        "F_peak_N": [7e-7, 7.1e-7, 7.9e-7, 6e-7],
+                        "fold_size_at_peak_m": [1e-6, 3e-6, 5.7e-6, 2e-6],
+                        "wall_time_s": [80.0, 90.0, 95.0, 600.0], "status": ["completed"] * 4})
+    write_report(ReportData(title="ens", convergence=ens), tmp_path / "ens")
+    assert Image.open(tmp_path / "ens" / "mesh_convergence.png").size[0] > 500
 
 
 def test_report_sigma_figure_draws_only_sweeps_that_vary_sigma(tmp_path):
