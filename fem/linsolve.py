@@ -350,6 +350,7 @@ class LinearSolver:
             if k + 1 < nb:
                 X[k] = dgetrs(lu, piv, C[k])[0]
                 S = D[k + 1] - C[k].T @ X[k]
+
         def forward(b, k0=0):
             """``z`` (block rows of ``L^-1 b``) and ``y`` (``D^-1 z``, for a Cholesky
             block its half ``U_k^-T z_k``) from block ``k0`` on (``b`` zero before)."""
