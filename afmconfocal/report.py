@@ -201,7 +201,8 @@ def _fig_convergence(data: ReportData, path: Path) -> Path | None:
                       (a3, g.wall_time_s.to_numpy(float))):
             if y is None:
                 continue
-            med = [np.nanmedian(y[h == v]) for v in sizes_g]
+            med = [np.nanmedian(ys) if np.isfinite(ys).any() else np.nan
+                   for ys in (y[h == v] for v in sizes_g)]
             ax.plot(sizes_g, med, "-", color=col,
                     label=name if len(sizes_g) == len(h) else f"{name} (median)")
             ax.plot(h[~cut], y[~cut], "o", color=col)
