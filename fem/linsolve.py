@@ -128,7 +128,7 @@ class LinearSolver:
     pin_factor = 1e3  # a pin adds this times the unknown's diagonal
     indefinite_method = "block"  # "block" (block LDL^T, LU fallback) or "lu" (banded LU)
     block_residual = 1e-8  # largest relative residual of a block LDL^T solve
-    block_capacitance = 16  # fewest columns for a capacitance from a block L D L^T
+    block_capacitance = 16  # fewest columns for a capacitance with the block L D L^T
 
     def __init__(self, name: str = "auto"):
         if name not in ("auto", "banded", "superlu", "pardiso"):
@@ -146,7 +146,7 @@ class LinearSolver:
         self._was_indefinite = False
         self._pardiso = None
         self._band = None
-        self._last = None  # (solve, capacitance, path) of the last banded factorisation
+        self._last = None  # (solve, capacitance) of the last banded factorisation
 
     def setup(self, indptr: np.ndarray, indices: np.ndarray,
               ordering: np.ndarray | None = None) -> None:
@@ -234,17 +234,21 @@ class LinearSolver:
         self.solve_time += time.perf_counter() - t0
         return x
 
+    def capacitance_pays(self, p: int) -> bool:
+        """Whether the next solve with ``p`` low-rank columns should go by
+        :meth:`capacitance` rather than by one ``1 + p``-column solve: always for the
+        banded solver, except where the matrix goes straight to the block ``L D L^T`` and
+        ``p < block_capacitance`` (its ``p``-column solves are level-3 BLAS, while each
+        extra sweep over the blocks costs a Python loop)."""
+        block_next = self._was_indefinite and self.indefinite_method == "block"
+        return self.name == "banded" and not (block_next and p < self.block_capacitance)
+
     def capacitance(self, V: np.ndarray) -> np.ndarray | None:
         """``V^T A^-1 V`` (``V`` dense, n x p) with the last banded factorisation by
         forward substitutions from ``V``'s first non-zero row in the band order (see the
-        module notes); None where the factorisation offers none (LU, pins) or where it
-        would not save time (a block ``L D L^T`` and fewer than ``block_capacitance``
-        columns: its ``p``-column solves are level-3 BLAS, and each sweep over the blocks
-        costs a Python loop)."""
+        module notes); None where the factorisation offers none (LU, pins)."""
         last = getattr(self, "_last", None)
         if last is None or last[1] is None:
-            return None
-        if last[2] == "block" and V.shape[1] < self.block_capacitance:
             return None
         t0 = time.perf_counter()
         Vp = V[self._band["perm"]]
@@ -307,7 +311,7 @@ class LinearSolver:
                     y = np.full_like(bp, np.nan)
                 else:
                     y = dgbtrs(lu, w, w, bp, piv)[0]
-                    self._last = (lambda z: dgbtrs(lu, w, w, z, piv)[0], None, "lu")
+                    self._last = (lambda z: dgbtrs(lu, w, w, z, piv)[0], None)
                 t1 = time.perf_counter()
         x = np.empty_like(y)
         x[perm] = y
@@ -393,7 +397,7 @@ class LinearSolver:
             r = np.linalg.norm(K @ x - b[band["inv"]])
             if not np.isfinite(r) or r > self.block_residual * np.linalg.norm(b):
                 return None, False
-        self._last = (solve, capacitance, "block")
+        self._last = (solve, capacitance)
         return y, definite
 
     def _keep_cholesky(self, c: np.ndarray) -> None:
@@ -404,7 +408,7 @@ class LinearSolver:
             W = dtbtrs(c[:, r0:], V[r0:], uplo="U", trans="T")[0]  # U^T W = V
             return W.T @ W
 
-        self._last = (lambda z: dpbtrs(c, z, lower=0)[0], capacitance, "cholesky")
+        self._last = (lambda z: dpbtrs(c, z, lower=0)[0], capacitance)
 
     def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray) -> np.ndarray | None:
         """Solve with the upper banded matrix ``ab`` by Cholesky; where a pivot is not
@@ -449,7 +453,7 @@ class LinearSolver:
             yz = dpbtrs(c, z, lower=0)[0]
             return yz + Z @ np.linalg.solve(M, yz[idx])
 
-        self._last = (solve, None, "pinned")
+        self._last = (solve, None)
         return x
 
     def _solve_pardiso(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:

@@ -83,11 +83,8 @@ class CoupledModel(Model):
         if K.V is None:
             return super().solve(K.A, b, require)
         Vd = K.V.toarray()
-        lin = self.linear
-        block_next = getattr(lin, "_was_indefinite", False) and \
-            getattr(lin, "indefinite_method", "") == "block"  # straight to the block LDL^T
-        if getattr(lin, "name", None) == "banded" and not (
-                block_next and K.V.shape[1] < lin.block_capacitance):
+        pays = getattr(self.linear, "capacitance_pays", None)
+        if pays is not None and pays(K.V.shape[1]):
             y = super().solve(K.A, b, require)
             if y is None:
                 return None

@@ -148,7 +148,6 @@ def test_fem_banded_resolve_and_capacitance_match_dense(shift, soft, method, pat
     b = rng.standard_normal(nx * ny)
     solver = LinearSolver("banded")
     solver.indefinite_method = method
-    solver.block_capacitance = 1  # also for few columns (by default from 16 on)
     solver.setup(A.indptr, A.indices, _column_major(nx, ny))
     assert solver.resolve(b) is None and solver.capacitance(V) is None  # nothing factored
     x = solver.solve(A, b)
@@ -164,8 +163,10 @@ def test_fem_banded_resolve_and_capacitance_match_dense(shift, soft, method, pat
         np.testing.assert_allclose(C, V.T @ np.linalg.solve(Ad, V), rtol=1e-9, atol=1e-11)
     else:  # no capacitance from a pinned or an LU factorisation
         assert C is None
-    solver.block_capacitance = 16
-    assert (solver.capacitance(V) is None) is (path != "cholesky")  # 5 columns < 16
+    # with the next matrix going straight to the block L D L^T, 5 columns (< 16) take the
+    # (1 + p)-column solve; 16 and more, or any other path, the capacitance
+    assert solver.capacitance_pays(5) is (not (path == "block"))
+    assert solver.capacitance_pays(16)
 
 
 @pytest.mark.parametrize("shift", [0.0, 1.3])
