@@ -91,6 +91,20 @@ def test_text_without_calibration(tmp_path):
         seg.channel("vDeflection", "volts")
 
 
+@pytest.mark.parametrize("bad", ["0", "0.0", "nan", "inf"])
+def test_text_with_an_unusable_calibration_value(tmp_path, bad):
+    # a damaged header (found by the fuzz test: a spring constant cut to "0."): the value
+    # cannot calibrate, so asking for volts fails as for a missing one, naming the file
+    text = EXPORT.replace(f"# springConstant: {K}", f"# springConstant: {bad}")
+    p = tmp_path / "zero.txt"
+    p.write_bytes(text.encode("latin-1"))
+    seg = afmconfocal.load(p)[0].segments[0]
+    assert seg.channels["vDeflection"][0] == pytest.approx(ROWS[0][1])
+    with pytest.raises(MissingCalibrationError, match="spring constant") as err:
+        seg.channel("vDeflection", "volts")
+    assert err.value.path == str(p)
+
+
 def test_bad_rows_name_the_line(tmp_path):
     text = EXPORT.replace(f"{ROWS[2][0]:.8g} ", "oops ", 1)
     p = tmp_path / "bad.txt"

@@ -213,6 +213,13 @@ class _TextChannels:
                                path=self._path, channel=name, segment=self._seg)
 
 
+
+def _calibration(text: str | None) -> float | None:
+    """A calibration value of the export (``springConstant`` N/m, ``sensitivity`` m/V);
+    None where it is absent, zero or not finite (a damaged header cannot calibrate)."""
+    v = to_number(text)
+    return v if v is not None and np.isfinite(v) and v != 0 else None
+
 def _block_values(path: str, block: _Block, ncols: int) -> np.ndarray:
     if not block.rows:
         return np.zeros((0, ncols))
@@ -294,8 +301,8 @@ def read_jpk_text(path: str | Path, *, spring_constant: float | None = None,
                 raise CorruptFileError(f"segment {j} (line {b.first_line}) has no '# columns:'",
                                        path=path, segment=j)
             values = _block_values(path, b, len(cols))
-            k_file = to_number(h.get("springConstant"))
-            s_file = to_number(h.get("sensitivity"))
+            k_file = _calibration(h.get("springConstant"))
+            s_file = _calibration(h.get("sensitivity"))
             k = spring_constant if spring_constant is not None else k_file
             s = sensitivity if sensitivity is not None else s_file
             if j == 0:
