@@ -240,8 +240,13 @@ class LinearSolver:
         banded solver, except where the matrix goes straight to the block ``L D L^T`` and
         ``p < block_capacitance`` (its ``p``-column solves are level-3 BLAS, while each
         extra sweep over the blocks costs a Python loop)."""
-        block_next = self._was_indefinite and self.indefinite_method == "block"
-        return self.name == "banded" and not (block_next and p < self.block_capacitance)
+        return self.name == "banded" and not (self._block_next and p < self.block_capacitance)
+
+    @property
+    def _block_next(self) -> bool:
+        """Whether the next banded solve (``require="any"``) skips the Cholesky and goes
+        straight to the block ``L D L^T`` (the last tangent was indefinite)."""
+        return self._was_indefinite and self.indefinite_method == "block"
 
     def capacitance(self, V: np.ndarray) -> np.ndarray | None:
         """``V^T A^-1 V`` (``V`` dense, n x p) with the last banded factorisation by
@@ -268,8 +273,7 @@ class LinearSolver:
         t0 = time.perf_counter()
         self._last = None  # set again by a factorisation that can be kept
         bp = b[perm]
-        skip_cholesky = (self._was_indefinite and require == "any"
-                         and self.indefinite_method == "block")
+        skip_cholesky = self._block_next and require == "any"
         if not skip_cholesky:  # the upper band for dpbtrf
             ab = np.zeros((w + 1, n))
             ab[band["chol"]] = K.data[band["up"]]
