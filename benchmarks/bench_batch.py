@@ -14,17 +14,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import sys
 import tempfile
 import time
-from datetime import date
 from pathlib import Path
 
 import numpy as np
+from _common import machine_line
 
-import afmconfocal
 from afmconfocal.batch import run_batch
 from afmconfocal.synth.lateral_files import _write, calibration_curve, lateral_curve
 
@@ -62,8 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--files", type=int, default=200)
     ap.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
     args = ap.parse_args(argv)
-    print(f"# bench_batch  {date.today()}  {platform.machine()} {os.cpu_count()} cpu  "
-          f"Python {platform.python_version()}  afmconfocal {afmconfocal.__version__}")
+    print(machine_line("bench_batch"))
     with tempfile.TemporaryDirectory() as tmp:
         lab = Path(tmp) / "lab"
         lab.mkdir()

@@ -29,18 +29,17 @@ one process, OpenCV limited to one thread.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from dataclasses import replace
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _common import machine_line  # noqa: E402
 
 from afmconfocal.confocal.frames import analyse_frame  # noqa: E402
 from afmconfocal.confocal.pipeline import analyse_record, apply_track  # noqa: E402
@@ -175,8 +174,7 @@ def main() -> int:
     ap.add_argument("--skip-frames", action="store_true",
                     help="skip the independent-frame accuracy table")
     args = ap.parse_args()
-    print(f"# bench_confocal  {datetime.now(UTC):%Y-%m-%d %H:%M} UTC  {platform.machine()} "
-          f"{platform.processor() or ''} cpus={os.cpu_count()} python {platform.python_version()}")
+    print(machine_line("bench_confocal"))
     f3 = lambda s: " / ".join(um(v) for v in s)  # noqa: E731
     if args.stack_frames:
         print(f"\n| SNR | mode | track | centre x err (µm) med / p95 / max | centre z err | "

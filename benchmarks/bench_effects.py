@@ -16,12 +16,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import sys
 import tempfile
-from datetime import date
 from pathlib import Path
+
+from _common import machine_line
 
 from afmconfocal.simulate import Effects, make_scene, simulate
 
@@ -38,9 +37,8 @@ def main(argv=None) -> int:
     ap.add_argument("--surface-element", type=float, default=1e-6, help="m")
     ap.add_argument("--slide", type=float, default=3e-6, help="slide distance, m")
     args = ap.parse_args(argv)
-    print(f"# bench_effects  {date.today()}  {platform.machine()} {os.cpu_count()} cpu  "
-          f"Python {platform.python_version()}; surface element {args.surface_element:g} m, "
-          f"slide {args.slide:g} m, d/R 0.4, v 1 um/s")
+    print(machine_line("bench_effects", f"surface element {args.surface_element:g} m, "
+                       f"slide {args.slide:g} m, d/R 0.4, v 1 um/s"))
     with tempfile.TemporaryDirectory() as tmp:
         fit = Path(tmp) / "paper.json"
         fit.write_text(json.dumps(PAPER_SERIES))

@@ -19,8 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -28,6 +26,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _common import machine
 
 from fem.scene import Scene, build  # noqa: E402
 from fem.solver import run  # noqa: E402
@@ -155,12 +155,7 @@ def main(argv=None) -> int:
     p.add_argument("--skip-felupe", action="store_true")
     p.add_argument("--json", help="write the results to this file")
     args = p.parse_args(argv)
-    info = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-            "machine": f"{platform.machine()}, {os.cpu_count()} cores, {platform.platform()}",
-            "python": platform.python_version(), "numpy": np.__version__}
-    import scipy
-
-    info["scipy"] = scipy.__version__
+    info = machine()
     try:
         import felupe
 

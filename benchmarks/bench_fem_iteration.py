@@ -23,8 +23,6 @@ structured mesh), so the rows of the fine band dominate it. Prints a markdown ta
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -32,6 +30,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _common import machine_line, table_head
 
 from fem.linsolve import single_threaded_blas  # noqa: E402
 from fem.scene import build, load_scene  # noqa: E402
@@ -86,11 +86,10 @@ def main(argv=None) -> int:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--scene", type=Path, default=SCENE)
     a = p.parse_args(argv)
-    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.node()}, "
-          f"{os.cpu_count()} cores, python {platform.python_version()}, {a.scene.name}")
-    print("| h (um) | fine depth (um) | elements (x × y) | DOFs | band | tangent + residual (ms) "
-          "| residual (ms) | Cholesky (ms) | block LDL^T (ms) | iteration (ms) |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print(machine_line("bench_fem_iteration", a.scene.name))
+    print(table_head("h (um)", "fine depth (um)", "elements (x × y)", "DOFs", "band",
+                     "tangent + residual (ms)", "residual (ms)", "Cholesky (ms)",
+                     "block LDL^T (ms)", "iteration (ms)"))
     for h in a.h:
         for fd in a.fine_depth:
             c = iteration_costs(a.scene, h * 1e-6, fd * 1e-6, a.repeat)

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import sys
 import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _common import machine_line, table_head
 
 from fem.output import Recorder, summary, write_outputs  # noqa: E402
 from fem.scene import build, load_scene  # noqa: E402
@@ -76,11 +76,10 @@ def main(argv=None) -> int:
                    help="scene overrides, e.g. interface.sigma_max=4e3")
     a = p.parse_args(argv)
     overrides = {k: json.loads(v) for k, v in (s.split("=", 1) for s in a.set)}
-    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.node()}, "
-          f"{os.cpu_count()} cores, python {platform.python_version()}")
-    print("| scene | h (um) | DOFs | fold | fold size (um) | nucleation x (um) | "
-          "release x (um) | F_peak (nN) | x_peak (um) | damping frac | status | wall (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print(machine_line("bench_fem_physics"))
+    print(table_head("scene", "h (um)", "DOFs", "fold", "fold size (um)", "nucleation x (um)",
+                     "release x (um)", "F_peak (nN)", "x_peak (um)", "damping frac", "status",
+                     "wall (s)"))
     for scene in a.scenes:
         for h in a.h:
             s = one(scene, h, a.slide, a.width, a.thickness, a.out, overrides)

@@ -21,8 +21,6 @@ parameter, ``a_c / R`` and the mesh matter.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -30,6 +28,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _common import machine_line, table_head
 
 from fem.jkr import jkr_pulloff_scene, run_pulloff  # noqa: E402
 
@@ -45,12 +45,10 @@ def main(argv=None) -> int:
     p.add_argument("--W", type=float, default=1e-3, help="adhesion energy in J/m^2")
     p.add_argument("--mu", type=float, default=1.89e3, help="shear modulus in Pa")
     a = p.parse_args(argv)
-    print(f"# bench_jkr {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
-          f"{platform.machine()} {os.cpu_count()} cpu, Python {platform.python_version()}; "
-          f"R {a.radius} um, W {a.W * 1e3} mJ/m^2, mu {a.mu} Pa")
-    print("| lambda | sigma_max (kPa) | delta_f (um) | zone (um) | h (um) | DOFs | a_c/R | "
-          "P_min (N/m) | P_JKR (N/m) | P_min/P_JKR | increments | wall (s) |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print(machine_line("bench_jkr", f"R {a.radius} um, W {a.W * 1e3} mJ/m^2, mu {a.mu} Pa"))
+    print(table_head("lambda", "sigma_max (kPa)", "delta_f (um)", "zone (um)", "h (um)", "DOFs",
+                     "a_c/R", "P_min (N/m)", "P_JKR (N/m)", "P_min/P_JKR", "increments",
+                     "wall (s)"))
     for lam in a.lam:
         scene, info = jkr_pulloff_scene(a.radius * 1e-6, a.W, lam, mu=a.mu,
                                         per_zone=a.per_zone,

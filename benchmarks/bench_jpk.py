@@ -17,16 +17,15 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
 import warnings
-from datetime import date
 from pathlib import Path
 
 import numpy as np
+from _common import machine_line
 
 import afmconfocal
 from afmconfocal.io.jpk import WriterCurve, WriterSegment, write_jpk_force_map
@@ -118,8 +117,7 @@ def main(argv=None) -> int:
         return 2
     warnings.simplefilter("ignore")
     logging.disable(logging.CRITICAL)  # afmformats logs tracebacks of failed detections
-    print(f"# bench_jpk  {date.today()}  {platform.machine()} {os.cpu_count()} cpu  "
-          f"Python {platform.python_version()}  afmconfocal {afmconfocal.__version__} vs {peer}")
+    print(machine_line("bench_jpk", f"peer {peer}"))
     print(f"# median of {args.repeat} runs, ms; ratio = afmformats / afmconfocal")
     rows = []
     files = sorted((SHARED / "data" / "jpk").glob("*.jpk-*"))

@@ -31,8 +31,6 @@ replaced.
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -42,6 +40,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from _common import machine_line, table_head
 
 from fem.linsolve import LinearSolver, single_threaded_blas  # noqa: E402
 from fem.scene import build, load_scene  # noqa: E402
@@ -143,11 +143,9 @@ def main(argv=None) -> int:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--pairs", type=int, nargs="*", default=[10, 20, 40])
     a = p.parse_args(argv)
-    print(f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.node()}, "
-          f"{os.cpu_count()} cores, python {platform.python_version()}")
-    print("| h (um) | DOFs | matrix | negative eigenvalues | solver | path | time (ms) | "
-          "/ SuperLU | rel. residual |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print(machine_line("bench_linsolve"))
+    print(table_head("h (um)", "DOFs", "matrix", "negative eigenvalues", "solver", "path",
+                     "time (ms)", "/ SuperLU", "rel. residual"))
     rng = np.random.default_rng(0)
     coupled = []
     for h in a.h:
@@ -171,9 +169,8 @@ def main(argv=None) -> int:
             if label != "one local negative mode":
                 coupled += [(h, n_dofs, label, q, *time_coupled(A, perm, fold, q, a.repeat, rng))
                             for q in a.pairs]
-    print("\n| h (um) | DOFs | matrix | pairs | capacitance (ms) | 1 + p columns (ms) | "
-          "ratio | rel. difference |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\n" + table_head("h (um)", "DOFs", "matrix", "pairs", "capacitance (ms)",
+                            "1 + p columns (ms)", "ratio", "rel. difference"))
     for h, n_dofs, label, q, t_new, t_old, diff in coupled:
         print(f"| {h:g} | {n_dofs} | {label} | {q} | {t_new * 1e3:.1f} | {t_old * 1e3:.1f} | "
               f"{t_old / t_new:.2f} | {diff:.1e} |")

@@ -19,12 +19,10 @@ import argparse
 import io
 import json
 import os
-import platform
 import sys
 import tempfile
 import time
 import warnings
-from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +31,8 @@ from scipy.optimize import nnls
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+
+from _common import machine_line  # noqa: E402
 
 from afmconfocal.rheology import SYLGARD60, PronySeries, fit_prony, read_rheology  # noqa: E402
 from afmconfocal.rheology._threads import single_blas_thread  # noqa: E402
@@ -150,9 +150,7 @@ def main(argv=None) -> int:
             return
         rows.append({"method": name, **metrics(s, w, gp, gpp, gpt, gppt), "time_s": t})
 
-    print(f"# Prony benchmark — {datetime.now(UTC):%Y-%m-%d %H:%M} UTC, {platform.node()}, "
-          f"{platform.processor() or platform.machine()}, Python {platform.python_version()}, "
-          f"numpy {np.__version__}, pyvisco {pv_version or 'not installed'}\n")
+    print(machine_line("bench_prony", f"pyvisco {pv_version or 'not installed'}") + "\n")
     add("afmconfocal (VarPro, BIC)", lambda: fit_prony(data).series)
     add("pyvisco default (round, GUSTL NNLS)",
         lambda: pyvisco_fit(w, gp / 1e3, gpp / 1e3, "default"))
