@@ -28,6 +28,8 @@ A pipeline file (paths relative to the file)::
     levels = ["fast"]              # several levels: a convergence/cost table
     # surface_element = [0.4e-6]   # or explicit element sizes (m), and mesh_shift =
                                    # [0, 0.05e-6, ...] (m): each mesh also moved along x
+    # scene = { solver = { max_wall_time = 3600 } }   # fem tables for this sweep only,
+                                   # merged after [scene] below
 
     [scene]                        # fem tables merged into every sweep / fold-map scene
     solver = { rtol = 1e-4 }       # (optional; e.g. the paper scenes' solver, damping, stop)
@@ -130,6 +132,11 @@ def load_pipeline(path: str | Path) -> Pipeline:
                         "expect"}
     if unknown:
         raise ValueError(f"{path}: unknown tables {sorted(unknown)}")
+    for i, sw in enumerate(d.get("sweep", [])):
+        bad = set(sw) - _SWEEP_KEYS
+        if bad:
+            raise ValueError(f"{path}: [[sweep]] {i + 1} ({sw.get('name', 'unnamed')}): "
+                             f"unknown keys {sorted(bad)}; known: {sorted(_SWEEP_KEYS)}")
     for i, e in enumerate(d.get("expect", [])):
         bad = set(e) - set(_EXPECT_MATCH) - {"sweep", "viscoelastic", "fold", "source"}
         if bad or not isinstance(e.get("fold"), bool):
@@ -200,6 +207,13 @@ def expected_outcomes(expect: list[dict], simulated: list) -> pd.DataFrame:
 
 
 
+#: Keys of a ``[[sweep]]`` table: its axes (lists), effects and the fem tables of ``scene``.
+_SWEEP_AXES = ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels", "surface_element",
+               "mesh_shift")
+_SWEEP_KEYS = {*_SWEEP_AXES, "name", "slide_distance", "viscoelastic", "self_contact",
+               "reversible", "damping", "scene"}
+
+
 def _effects(spec: dict, prony: Path | None, **over) -> Effects:
     s = dict(spec, **over)
     sigma = s.get("sigma_max")
@@ -223,10 +237,10 @@ def _effects(spec: dict, prony: Path | None, **over) -> Effects:
 def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
                  scene: dict | None = None) -> list[dict]:
     """The scenes of a ``[[sweep]]`` table (the product of its lists), with the fem
-    tables of ``scene`` (the pipeline's ``[scene]``) merged into each."""
+    tables of ``scene`` (the pipeline's ``[scene]``) and then those of the sweep's own
+    ``scene`` table merged into each."""
     axes = {k: (v if isinstance(v, list) else [v]) for k, v in sweep.items()
-            if k in ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels",
-                     "surface_element", "mesh_shift")}
+            if k in _SWEEP_AXES}
     axes.setdefault("levels", [level])
     axes.setdefault("delta_f", [2e-6])
     keys = list(axes)
@@ -246,7 +260,7 @@ def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
             sc["mesh"]["shift"] = float(a["mesh_shift"])
             sc["meta"]["mesh_shift_m"] = float(a["mesh_shift"])
         sc["meta"]["sweep"] = sweep.get("name", "sweep")
-        scenes.append(merge_scene(sc, scene or {}))
+        scenes.append(merge_scene(merge_scene(sc, scene or {}), sweep.get("scene", {})))
     return scenes
 
 

@@ -143,6 +143,31 @@ def test_sweep_mesh_shift_gives_one_scene_per_shift():
     assert all(sc["mesh"]["surface_element"] == 0.4e-6 for sc in scenes)
 
 
+def test_sweep_scene_table_overrides_the_pipeline_scene_for_that_sweep_only(tmp_path):
+    """A sweep's own ``scene`` table is merged after the pipeline's ``[scene]`` (a longer
+    wall-time budget for its fine meshes, say); other sweeps keep the pipeline's; an
+    unknown sweep key is an error naming the file, the sweep and the key."""
+    from afmconfocal.pipeline import expand_sweep
+
+    p = tmp_path / "two.toml"
+    p.write_text('[scene]\nsolver = { rtol = 1e-4, max_wall_time = 900 }\n'
+                 '[[sweep]]\nname = "coarse"\nsigma_max = [5.5e3]\n'
+                 '[[sweep]]\nname = "fine"\nsigma_max = [5.5e3]\nsurface_element = [0.2e-6]\n'
+                 'scene = { solver = { max_wall_time = 3600 }, loading = { stop = "peak" } }\n')
+    pl = load_pipeline(p)
+    coarse, fine = (expand_sweep(sw, prony=None, level="fast", scene=pl.scene)[0]
+                    for sw in pl.sweeps)
+    assert coarse["solver"]["max_wall_time"] == 900 and fine["solver"]["max_wall_time"] == 3600
+    assert coarse["solver"]["rtol"] == fine["solver"]["rtol"] == 1e-4
+    assert fine["loading"]["stop"] == "peak" and coarse["loading"].get("stop") != "peak"
+    assert fine["loading"]["depth"] == coarse["loading"]["depth"] > 0  # merged, not replaced
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[sweep]]\nname = "typo"\nsigma_maxx = [3e3]\n')
+    with pytest.raises(ValueError, match=r"bad\.toml: \[\[sweep\]\] 1 \(typo\): unknown keys "
+                                         r"\['sigma_maxx'\]"):
+        load_pipeline(bad)
+
+
 def test_expected_outcomes_match_scenes_and_judge_the_fold_before_the_peak(tmp_path):
     """``[[expect]]`` rows match scenes by sweep and parameters (within 1e-6) and compare
     the expected fold with ``fold_before_peak`` (not a fold after the peak)."""
