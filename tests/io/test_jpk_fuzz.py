@@ -147,3 +147,25 @@ def test_degenerate_files(tmp_path, content):
     with pytest.raises(LoaderError) as err:
         afmconfocal.load(path)
     assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize("count", ["99999999999999", "-1", str(2**31 + 1)])
+def test_implausible_segment_point_count_is_a_corrupt_file(tmp_path, valid_file, count):
+    """A segment header whose ``num-points`` is garbage (the fuzz test drew 1e14, and
+    ``Segment.time`` then tried to allocate 728 TiB) is a CorruptFileError when the
+    curve is built, naming the file and the header."""
+    def mutate(name: str, blob: bytes) -> bytes:
+        if name != "segments/2/segment-header.properties":
+            return blob
+        return blob.replace(b"force-segment-header.num-points=64",
+                            b"force-segment-header.num-points=" + count.encode())
+
+    path = tmp_path / "bad-count.jpk-force"
+    path.write_bytes(_rewrite(valid_file, mutate))
+    with pytest.raises(LoaderError, match=r"segments/2/segment-header\.properties: implausible "
+                                          r"point count") as err:
+        afmconfocal.load(path)[0]  # curves are built on first access
+    assert err.value.path == str(path)
+    ok = tmp_path / "ok.jpk-force"
+    ok.write_bytes(valid_file)
+    assert [len(s.time) for s in afmconfocal.load(ok)[0].segments] == [64, 8, 64]

@@ -364,6 +364,10 @@ class _CurveBuilder:
         segments = []
         for j, (s, props) in enumerate(zip(seg_folders, seg_props, strict=True)):
             settings = _settings(props, cal)
+            if not 0 <= settings.num_points <= MAX_POINTS:
+                raise CorruptFileError(
+                    f"{prefix}segments/{s}/segment-header.properties: implausible point count "
+                    f"{settings.num_points} (num-points)", path=a.path, segment=s)
             src = _JPKChannels(a, f"{prefix}segments/{s}/", props, a.segment_entries(folder, s),
                                s, settings.num_points, cal, self.allow_truncated)
             segments.append(Segment(j, settings, src, props))
