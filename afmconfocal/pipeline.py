@@ -206,7 +206,6 @@ def expected_outcomes(expect: list[dict], simulated: list) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-
 #: Keys of a ``[[sweep]]`` table: its axes (lists), effects and the fem tables of ``scene``.
 _SWEEP_AXES = ("d_over_R", "v", "sigma_max", "W_ad", "delta_f", "levels", "surface_element",
                "mesh_shift")
