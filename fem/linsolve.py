@@ -222,7 +222,7 @@ class LinearSolver:
     def resolve(self, b: np.ndarray) -> np.ndarray | None:
         """``A^-1 b`` with the last banded factorisation (None if there is none); the
         time counts as solve time."""
-        last = getattr(self, "_last", None)
+        last = self._last
         if last is None:
             return None
         t0 = time.perf_counter()
@@ -252,7 +252,7 @@ class LinearSolver:
         """``V^T A^-1 V`` (``V`` dense, n x p) with the last banded factorisation by
         forward substitutions from ``V``'s first non-zero row in the band order (see the
         module notes); None where the factorisation offers none (LU, pins)."""
-        last = getattr(self, "_last", None)
+        last = self._last
         if last is None or last[1] is None:
             return None
         t0 = time.perf_counter()
