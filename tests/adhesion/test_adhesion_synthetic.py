@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from golden import assert_same_file
 
 import afmconfocal
 from afmconfocal.adhesion import AdhesionResult, analyse_adhesion
@@ -41,7 +42,7 @@ def test_generate_is_deterministic(tmp_path):
     # the writer's header layout does not break this)
     for p in a:
         if p.suffix != ".jpk-force":
-            assert json.loads((SAMPLE / p.name).read_text()) == json.loads(p.read_text())
+            assert_same_file(p, SAMPLE / p.name)  # numbers to 1e-12: CPUs round differently
             continue
         new, old = afmconfocal.load(p)[0], afmconfocal.load(SAMPLE / p.name)[0]
         assert new.kinds == old.kinds, p.name

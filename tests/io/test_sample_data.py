@@ -1,4 +1,4 @@
-"""sample_data/ is what the generators write (deterministic) and loads with its truth."""
+"""sample_data/ is what the generators write (the same data on any CPU) and loads with its truth."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from golden import assert_same_file
 
 import afmconfocal
 from afmconfocal.synth import run_generators
@@ -19,9 +20,7 @@ def test_generator_is_deterministic_and_committed(tmp_path, generator):
     written = run_generators(tmp_path, [generator], seed=0)
     assert written
     for path in written:
-        committed = SAMPLE / path.name
-        assert committed.is_file(), f"{committed} missing: run `afmconfocal synth`"
-        assert committed.read_bytes() == path.read_bytes(), f"{path.name} differs"
+        assert_same_file(path, SAMPLE / path.name)
 
 
 def test_indentation_curve_against_truth():
