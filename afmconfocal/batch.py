@@ -40,6 +40,7 @@ from afmconfocal.calibrate import (
 )
 from afmconfocal.io import LoaderError, load
 from afmconfocal.io.records import Curve
+from afmconfocal.io.registry import find_instrument_files
 from afmconfocal.lateral import analyse_lateral, is_lateral_curve
 
 __all__ = ["BatchSummary", "COLUMNS", "find_files", "classify", "run_batch", "probe_radius"]
@@ -48,8 +49,6 @@ __all__ = ["BatchSummary", "COLUMNS", "find_files", "classify", "run_batch", "pr
 COLUMNS = ["file", "curve", "kind", "d_over_R", "v_m_per_s", "F_peak_N", "x_peak_m",
            "plateau_N", "W_ad_J_m2", "E_star_Pa", "flags", "error"]
 
-FORCE_SUFFIXES = (".jpk-force", ".jpk-force-map", ".jpk-qi-data", ".jpk-qi-series", ".txt")
-STACK_SUFFIXES = (".tif", ".tiff", ".h5", ".hdf5", ".lif")
 
 
 @dataclass
@@ -73,29 +72,11 @@ class BatchSummary:
 def find_files(root: str | Path) -> list[Path]:
     """Force files and confocal stacks under ``root`` (recursive, sorted).
 
-    ``.txt`` files count only when they are JPK text exports; other files (truth
-    JSON, plots, tables) are not picked up.
+    The format registry decides (:func:`afmconfocal.io.registry.find_instrument_files`):
+    ``.txt`` files count only when they are JPK text exports; other files (truth JSON,
+    plots, tables) are not picked up.
     """
-    from afmconfocal.io.registry import detect_format
-
-    root = Path(root)
-    if root.is_file():
-        return [root]
-    out = []
-    for p in sorted(root.rglob("*")):
-        if not p.is_file():
-            continue
-        name = p.name.lower()
-        if name.endswith(FORCE_SUFFIXES):
-            if name.endswith(".txt"):
-                try:
-                    detect_format(p)
-                except LoaderError:
-                    continue
-            out.append(p)
-        elif name.endswith(STACK_SUFFIXES):
-            out.append(p)
-    return out
+    return [p for p, _ in find_instrument_files(root)]
 
 
 def classify(curve: Curve) -> str:
@@ -147,10 +128,9 @@ def _plot_name(plots: Path, path: Path, root: Path, curve: int) -> Path:
 
 def _process(task: tuple) -> list[dict]:
     """Analyse one file (runs in a worker process)."""
-    path, root, calibration, radius, speed, plots, make_plots, load_opts = task
+    path, kind, root, calibration, radius, speed, plots, make_plots, load_opts = task
     rows: list[dict] = []
-    name = path.name.lower()
-    if name.endswith(STACK_SUFFIXES):
+    if kind == "stack":
         return _process_stack(path, radius)
     try:
         curves = load(path, **load_opts)
@@ -230,11 +210,9 @@ def _process_stack(path: Path, radius: float | None) -> list[dict]:
 
 def _calibrate(files: Sequence[Path], load_opts: dict) -> tuple[LateralCalibration | None,
                                                                  list[Path]]:
-    """Pool the friction loops of every calibration file found."""
+    """Pool the friction loops of every calibration file found (``files``: force files)."""
     loads, widths, used = [], [], []
     for p in files:
-        if not p.name.lower().endswith(FORCE_SUFFIXES):
-            continue
         try:
             with load(p, **load_opts) as curves:
                 for c in curves:
@@ -282,17 +260,18 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
     plot_dir = out / "plots"
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
                                    ("sensitivity", sensitivity)) if v is not None}
-    files = [f for f in find_files(root) if out.resolve() not in f.resolve().parents]
+    found = find_instrument_files(root, exclude=out)
+    files = [f for f, _ in found]
     summary = BatchSummary(files=len(files))
     if calibration is not None:
         cal = load_calibration(calibration)
         summary.calibration = str(calibration)
     else:
-        cal, used = _calibrate(files, load_opts)
+        cal, used = _calibrate([f for f, kind in found if kind == "curves"], load_opts)
         if cal is not None:
             summary.calibration = str(cal.save(out / "calibration.json"))
-    tasks = [(f, root, cal, probe_radius(f, root, radius), lateral_speed, plot_dir, plots,
-              load_opts) for f in files]
+    tasks = [(f, kind, root, cal, probe_radius(f, root, radius), lateral_speed, plot_dir, plots,
+              load_opts) for f, kind in found]
     rows: list[dict] = []
     bar = _progress(len(tasks), progress)
     if jobs > 1 and len(tasks) > 1:

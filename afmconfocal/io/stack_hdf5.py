@@ -25,7 +25,7 @@ import numpy as np
 
 from afmconfocal.atomic import write_with
 from afmconfocal.io.errors import CorruptFileError
-from afmconfocal.io.stack import Orientation, Stack
+from afmconfocal.io.stack_records import Orientation, Stack
 
 __all__ = ["read_hdf5_stack", "write_hdf5_stack", "LAYOUT"]
 

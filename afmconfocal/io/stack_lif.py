@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from afmconfocal.io.errors import CorruptFileError, EmptyStackError, LoaderError
-from afmconfocal.io.stack import Orientation
+from afmconfocal.io.stack_records import Orientation
 
 __all__ = ["read_lif_stack", "LIF_SETTING_KEYS"]
 

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from afmconfocal.io.errors import CorruptFileError
-from afmconfocal.io.stack import Orientation
+from afmconfocal.io.stack_records import Orientation
 
 __all__ = ["read_tiff_stack", "UNIT_TO_M"]
 
