@@ -22,6 +22,7 @@ import numpy as np
 from scipy.signal import find_peaks
 
 from afmconfocal.io.records import Curve, Segment
+from afmconfocal.robust import robust_std
 
 __all__ = ["LateralResult", "Drop", "analyse_lateral", "analyse_lateral_arrays",
            "is_lateral_curve", "lateral_segment", "STAGE_CHANNELS"]
@@ -123,7 +124,7 @@ def _noise(y: np.ndarray) -> float:
     d = np.diff(y)
     if d.size == 0:
         return 0.0
-    return float(1.4826 * np.median(np.abs(d - np.median(d))) / np.sqrt(2))
+    return robust_std(d) / float(np.sqrt(2))
 
 
 def _peak(x: np.ndarray, f: np.ndarray, fs: np.ndarray, noise: float) -> tuple[float, float]:

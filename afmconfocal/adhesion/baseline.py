@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from afmconfocal.robust import robust_std
+
 __all__ = ["Baseline", "fit_baseline", "correct_force_slope", "robust_noise"]
 
 
@@ -48,11 +50,8 @@ class Baseline:
 
 
 def robust_noise(residual: np.ndarray) -> float:
-    """Robust standard deviation 1.4826·MAD of ``residual`` (same unit)."""
-    r = np.asarray(residual, dtype=float)
-    if r.size == 0:
-        return float("nan")
-    return float(1.4826 * np.median(np.abs(r - np.median(r))))
+    """Robust standard deviation 1.4826·MAD of ``residual`` (same unit; NaN when empty)."""
+    return robust_std(residual)
 
 
 def fit_baseline(height_m: np.ndarray, force_N: np.ndarray, *, tilt: bool = True) -> Baseline:

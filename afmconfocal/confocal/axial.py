@@ -30,6 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from afmconfocal.robust import robust_std
+
 __all__ = ["axial_scale_factor", "calibrate_axial_scale", "AxialCalibration",
            "DEFAULT_AXIAL_SCALE", "N_PDMS", "DEFAULT_NA", "AXIAL_METHODS"]
 
@@ -138,7 +140,7 @@ def calibrate_axial_scale(radius_fit_m: np.ndarray, radius_m: float, assumed: fl
         return AxialCalibration(assumed, float("nan"), float("nan"), 0, False, tolerance)
     est = assumed * r / radius_m
     med = float(np.median(est))
-    spread = float(1.4826 * np.median(np.abs(est - med)) / med) if r.size > 1 else float("nan")
+    spread = robust_std(est, med) / med if r.size > 1 else float("nan")
     return AxialCalibration(assumed=float(assumed), estimated=med, spread=spread,
                             n_frames=int(r.size), mismatch=bool(abs(med / assumed - 1) > tolerance),
                             tolerance=tolerance)

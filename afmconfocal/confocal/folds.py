@@ -36,6 +36,7 @@ import numpy as np
 from scipy.ndimage import grey_opening, map_coordinates
 
 from afmconfocal.confocal.fold_refine import refine_line
+from afmconfocal.robust import robust_std
 
 __all__ = ["FoldResult", "detect_fold", "dark_line_response"]
 
@@ -415,7 +416,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
     if ref.size < 20:
         return FoldResult()
     med = float(np.median(ref))
-    sd = float(1.4826 * np.median(np.abs(ref - med))) + 1e-6
+    sd = robust_std(ref, med) + 1e-6
     hi = max(med + high_sigma * sd, min_contrast)
     lo = max(med + low_sigma * sd, 0.5 * min_contrast)
     weak = (resp > lo) & pdms

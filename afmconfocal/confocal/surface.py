@@ -27,6 +27,8 @@ import cv2
 import numpy as np
 from scipy.ndimage import median_filter
 
+from afmconfocal.robust import robust_std
+
 __all__ = ["normalise_frame", "column_surface", "contour_surface", "far_field_level",
            "FarField", "Levels", "orient_air_top"]
 
@@ -210,7 +212,7 @@ def far_field_level(x_m: np.ndarray, z_m: np.ndarray, xc_m: float, a_m: float, *
         A = np.column_stack([np.ones(keep.sum()), g[keep]])
         coef, *_ = np.linalg.lstsq(A, zz[keep], rcond=None)
         res = zz - (coef[0] + coef[1] * g)
-        mad = 1.4826 * np.median(np.abs(res[keep])) + 1e-12
+        mad = robust_std(res[keep], 0.0) + 1e-12
         keep = np.abs(res) < 4 * mad
     z_inf, c = float(coef[0]), float(coef[1])
     if c < 0:  # a rising tail is not a far field: use the mean

@@ -35,6 +35,8 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
+from afmconfocal.robust import robust_std
+
 __all__ = ["track_series", "TrackedSeries", "DEFAULT_TRACK_LAMBDA"]
 
 #: Default kink penalty λ of :func:`track_series` (dimensionless).
@@ -134,7 +136,7 @@ def track_series(values: np.ndarray, *, lam: float = DEFAULT_TRACK_LAMBDA, k_sig
         y = _trend_l1(x, ok, lam, weights)
     resid = np.where(np.isfinite(x), x - y, np.nan)
     r_ok = resid[ok]
-    scale = float(1.4826 * np.median(np.abs(r_ok - np.median(r_ok)))) if r_ok.size else np.nan
+    scale = robust_std(r_ok) if r_ok.size else np.nan
     thr = max(k_sigma * scale, floor) if np.isfinite(scale) else np.inf
     off = np.isfinite(resid) & (np.abs(resid) > thr)
     return TrackedSeries(y, resid, scale, off)
