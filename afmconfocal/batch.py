@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from afmconfocal.atomic import write_text
+from afmconfocal.cache import AnalysisCache
 from afmconfocal.calibrate import (
     LateralCalibration,
     fit_lateral_calibration,
@@ -41,14 +42,14 @@ from afmconfocal.calibrate import (
 from afmconfocal.io import LoaderError, load
 from afmconfocal.io.records import Curve
 from afmconfocal.io.registry import find_instrument_files
-from afmconfocal.lateral import analyse_lateral, is_lateral_curve
+from afmconfocal.lateral import is_lateral_curve, lateral_record
 
-__all__ = ["BatchSummary", "COLUMNS", "find_files", "classify", "run_batch", "probe_radius"]
+__all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "find_files", "classify",
+           "run_batch", "probe_radius"]
 
 #: Columns of ``curves.csv`` (SI units in the names).
 COLUMNS = ["file", "curve", "kind", "d_over_R", "v_m_per_s", "F_peak_N", "x_peak_m",
            "plateau_N", "W_ad_J_m2", "E_star_Pa", "flags", "error"]
-
 
 
 @dataclass
@@ -62,6 +63,8 @@ class BatchSummary:
     calibration: str | None = None
     wall_time_s: float = 0.0
     table: Path | None = None
+    #: The results in memory (not written by :meth:`to_dict`).
+    result: BatchResult | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         return {"files": self.files, "curves": self.curves, "failed": self.failed,
@@ -126,29 +129,96 @@ def _plot_name(plots: Path, path: Path, root: Path, curve: int) -> Path:
     return plots / f"{stem}.curve{curve}.png"
 
 
-def _process(task: tuple) -> list[dict]:
-    """Analyse one file (runs in a worker process)."""
-    path, kind, root, calibration, radius, speed, plots, make_plots, load_opts = task
-    rows: list[dict] = []
-    if kind == "stack":
-        return _process_stack(path, radius)
+@dataclass
+class FileScan:
+    """One file, read once: finished rows, lateral records waiting for the calibration,
+    friction loops for the pooled calibration, and a stack's analysis.
+
+    Attributes
+    ----------
+    path : Path
+        The file.
+    rows : list of dict
+        One row per curve (a stack: one row); lateral rows are finished by :func:`_finish`.
+    lateral : dict of int to LateralRecord
+        The lateral tests, by curve index.
+    loops : list of (ndarray, ndarray)
+        Friction loops (normal load N, loop half-width V) of the calibration curves.
+    stack : StackAnalysis or None
+        A confocal stack's analysis (None for force files, and for a stack read from the
+        cache, whose ``frames`` table is kept instead).
+    frames : DataFrame or None
+        A confocal stack's per-frame table.
+    cached : bool
+        Read from the analysis cache.
+    """
+
+    path: Path
+    rows: list[dict]
+    lateral: dict = field(default_factory=dict)
+    loops: list = field(default_factory=list)
+    stack: object | None = None
+    frames: pd.DataFrame | None = None
+    cached: bool = False
+
+
+@dataclass
+class BatchResult:
+    """The batch in memory: the table written to ``curves.csv`` and what it was made of.
+
+    Attributes
+    ----------
+    table : DataFrame
+        One row per curve (columns :data:`COLUMNS`).
+    calibration : LateralCalibration or None
+        The lateral calibration used.
+    lateral : dict of (str, int) to LateralResult
+        Analysed lateral tests by ``(file, curve)``.
+    stacks : dict of str to FileScan
+        Confocal stacks by file (``stack`` or ``frames`` set).
+    """
+
+    table: pd.DataFrame
+    calibration: LateralCalibration | None
+    lateral: dict = field(default_factory=dict)
+    stacks: dict = field(default_factory=dict)
+
+
+def _scan(task: tuple) -> FileScan:
+    """Read and analyse one file as far as it goes without the lateral calibration (runs in a
+    worker process). Whatever a damaged file raises becomes its error row."""
+    path, kind, root, mu, radius, speed, plots, make_plots, load_opts = task
+    try:
+        if kind == "stack":
+            return _scan_stack(path, radius)
+        return _scan_curves(path, root, mu, radius, speed, plots, make_plots, load_opts)
+    except Exception as exc:  # noqa: BLE001 - a batch goes on whatever one file raises
+        return FileScan(path, [_row(path, None, "confocal" if kind == "stack" else "unknown",
+                                    error=f"{type(exc).__name__}: {exc}")])
+
+
+def _scan_curves(path: Path, root: Path, mu: float, radius: float | None,
+                 speed: float | None, plots: Path, make_plots: bool, load_opts: dict
+                 ) -> FileScan:
     try:
         curves = load(path, **load_opts)
     except LoaderError as exc:
-        return [_row(path, None, "unknown", error=str(exc))]
+        return FileScan(path, [_row(path, None, "unknown", error=str(exc))])
+    scan = FileScan(path, [])
     with curves:
         for i in range(len(curves)):
             try:
-                rows.append(_process_curve(curves[i], i, path, root, calibration, radius, speed,
-                                           plots, make_plots))
+                scan.rows.append(_scan_curve(scan, curves[i], i, path, root, mu, radius,
+                                             speed, plots, make_plots))
             except (LoaderError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
-                rows.append(_row(path, i, "unknown", error=str(exc)))
-    return rows
+                scan.lateral.pop(i, None)
+                scan.rows.append(_row(path, i, "unknown", error=str(exc)))
+    return scan
 
 
-def _process_curve(curve: Curve, i: int, path: Path, root: Path,
-                   calibration: LateralCalibration | None, radius: float | None,
-                   speed: float | None, plots: Path, make_plots: bool) -> dict:
+def _scan_curve(scan: FileScan, curve: Curve, i: int, path: Path, root: Path, mu: float,
+                radius: float | None, speed: float | None, plots: Path, make_plots: bool
+                ) -> dict:
     from afmconfocal import plots as plotting
 
     kind = classify(curve)
@@ -156,31 +226,22 @@ def _process_curve(curve: Curve, i: int, path: Path, root: Path,
     title = f"{path.name} [{i}]"
     if kind == "calibration":
         L, W = loops_from_curve(curve)
+        scan.loops.append((L, W))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            cal = fit_lateral_calibration(L, W, mu=calibration.mu_ref if calibration else 0.4)
+            cal = fit_lateral_calibration(L, W, mu=mu)
         if make_plots:
             plotting.plot_calibration(cal, png, title=title)
         return _row(path, i, kind, flags=";".join(cal.warnings))
     if kind == "lateral":
-        if calibration is None:
-            return _row(path, i, kind, error="no lateral calibration: pass --calibration or "
-                                             "include friction-loop files in the batch")
-        r = analyse_lateral(curve, alpha_N_per_V=calibration.alpha_N_per_V,
-                            speed_m_per_s=speed)
-        if make_plots:
-            plotting.plot_lateral(r, png, title=title)
-        dR = r.depth_m / radius if (r.depth_m is not None and radius) else None
-        return _row(path, i, kind, d_over_R=dR, v_m_per_s=r.speed_m_per_s, F_peak_N=r.F_peak_N,
-                    x_peak_m=r.x_peak_m, plateau_N=r.plateau_N, flags=";".join(r.flags))
+        scan.lateral[i] = lateral_record(curve, speed_m_per_s=speed)
+        return _row(path, i, kind)
     if kind == "adhesion":
         if radius is None:
             return _row(path, i, kind, error="no probe radius: pass --radius or put a "
                                              "probe.json with radius_m beside the files")
-        try:
-            from afmconfocal.adhesion import analyse_adhesion
-        except ImportError:  # pragma: no cover - the adhesion package ships with afmconfocal
-            return _row(path, i, kind, error="adhesion analysis not available")
+        from afmconfocal.adhesion import analyse_adhesion
+
         res = analyse_adhesion(curve, radius=radius)
         row = res.as_row()
         if make_plots:
@@ -194,50 +255,156 @@ def _process_curve(curve: Curve, i: int, path: Path, root: Path,
     return _row(path, i, kind, error="unrecognised segment pattern: " + "/".join(curve.kinds))
 
 
-def _process_stack(path: Path, radius: float | None) -> list[dict]:
+def _scan_stack(path: Path, radius: float | None) -> FileScan:
+    from afmconfocal.confocal import analyse_record
+    from afmconfocal.io import load_stack
+
     try:
-        from afmconfocal.confocal import analyse_stack
-    except ImportError:
-        return [_row(path, None, "confocal", error="confocal analysis not available")]
-    try:
-        frames = analyse_stack(path, radius=radius)
+        res = analyse_record(load_stack(path), radius=radius)
     except (LoaderError, ValueError) as exc:
-        return [_row(path, None, "confocal", error=str(exc))]
+        return FileScan(path, [_row(path, None, "confocal", error=str(exc))])
+    return FileScan(path, [_stack_row(path, res.table)], stack=res, frames=res.table)
+
+
+def _stack_row(path: Path, frames: pd.DataFrame) -> dict:
     dR = frames["d_over_R"].median() if "d_over_R" in frames else None
-    return [_row(path, None, "confocal", d_over_R=dR,
-                 flags=f"frames={len(frames)}")]
+    return _row(path, None, "confocal", d_over_R=dR, flags=f"frames={len(frames)}")
 
 
-def _calibrate(files: Sequence[Path], load_opts: dict) -> tuple[LateralCalibration | None,
-                                                                 list[Path]]:
-    """Pool the friction loops of every calibration file found (``files``: force files)."""
-    loads, widths, used = [], [], []
-    for p in files:
-        try:
-            with load(p, **load_opts) as curves:
-                for c in curves:
-                    if is_calibration_curve(c):
-                        L, W = loops_from_curve(c)
-                        loads.append(L)
-                        widths.append(W)
-                        used.append(p)
-        except (LoaderError, ValueError):
+def _finish(scan: FileScan, calibration: LateralCalibration | None, root: Path, plots: Path,
+            make_plots: bool, radius: float | None, lateral: dict) -> list[dict]:
+    """The file's rows with its lateral tests analysed by ``calibration`` (and plotted)."""
+    from afmconfocal import plots as plotting
+
+    rows = []
+    for row in scan.rows:
+        i = row["curve"]
+        if row["kind"] != "lateral" or row["error"] or i not in scan.lateral:
+            rows.append(row)
             continue
-    if not loads:
-        return None, []
+        path = scan.path
+        if calibration is None:
+            rows.append(_row(path, i, "lateral", error="no lateral calibration: pass "
+                             "--calibration or include friction-loop files in the batch"))
+            continue
+        try:
+            r = scan.lateral[i].analyse(calibration.alpha_N_per_V)
+        except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            rows.append(_row(path, i, "unknown", error=str(exc)))
+            continue
+        lateral[(str(path), i)] = r
+        if make_plots:
+            plotting.plot_lateral(r, _plot_name(plots, path, root, i),
+                                  title=f"{path.name} [{i}]")
+        dR = r.depth_m / radius if (r.depth_m is not None and radius) else None
+        rows.append(_row(path, i, "lateral", d_over_R=dR, v_m_per_s=r.speed_m_per_s,
+                         F_peak_N=r.F_peak_N, x_peak_m=r.x_peak_m, plateau_N=r.plateau_N,
+                         flags=";".join(r.flags)))
+    return rows
+
+
+def _pooled_calibration(scans: Sequence[FileScan]) -> LateralCalibration | None:
+    """One lateral calibration from the friction loops of every calibration file."""
+    used = [s for s in scans if s.loops]
+    if not used:
+        return None
+    loads = [L for s in used for L, _ in s.loops]
+    widths = [W for s in used for _, W in s.loops]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        cal = fit_lateral_calibration(np.concatenate(loads), np.concatenate(widths),
-                                      sources=[str(p) for p in used])
-    return cal, used
+        return fit_lateral_calibration(np.concatenate(loads), np.concatenate(widths),
+                                       sources=[str(s.path) for s in used for _ in s.loops])
+
+
+def _to_cache(scan: FileScan) -> tuple[dict, dict[str, np.ndarray]]:
+    arrays: dict[str, np.ndarray] = {}
+    lateral = {}
+    for i, rec in scan.lateral.items():
+        arrays[f"lateral{i}_x"], arrays[f"lateral{i}_signal"] = rec.x_m, rec.signal_V
+        lateral[str(i)] = {"baseline_V": rec.baseline_V, "speed_m_per_s": rec.speed_m_per_s,
+                           "depth_m": rec.depth_m, "flags": list(rec.flags)}
+    for j, (L, W) in enumerate(scan.loops):
+        arrays[f"loop{j}_L"], arrays[f"loop{j}_W"] = np.asarray(L), np.asarray(W)
+    columns = []
+    if scan.frames is not None:
+        columns = [str(c) for c in scan.frames.columns]
+        for j, c in enumerate(scan.frames.columns):
+            col = scan.frames[c].to_numpy()
+            arrays[f"frames{j}"] = col.astype(str) if col.dtype == object else col
+    rows = [{k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+             for k, v in r.items() if k != "file"} for r in scan.rows]
+    return {"rows": rows, "lateral": lateral, "loops": len(scan.loops),
+            "frames": columns}, arrays
+
+
+def _from_cache(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> FileScan:
+    from afmconfocal.lateral import LateralRecord
+
+    rows = [_row(path, r.pop("curve"), r.pop("kind"), **r) for r in
+            (dict(r) for r in meta["rows"])]
+    lateral = {int(i): LateralRecord(arrays[f"lateral{i}_x"], arrays[f"lateral{i}_signal"],
+                                     m["baseline_V"], m["speed_m_per_s"], m["depth_m"],
+                                     tuple(m["flags"])) for i, m in meta["lateral"].items()}
+    loops = [(arrays[f"loop{j}_L"], arrays[f"loop{j}_W"]) for j in range(meta["loops"])]
+    frames = None
+    if meta["frames"]:
+        frames = pd.DataFrame({c: arrays[f"frames{j}"] for j, c in enumerate(meta["frames"])})
+    return FileScan(path, rows, lateral, loops, frames=frames, cached=True)
+
+
+def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progress: bool
+              ) -> list[FileScan]:
+    """Every file's scan, from the cache where its content and options are there."""
+    scans: list[FileScan | None] = [None] * len(tasks)
+    keys: list[str | None] = [None] * len(tasks)
+    todo = []
+    for n, task in enumerate(tasks):
+        if cache is not None:
+            path = task[0]
+            try:
+                keys[n] = cache.key(path, {"task": [str(x) for x in task[1:]]})
+            except OSError:
+                keys[n] = None
+            hit = cache.get(keys[n]) if keys[n] else None
+            if hit is not None:
+                try:
+                    scans[n] = _from_cache(path, *hit)
+                    continue
+                except (KeyError, TypeError, ValueError):
+                    pass
+        todo.append(n)
+    bar = _progress(len(tasks), progress)
+    bar.update(len(tasks) - len(todo))
+    if jobs > 1 and len(todo) > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            done = pool.map(_scan, [tasks[n] for n in todo],
+                            chunksize=max(1, len(todo) // (8 * jobs)))
+            for n, scan in zip(todo, done, strict=True):
+                scans[n] = scan
+                bar.update(1)
+    else:
+        for n in todo:
+            scans[n] = _scan(tasks[n])
+            bar.update(1)
+    bar.close()
+    if cache is not None:
+        for n in todo:
+            scan = scans[n]
+            if keys[n] and not any(r["error"] for r in scan.rows):  # failures are retried
+                cache.put(keys[n], *_to_cache(scan))
+    return scans  # type: ignore[return-value]
 
 
 def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | None = None,
               radius: float | None = None, lateral_speed: float | None = None,
               jobs: int = 1, plots: bool = True, progress: bool = True,
-              spring_constant: float | None = None, sensitivity: float | None = None
-              ) -> BatchSummary:
+              spring_constant: float | None = None, sensitivity: float | None = None,
+              cache: str | Path | None = None) -> BatchSummary:
     """Process every file under ``root`` into ``out`` (see the module docstring).
+
+    Each file is read once: lateral tests are kept as :class:`~afmconfocal.lateral.LateralRecord`
+    until the friction loops of every calibration file are pooled, then analysed. The results
+    are in memory too, as ``summary.result`` (:class:`BatchResult`).
 
     Parameters
     ----------
@@ -253,6 +420,9 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
         Stage speed, m/s, for lateral tests without a stage channel or planned move.
     jobs : int
         Worker processes (1: in this process).
+    cache : str or Path, optional
+        Folder of an :class:`~afmconfocal.cache.AnalysisCache`: files whose content and options
+        were analysed before are read from it, not analysed again.
     """
     t0 = time.perf_counter()
     root, out = Path(root), Path(out)
@@ -261,36 +431,34 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
                                    ("sensitivity", sensitivity)) if v is not None}
     found = find_instrument_files(root, exclude=out)
-    files = [f for f, _ in found]
-    summary = BatchSummary(files=len(files))
-    if calibration is not None:
-        cal = load_calibration(calibration)
+    summary = BatchSummary(files=len(found))
+    given = load_calibration(calibration) if calibration is not None else None
+    mu = given.mu_ref if given is not None else 0.4
+    tasks = [(f, kind, root, mu, probe_radius(f, root, radius), lateral_speed, plot_dir,
+              plots, load_opts) for f, kind in found]
+    scans = _scan_all(tasks, None if cache is None else AnalysisCache(cache), jobs, progress)
+    if given is not None:
+        cal = given
         summary.calibration = str(calibration)
     else:
-        cal, used = _calibrate([f for f, kind in found if kind == "curves"], load_opts)
+        cal = _pooled_calibration(scans)
         if cal is not None:
             summary.calibration = str(cal.save(out / "calibration.json"))
-    tasks = [(f, kind, root, cal, probe_radius(f, root, radius), lateral_speed, plot_dir, plots,
-              load_opts) for f, kind in found]
+    result = BatchResult(pd.DataFrame(), cal)
     rows: list[dict] = []
-    bar = _progress(len(tasks), progress)
-    if jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for result in pool.map(_process, tasks, chunksize=max(1, len(tasks) // (8 * jobs))):
-                rows.extend(result)
-                bar.update(1)
-    else:
-        for task in tasks:
-            rows.extend(_process(task))
-            bar.update(1)
-    bar.close()
+    for scan, task in zip(scans, tasks, strict=True):
+        rows += _finish(scan, cal, root, plot_dir, plots, task[4], result.lateral)
+        if scan.frames is not None:
+            result.stacks[str(scan.path)] = scan
     table = pd.DataFrame(rows, columns=COLUMNS)
     table["curve"] = table["curve"].astype("Int64")
+    result.table = table
     summary.table = _write_table(table, out / "curves.csv")
     summary.curves = len(table)
     summary.failed = sorted({r["file"] for r in rows if r["error"]})
     summary.kinds = {str(k): int(v) for k, v in table["kind"].value_counts().items()}
     summary.wall_time_s = time.perf_counter() - t0
+    summary.result = result
     write_text(out / "summary.json", json.dumps(summary.to_dict(), indent=1) + "\n")
     return summary
 

@@ -24,8 +24,8 @@ from scipy.signal import find_peaks
 from afmconfocal.io.records import Curve, Segment
 from afmconfocal.robust import robust_std
 
-__all__ = ["LateralResult", "Drop", "analyse_lateral", "analyse_lateral_arrays",
-           "is_lateral_curve", "lateral_segment", "STAGE_CHANNELS"]
+__all__ = ["LateralResult", "LateralRecord", "Drop", "analyse_lateral", "analyse_lateral_arrays",
+           "is_lateral_curve", "lateral_record", "lateral_segment", "STAGE_CHANNELS"]
 
 #: Stage-position channel names, in order of preference (m).
 STAGE_CHANNELS = ("stageX", "xPosition", "capacitiveSensorXPosition")
@@ -278,16 +278,52 @@ def _depth(curve: Curve) -> float | None:
     return float(tip[j] - tip[-1])
 
 
-def analyse_lateral(curve: Curve, *, alpha_N_per_V: float,
-                    speed_m_per_s: float | None = None) -> LateralResult:
-    """Analyse one lateral-test curve.
+@dataclass(frozen=True)
+class LateralRecord:
+    """What a lateral test recorded, before the lateral calibration (SI units and volts).
+
+    :func:`lateral_record` reads it from a curve; :meth:`analyse` applies a calibration factor.
+    The batch reads every file once into these records and calibrates them after the friction
+    loops of all files are pooled.
+
+    Attributes
+    ----------
+    x_m : ndarray
+        Lateral displacement of the stage from the start of the move, m.
+    signal_V : ndarray
+        Lateral deflection minus its baseline, V.
+    baseline_V : float
+        Lateral signal at rest (end of the dwell), V.
+    speed_m_per_s : float or None
+        Stage speed used or measured.
+    depth_m : float or None
+        Indentation depth at the end of the indent, when the approach allows it.
+    flags : tuple of str
+        Notes on how the record was read (``no_dwell``, ``x_from_speed``).
+    """
+
+    x_m: np.ndarray
+    signal_V: np.ndarray
+    baseline_V: float
+    speed_m_per_s: float | None
+    depth_m: float | None
+    flags: tuple[str, ...] = ()
+
+    def analyse(self, alpha_N_per_V: float) -> LateralResult:
+        """F_L = α · signal, analysed by :func:`analyse_lateral_arrays`."""
+        return analyse_lateral_arrays(self.x_m, alpha_N_per_V * self.signal_V,
+                                      baseline_V=self.baseline_V,
+                                      speed_m_per_s=self.speed_m_per_s, depth_m=self.depth_m,
+                                      flags=self.flags)
+
+
+def lateral_record(curve: Curve, *, speed_m_per_s: float | None = None) -> LateralRecord:
+    """Read the lateral move of a lateral-test curve (no calibration needed).
 
     Parameters
     ----------
     curve : Curve
         From :func:`afmconfocal.load`: indent, dwell, lateral move, retract.
-    alpha_N_per_V : float
-        Lateral calibration factor, N/V (see :mod:`afmconfocal.calibrate`).
     speed_m_per_s : float, optional
         Stage speed; overrides the segment's planned move. Needed when the file
         has neither a stage channel nor a planned move.
@@ -327,5 +363,26 @@ def analyse_lateral(curve: Curve, *, alpha_N_per_V: float,
         t = seg.time
         x = speed * (t - t[0])
         flags.append("x_from_speed")
-    return analyse_lateral_arrays(x, alpha_N_per_V * (v - baseline), baseline_V=baseline,
-                                  speed_m_per_s=speed, depth_m=_depth(curve), flags=tuple(flags))
+    return LateralRecord(x, v - baseline, baseline, speed, _depth(curve), tuple(flags))
+
+
+def analyse_lateral(curve: Curve, *, alpha_N_per_V: float,
+                    speed_m_per_s: float | None = None) -> LateralResult:
+    """Analyse one lateral-test curve: :func:`lateral_record`, then :meth:`LateralRecord.analyse`.
+
+    Parameters
+    ----------
+    curve : Curve
+        From :func:`afmconfocal.load`: indent, dwell, lateral move, retract.
+    alpha_N_per_V : float
+        Lateral calibration factor, N/V (see :mod:`afmconfocal.calibrate`).
+    speed_m_per_s : float, optional
+        Stage speed; overrides the segment's planned move. Needed when the file
+        has neither a stage channel nor a planned move.
+
+    Raises
+    ------
+    ValueError
+        No lateral segment, no hDeflection, or no way to know the displacement.
+    """
+    return lateral_record(curve, speed_m_per_s=speed_m_per_s).analyse(alpha_N_per_V)

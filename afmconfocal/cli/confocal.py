@@ -1,6 +1,7 @@
 """``afmconfocal confocal``: analyse a confocal x-z(-t) stack frame by frame.
 
-Writes ``DIR/frames.csv`` (columns ``frame, t_s, center_x_m, center_z_m, radius_m,
+Writes (:func:`afmconfocal.confocal.outputs.write_stack_outputs`) ``DIR/frames.csv``
+(columns ``frame, t_s, center_x_m, center_z_m, radius_m,
 depth_m, d_over_R, fold_detected, fold_size_m, flags``, then diagnostics; SI
 units; with ``--track smooth``, the default in the precise mode, the centre and depth
 are the stack-level track and each frame's own fit is in ``*_frame_m`` columns),
@@ -15,12 +16,10 @@ naming the file, exit code 2.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 
-from afmconfocal.atomic import write_text
 from afmconfocal.io import LoaderError, load_stack
 
 __all__ = ["register", "run"]
@@ -55,18 +54,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _json_num(v: float | None) -> float | None:
-    return None if v is None or not math.isfinite(v) else float(v)
-
-
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from afmconfocal.confocal.pipeline import (
-        FRAME_COLUMNS,
-        analyse_record,
-        fold_size_before_pull_under,
-    )
+    from afmconfocal.confocal.outputs import write_stack_outputs
+    from afmconfocal.confocal.pipeline import analyse_record
 
     try:
         stack = load_stack(args.stack, pixel_size_x_m=args.pixel_size_x,
@@ -86,33 +78,9 @@ def run(args: argparse.Namespace) -> int:
 
     res = analyse_record(stack, radius=args.radius, axial_scale=args.axial_scale,
                          mode=args.mode, progress=progress, track=args.track)
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    table = res.table
-    cols = list(FRAME_COLUMNS) + [c for c in table.columns if c not in FRAME_COLUMNS]
-    write_text(out / "frames.csv", table[cols].to_csv(index=False, float_format="%.6g"))
+    write_stack_outputs(res, args.out, source=str(args.stack), mode=args.mode, track=args.track,
+                        radius=args.radius, overlays=not args.no_overlay)
     cal = res.calibration
-    summary = {
-        "file": str(args.stack), "n_frames": stack.n_frames, "mode": args.mode,
-        "track": args.track or ("smooth" if args.mode == "precise" else "none"),
-        "pixel_size_x_m": stack.pixel_size_x_m, "pixel_size_z_m": stack.pixel_size_z_m,
-        "axial_scale": res.axial_scale, "radius_m": args.radius,
-        "axial_scale_estimate": _json_num(cal.estimated) if cal else None,
-        "axial_scale_spread": _json_num(cal.spread) if cal else None,
-        "axial_scale_mismatch": bool(cal.mismatch) if cal else None,
-        "leading_side": "+x" if res.lead_sign > 0 else "-x",
-        "frames_with_fold": int(table["fold_detected"].sum()) if len(table) else 0,
-        "fold_size_m": _json_num(fold_size_before_pull_under(table)),
-        "frames_flagged": int((table["flags"] != "").sum()) if len(table) else 0,
-    }
-    write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    if not args.no_overlay:
-        from afmconfocal.confocal.overlay import write_overlays
-
-        write_overlays(out, stack.frames, res.frames, dx_m=stack.pixel_size_x_m,
-                       dz_act_m=stack.pixel_size_z_m * res.axial_scale,
-                       frame_interval_s=float(stack.frame_times_s[1] - stack.frame_times_s[0])
-                       if stack.n_frames > 1 and math.isfinite(stack.frame_times_s[1]) else None)
     if cal is not None and cal.mismatch:
         print(f"afmconfocal confocal: warning: {args.stack}: free-radius fits suggest an axial "
               f"scale of {cal.estimated:.3f}, not {cal.assumed:.3f}", file=sys.stderr)

@@ -91,36 +91,21 @@ def _table(obj: dict) -> str:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Run ``prony fit``."""
-    from afmconfocal.rheology import (
-        PronyFitError,
-        RheologyTableError,
-        export,
-        fit_prony,
-        read_rheology,
-    )
+    from afmconfocal.rheology import PronyFitError, RheologyTableError
+    from afmconfocal.rheology.workflow import fit_file, write_fit
 
     try:
-        data = read_rheology(args.file, modulus_unit=args.modulus_unit,
-                             frequency_unit=args.frequency_unit, time_unit=args.time_unit)
-        fit = fit_prony(data, modes=args.modes, criterion=args.criterion,
-                        noise_rel=args.noise, weights=args.weights,
-                        plateau=not args.no_plateau,
-                        tau_bounds_s=tuple(args.tau_range) if args.tau_range else None,
-                        seed=args.seed)
+        fit, obj = fit_file(args.file, modulus_unit=args.modulus_unit,
+                            frequency_unit=args.frequency_unit, time_unit=args.time_unit,
+                            modes=args.modes, criterion=args.criterion, noise_rel=args.noise,
+                            weights=args.weights, plateau=not args.no_plateau,
+                            tau_bounds_s=tuple(args.tau_range) if args.tau_range else None,
+                            seed=args.seed)
     except (RheologyTableError, PronyFitError) as exc:
         return _fail(str(exc))
-    obj = export.fit_to_dict(fit)
     try:
-        if args.out:
-            args.out.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
-        if args.csv:
-            export.write_modes_csv(fit.series, args.csv)
-        if args.abaqus:
-            export.write_abaqus(fit.series, args.abaqus)
-        if args.plot:
-            from afmconfocal.rheology.plot import plot_prony
-
-            plot_prony(fit.series, fit.cov_log, obj["data"], args.plot, title=str(args.file))
+        write_fit(fit, obj, json_path=args.out, csv=args.csv, abaqus=args.abaqus,
+                  plot=args.plot, title=str(args.file))
     except OSError as exc:
         return _fail(f"{exc.filename}: cannot write ({exc.strerror})")
     if args.json:

@@ -40,7 +40,7 @@ def detect_stack_format(path: str | Path) -> str:
     try:
         head = sniff(path)
     except LoaderError as exc:
-        raise CorruptFileError(exc.reason, path=path) from None
+        raise CorruptFileError(f"cannot read file ({exc.reason})", path=path) from None
     return detect_format(path, "stack", head=head).name
 
 

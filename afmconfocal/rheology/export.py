@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import math
 from datetime import UTC, datetime
@@ -40,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from afmconfocal.atomic import write_text
 from afmconfocal.rheology.diagnostics import G0_interval, residuals_by_decade
 from afmconfocal.rheology.fit import PronyFit
 from afmconfocal.rheology.prony import PronySeries
@@ -157,16 +159,15 @@ def load_material(path: str | Path) -> PronySeries:
 
 def write_modes_csv(series: PronySeries, path: str | Path) -> Path:
     """CSV table ``mode, tau_s, G_Pa, g`` (G∞ as mode ``inf`` with empty τ)."""
-    path = Path(path)
-    with path.open("w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["mode", "tau_s", "G_Pa", "g"])
-        g0 = series.G0_Pa
-        w.writerow(["inf", "", f"{series.G_inf_Pa:.10g}",
-                    f"{series.G_inf_Pa / g0:.10g}" if g0 > 0 else ""])
-        for i, (g, t, r) in enumerate(zip(series.G_Pa, series.tau_s, series.g_rel, strict=True)):
-            w.writerow([i + 1, f"{t:.10g}", f"{g:.10g}", f"{r:.10g}"])
-    return path
+    fh = io.StringIO(newline="")
+    w = csv.writer(fh)
+    w.writerow(["mode", "tau_s", "G_Pa", "g"])
+    g0 = series.G0_Pa
+    w.writerow(["inf", "", f"{series.G_inf_Pa:.10g}",
+                f"{series.G_inf_Pa / g0:.10g}" if g0 > 0 else ""])
+    for i, (g, t, r) in enumerate(zip(series.G_Pa, series.tau_s, series.g_rel, strict=True)):
+        w.writerow([i + 1, f"{t:.10g}", f"{g:.10g}", f"{r:.10g}"])
+    return write_text(path, fh.getvalue(), newline="")
 
 
 def abaqus_lines(series: PronySeries) -> list[str]:
@@ -192,7 +193,5 @@ def abaqus_lines(series: PronySeries) -> list[str]:
 
 
 def write_abaqus(series: PronySeries, path: str | Path) -> Path:
-    """Write :func:`abaqus_lines` to ``path``."""
-    path = Path(path)
-    path.write_text("\n".join(abaqus_lines(series)) + "\n", encoding="utf-8")
-    return path
+    """Write :func:`abaqus_lines` to ``path`` (atomically)."""
+    return write_text(path, "\n".join(abaqus_lines(series)) + "\n")

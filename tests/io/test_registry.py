@@ -33,7 +33,7 @@ def test_detect_by_content_not_suffix(tmp_path: Path) -> None:
         detect_format(fake, "stack")
     with pytest.raises(UnknownFormatError, match="not a confocal stack"):
         load_stack(fake)
-    with pytest.raises(CorruptFileError, match="no such file"):
+    with pytest.raises(CorruptFileError, match="cannot read file .no such file"):
         load_stack(tmp_path / "absent.tif")
 
 
