@@ -151,6 +151,10 @@ class FileScan:
         A confocal stack's per-frame table.
     cached : bool
         Read from the analysis cache.
+    key : str or None
+        Its analysis-cache key (content and options), when a cache is used.
+    radius_m : float or None
+        The probe radius the file was analysed with, m.
     """
 
     path: Path
@@ -160,6 +164,8 @@ class FileScan:
     stack: object | None = None
     frames: pd.DataFrame | None = None
     cached: bool = False
+    key: str | None = None
+    radius_m: float | None = None
 
 
 @dataclass
@@ -272,8 +278,10 @@ def _stack_row(path: Path, frames: pd.DataFrame) -> dict:
 
 
 def _finish(scan: FileScan, calibration: LateralCalibration | None, root: Path, plots: Path,
-            make_plots: bool, radius: float | None, lateral: dict) -> list[dict]:
-    """The file's rows with its lateral tests analysed by ``calibration`` (and plotted)."""
+            make_plots: bool, radius: float | None, lateral: dict,
+            plotted: dict[str, str]) -> list[dict]:
+    """The file's rows with its lateral tests analysed by ``calibration`` and plotted (unless
+    ``plotted``, PNG name → key, says the PNG was drawn from the same file and calibration)."""
     from afmconfocal import plots as plotting
 
     rows = []
@@ -293,9 +301,11 @@ def _finish(scan: FileScan, calibration: LateralCalibration | None, root: Path, 
             rows.append(_row(path, i, "unknown", error=str(exc)))
             continue
         lateral[(str(path), i)] = r
-        if make_plots:
-            plotting.plot_lateral(r, _plot_name(plots, path, root, i),
-                                  title=f"{path.name} [{i}]")
+        png = _plot_name(plots, path, root, i)
+        key = f"{scan.key}:{calibration.alpha_N_per_V!r}" if scan.key else None
+        if make_plots and (key is None or plotted.get(png.name) != key or not png.is_file()):
+            plotting.plot_lateral(r, png, title=f"{path.name} [{i}]")
+            plotted[png.name] = key
         dR = r.depth_m / radius if (r.depth_m is not None and radius) else None
         rows.append(_row(path, i, "lateral", d_over_R=dR, v_m_per_s=r.speed_m_per_s,
                          F_peak_N=r.F_peak_N, x_peak_m=r.x_peak_m, plateau_N=r.plateau_N,
@@ -352,6 +362,15 @@ def _from_cache(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> FileSc
     return FileScan(path, rows, lateral, loops, frames=frames, cached=True)
 
 
+def _cache_options(task: tuple) -> dict:
+    """What a file's analysis depends on besides its bytes (not where it lies, so that a moved
+    data folder is not analysed again; its plots, if any, are named as before)."""
+    path, kind, root, mu, radius, speed, plots, make_plots, load_opts = task
+    return {"kind": kind, "mu": mu, "radius_m": radius, "speed_m_per_s": speed,
+            "load": load_opts, "plots": str(_plot_name(plots, path, root, 0)) if make_plots
+            else None}
+
+
 def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progress: bool
               ) -> list[FileScan]:
     """Every file's scan, from the cache where its content and options are there."""
@@ -362,7 +381,7 @@ def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progre
         if cache is not None:
             path = task[0]
             try:
-                keys[n] = cache.key(path, {"task": [str(x) for x in task[1:]]})
+                keys[n] = cache.key(path, _cache_options(task))
             except OSError:
                 keys[n] = None
             hit = cache.get(keys[n]) if keys[n] else None
@@ -392,6 +411,8 @@ def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progre
             scan = scans[n]
             if keys[n] and not any(r["error"] for r in scan.rows):  # failures are retried
                 cache.put(keys[n], *_to_cache(scan))
+    for scan, task, key in zip(scans, tasks, keys, strict=True):
+        scan.radius_m, scan.key = task[4], key
     return scans  # type: ignore[return-value]
 
 
@@ -446,13 +467,20 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
             summary.calibration = str(cal.save(out / "calibration.json"))
     result = BatchResult(pd.DataFrame(), cal)
     rows: list[dict] = []
-    for scan, task in zip(scans, tasks, strict=True):
-        rows += _finish(scan, cal, root, plot_dir, plots, task[4], result.lateral)
+    index = plot_dir / ".plot-keys.json"
+    try:
+        plotted = json.loads(index.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        plotted = {}
+    for scan in scans:
+        rows += _finish(scan, cal, root, plot_dir, plots, scan.radius_m, result.lateral, plotted)
         if scan.frames is not None:
             result.stacks[str(scan.path)] = scan
     table = pd.DataFrame(rows, columns=COLUMNS)
     table["curve"] = table["curve"].astype("Int64")
     result.table = table
+    if plots and plot_dir.is_dir():
+        write_text(index, json.dumps({k: v for k, v in plotted.items() if v}, indent=0))
     summary.table = _write_table(table, out / "curves.csv")
     summary.curves = len(table)
     summary.failed = sorted({r["file"] for r in rows if r["error"]})

@@ -19,7 +19,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["AnalysisCache", "file_digest"]
+__all__ = ["AnalysisCache", "file_digest", "file_key", "fresh", "mark"]
+
+#: The marker file of an output folder written from one key (:func:`mark`, :func:`fresh`).
+MARKER = ".source-key"
 
 #: Bumped when an analysis changes what it returns, so that old entries are not reused.
 CACHE_VERSION = 1
@@ -32,6 +35,29 @@ def file_digest(path: str | Path, chunk: int = 1 << 20) -> str:
         while block := fh.read(chunk):
             h.update(block)
     return h.hexdigest()
+
+
+def file_key(path: str | Path, options: dict[str, Any]) -> str:
+    """SHA-256 of the file's bytes and of ``options`` (JSON values): what an analysis of that
+    file with those options is keyed by."""
+    opts = json.dumps({"version": CACHE_VERSION, **options}, sort_keys=True, default=str)
+    return hashlib.sha256(f"{file_digest(path)}\n{opts}".encode()).hexdigest()
+
+
+def fresh(folder: str | Path, key: str, required: tuple[Path, ...] = ()) -> bool:
+    """Whether ``folder`` was written from ``key`` (:func:`mark`) and still holds ``required``."""
+    try:
+        written = (Path(folder) / MARKER).read_text(encoding="utf-8").strip()
+    except OSError:
+        return False
+    return written == key and all(Path(f).is_file() for f in required)
+
+
+def mark(folder: str | Path, key: str) -> None:
+    """Record that ``folder``'s outputs were written from ``key`` (after they all were)."""
+    from afmconfocal.atomic import write_text
+
+    write_text(Path(folder) / MARKER, key + "\n")
 
 
 class AnalysisCache:
@@ -47,9 +73,8 @@ class AnalysisCache:
         self.root = Path(root)
 
     def key(self, path: str | Path, options: dict[str, Any]) -> str:
-        """The key of ``path`` analysed with ``options`` (JSON values)."""
-        opts = json.dumps({"version": CACHE_VERSION, **options}, sort_keys=True, default=str)
-        return hashlib.sha256(f"{file_digest(path)}\n{opts}".encode()).hexdigest()
+        """The key of ``path`` analysed with ``options`` (JSON values): :func:`file_key`."""
+        return file_key(path, options)
 
     def get(self, key: str) -> tuple[dict[str, Any], dict[str, np.ndarray]] | None:
         """``(meta, arrays)`` of an entry, or None when absent or unreadable."""

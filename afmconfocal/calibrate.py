@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
 
 from afmconfocal.atomic import write_text
 from afmconfocal.io import LoaderError, load
@@ -164,6 +163,8 @@ def fit_lateral_calibration(loads_N: Sequence[float], halfwidths_V: Sequence[flo
     ValueError
         Fewer than 3 distinct loads, or a slope that is not positive.
     """
+    from scipy import stats  # 1 s to import: only when a calibration is fitted
+
     L = np.asarray(loads_N, dtype=float)
     W = np.asarray(halfwidths_V, dtype=float)
     ok = np.isfinite(L) & np.isfinite(W)

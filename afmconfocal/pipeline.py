@@ -53,6 +53,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -62,6 +63,7 @@ import numpy as np
 import pandas as pd
 
 from afmconfocal.atomic import write_text
+from afmconfocal.cache import file_key
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
 from afmconfocal.simulate.scenes import merge_scene
 from afmconfocal.simulate.store import SceneStore
@@ -267,7 +269,6 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
                  ) -> PipelineSummary:
     """Run a pipeline file into ``out`` (see the module docstring)."""
     from afmconfocal.batch import run_batch
-    from afmconfocal.cli import main as cli_main
     from afmconfocal.report import write_report
 
     t0 = time.perf_counter()
@@ -275,24 +276,22 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = PipelineSummary()
-    table = None
+    table = batch = None
     if pl.data is not None:
         t = time.perf_counter()
-        b = run_batch(pl.data, out / "batch", progress=progress, jobs=1)
-        table = pd.read_csv(b.table)
+        b = run_batch(pl.data, out / "batch", progress=progress, jobs=pl.jobs,
+                      cache=out / "cache" / "analysis")
+        batch = b.result
+        table = batch.table
         summary.files, summary.failures = b.files, len(b.failed)
         summary.steps["batch"] = time.perf_counter() - t
     prony_json = None
     prony_png = None
     if pl.rheology is not None:
         t = time.perf_counter()
-        prony_json, prony_png = out / "prony" / "fit.json", out / "prony" / "fit.png"
-        prony_json.parent.mkdir(parents=True, exist_ok=True)
-        rc = cli_main(["prony", "fit", str(pl.rheology), "--out", str(prony_json), "--plot",
-                       str(prony_png)])
-        if rc != 0:
+        prony_json, prony_png = _prony_fit(pl.rheology, out / "prony")
+        if prony_json is None:
             summary.failures += 1
-            prony_json = prony_png = None
         summary.steps["prony"] = time.perf_counter() - t
     elif pl.prony is not None:  # a ready Prony material file
         prony_json = pl.prony
@@ -300,7 +299,7 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
     made_for: list[str | None] = []
     sim = pl.simulate
     if sim and table is not None and sim.get("from", "lateral") == "lateral":
-        lat = table[(table.kind == "lateral") & table.error.isna()].dropna(
+        lat = table[(table.kind == "lateral") & _ok(table)].dropna(
             subset=["d_over_R", "v_m_per_s"])
         # distinct (d/R, v) first: the scenes the experiments call for, without repeats
         key = lat.d_over_R.round(2).astype(str) + "@" + lat.v_m_per_s.map("{:.3g}".format)
@@ -357,9 +356,8 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
         summary.steps["fold_map"] = time.perf_counter() - t
         write_text(out / "fold_map.csv", fold_df.to_csv(index=False))
     t = time.perf_counter()
-    frames = _confocal_frames(table, out / "confocal", cli_main)
-    data = _report_data(pl, out, table, scenes, made_for, rep, SceneStore(store_root),
-                        prony_png)
+    frames = _confocal_frames(batch, out / "confocal")
+    data = _report_data(pl, batch, scenes, made_for, rep, SceneStore(store_root), prony_png)
     data.confocal_frames = frames
     _fem_snapshots(data.simulated, limit=int(pl.report.get("snapshots", 2)))
     if fold_df is not None:
@@ -379,17 +377,14 @@ def _folded_before_peak(summary: dict) -> bool:
     return bool(summary.get("fold_before_peak", summary.get("fold_detected", False)))
 
 
-def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: SceneStore,
-                 prony_png):
-    import afmconfocal
-    from afmconfocal.lateral import analyse_lateral
+def _report_data(pl: Pipeline, batch, scenes, made_for, rep, store: SceneStore, prony_png):
     from afmconfocal.report import MeasuredCurve, ReportData, SimulatedCurve
 
     measured = []
-    cal = _batch_alpha(out / "batch" / "calibration.json")
-    if table is not None and cal is not None:
-        for _, row in table[(table.kind == "lateral") & table.error.isna()].iterrows():
-            r = analyse_lateral(afmconfocal.load(row.file)[0], alpha_N_per_V=cal)
+    table = None if batch is None else batch.table
+    if batch is not None:
+        for _, row in table[(table.kind == "lateral") & _ok(table)].iterrows():
+            r = batch.lateral[(row.file, row.curve)]
             measured.append(MeasuredCurve(Path(row.file).name, r.x_m, r.force_N,
                                           _num(row.d_over_R), _num(row.v_m_per_s),
                                           r.F_peak_N))
@@ -441,16 +436,57 @@ def _report_data(pl: Pipeline, out: Path, table, scenes, made_for, rep, store: S
                       notes=notes, extra_tables=extra)
 
 
-def _confocal_frames(table, out: Path, cli_main, per_stack: int = 2) -> list[Path]:
-    """Overlay frames of the confocal stacks of the batch (``afmconfocal confocal``)."""
-    if table is None:
+def _ok(table: pd.DataFrame) -> pd.Series:
+    """Rows of the batch table without an error."""
+    return table.error.fillna("") == ""
+
+
+def _prony_fit(rheology: Path, dest: Path) -> tuple[Path | None, Path | None]:
+    """The Prony fit of the rheology table into ``dest`` (``fit.json``, ``fit.png``), reused
+    when the table did not change since it was written; ``(None, None)`` when it fails."""
+    from afmconfocal.cache import fresh, mark
+    from afmconfocal.rheology import PronyFitError, RheologyTableError
+    from afmconfocal.rheology.workflow import fit_file, write_fit
+
+    fit_json, png = dest / "fit.json", dest / "fit.png"
+    key = file_key(rheology, {"prony": "defaults"})
+    if fresh(dest, key, (fit_json, png)):
+        return fit_json, png
+    try:
+        fit, obj = fit_file(rheology)
+        write_fit(fit, obj, json_path=fit_json, plot=png, title=str(rheology))
+    except (RheologyTableError, PronyFitError, OSError) as exc:
+        print(f"afmconfocal run: prony: {exc}", file=sys.stderr)
+        return None, None
+    mark(dest, key)
+    return fit_json, png
+
+
+def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
+    """Overlay frames of the batch's confocal stacks, from the batch's own analysis; a stack's
+    folder (``frames.csv``, ``summary.json``, overlays) is rewritten only when it changed."""
+    from afmconfocal.cache import fresh, mark
+    from afmconfocal.confocal import analyse_record
+    from afmconfocal.confocal.outputs import write_stack_outputs
+    from afmconfocal.io import LoaderError, load_stack
+
+    if batch is None:
         return []
     frames: list[Path] = []
-    for _, row in table[(table.kind == "confocal") & table.error.isna()].iterrows():
-        dest = out / Path(row.file).stem
-        if not (dest / "frames.csv").is_file():
-            if cli_main(["confocal", str(row.file), "--out", str(dest), "--quiet"]) != 0:
-                continue
+    for name, scan in batch.stacks.items():
+        dest = out / Path(name).stem
+        radius = scan.radius_m
+        key = file_key(name, {"confocal": "fast", "radius_m": radius})
+        if not fresh(dest, key, (dest / "frames.csv",)):
+            res = scan.stack
+            if res is None:  # the batch read it from its cache: analyse it again
+                try:
+                    res = analyse_record(load_stack(name), radius=radius)
+                except (LoaderError, ValueError) as exc:
+                    print(f"afmconfocal run: confocal: {exc}", file=sys.stderr)
+                    continue
+            write_stack_outputs(res, dest, source=name, radius=radius)
+            mark(dest, key)
         pngs = sorted(dest.glob("overlay_*.png"))
         if pngs:
             step = max(1, len(pngs) // per_stack)
@@ -468,15 +504,6 @@ def _fem_snapshots(simulated, limit: int) -> None:
                 plot_run(s.run_dir, out=s.run_dir / "fig3.png")
             except (OSError, ValueError, KeyError):
                 continue
-
-
-def _batch_alpha(path: Path) -> float | None:
-    """α (N/V) of the batch's pooled calibration, when there is one."""
-    if not path.is_file():
-        return None
-    from afmconfocal.calibrate import load_calibration
-
-    return load_calibration(path).alpha_N_per_V
 
 
 def _num(x) -> float | None:

@@ -10,8 +10,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from afmconfocal.batch import default_jobs, run_batch
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -32,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="stage speed in m/s for lateral tests without a stage channel")
     p.add_argument("--spring-constant", type=float, metavar="K", help="override, N/m")
     p.add_argument("--sensitivity", type=float, metavar="S", help="override, m/V")
-    p.add_argument("--jobs", type=int, default=default_jobs(),
+    p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: CPUs, at most 4)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG per curve")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -40,6 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from afmconfocal.batch import default_jobs, run_batch
+
+    if args.jobs is None:
+        args.jobs = default_jobs()
     if not args.dir.exists():
         print(f"afmconfocal batch: error: {args.dir}: no such file or folder", file=sys.stderr)
         return 2
