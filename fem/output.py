@@ -15,7 +15,7 @@ With the physics items, ``summary.json`` also has ``fold_detected``,
 ``fold_size_max_m``, ``fold_nucleation_x_m``, ``fold_release_x_m``, ``fold_events``,
 ``fold_size_at_peak_m`` and ``fold_before_peak`` (a fold nucleated at or before F_peak)
 (see :mod:`fem.folds`), ``damping_energy_fraction`` (damping dissipation over the
-external work; 0 without damping), ``cohesive_dissipation_J_per_m`` and ``W_ad_J_per_m2``;
+external work; 0 without damping), ``cohesive_dissipation_J_per_m`` and ``W_ad_J_m2``;
 ``F_peak_N`` is then the peak before the first fold release; ``wall_time_to_peak_s`` is
 the wall clock at the converged increment of ``F_peak_N``. All files are written
 atomically (temporary file beside the target, then ``os.replace``).
@@ -220,7 +220,7 @@ def summary(built, result, recorder: Recorder) -> dict:
         out["damping_scale_max"] = float(damp.scale_max)  # adaptive damping's largest factor
     coh = built.item("cohesive") if hasattr(built, "item") else None
     if coh is not None:
-        out["W_ad_J_per_m2"] = coh.adhesion_energy
+        out["W_ad_J_m2"] = coh.adhesion_energy
         out["cohesive_dissipation_J_per_m"] = coh.dissipated
     out["external_work_J_per_m"] = recorder.work
     out["items"] = sorted((built.extras or {}).keys()) if hasattr(built, "extras") else []

@@ -109,7 +109,7 @@ def test_fem_physics_summary_fields_and_atomic_outputs(tmp_path):
                 "fold_before_peak", "damping_scale_max"):
         assert key in s
     assert 0 <= s["damping_energy_fraction"] < 0.05
-    assert json.loads((tmp_path / "summary.json").read_text())["W_ad_J_per_m2"] == \
+    assert json.loads((tmp_path / "summary.json").read_text())["W_ad_J_m2"] == \
         pytest.approx(5.5e-3)
     header = (tmp_path / "history.csv").read_text().splitlines()[0].split(",")
     assert "fold_size_m" in header
