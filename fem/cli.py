@@ -18,11 +18,11 @@ def _run(args: argparse.Namespace) -> int:
 
     scene = load_scene(args.scene)
     if args.linear_solver:
-        scene.solver["linear_solver"] = args.linear_solver
+        scene = scene.updated({"solver": {"linear_solver": args.linear_solver}})
     built = build(scene)
     print(f"fem: {built.mesh.describe()}; linear solver {built.model.linear.name}",
           file=sys.stderr)
-    rec = Recorder(built, float(scene.output.get("snapshot_interval", 1e-6)))
+    rec = Recorder(built, scene.output.snapshot_interval)
     t_end = built.path.t_end
     with tqdm(total=t_end, unit="s", disable=args.quiet, desc="fem",
               bar_format="{l_bar}{bar}| {n:.2f}/{total:.2f} s [{elapsed}<{remaining}]") as bar:

@@ -85,14 +85,14 @@ def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8,
     bc = built.scene.boundary
     bounds = {"cx": fe.Boundary(u, mask=mask, skip=(0, 1)),
               "cy": fe.Boundary(u, mask=mask, skip=(1, 0))}
-    if bc.get("bottom", "fixed") == "fixed":
+    if bc.bottom == "fixed":
         bounds["bottom"] = fe.Boundary(u, fy=y0)
     else:
         bounds["bottom"] = fe.Boundary(u, fy=y0, skip=(1, 0))
-    if bc.get("sides", "roller") == "roller":
+    if bc.sides == "roller":
         bounds["left"] = fe.Boundary(u, fx=x0, skip=(0, 1))
         bounds["right"] = fe.Boundary(u, fx=x1, skip=(0, 1))
-    elif bc.get("sides") == "fixed":
+    elif bc.sides == "fixed":
         bounds["left"] = fe.Boundary(u, fx=x0)
         bounds["right"] = fe.Boundary(u, fx=x1)
     step = fe.Step([solid, contact], ramp={bounds["cy"]: -np.asarray(depths) / _L},

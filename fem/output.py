@@ -40,6 +40,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .spec import default
+
 __all__ = ["Recorder", "atomic_path", "write_outputs"]
 
 HISTORY_COLUMNS = ["time_s", "x_m", "z_m", "F_normal_N", "F_lateral_N",
@@ -79,32 +81,35 @@ class Recorder:
     ----------
     built : fem.scene.Built
         The model being run.
-    snapshot_interval : float
-        Probe travel between slide snapshots in m.
+    snapshot_interval : float, optional
+        Probe travel between slide snapshots in m (default: the scene's ``[output]``).
 
     Notes
     -----
     The scene's ``[loading] stop`` may end a run early (the call then returns the
     reason, which the solver reports): ``"end"`` (default) runs the whole path;
     ``"release"`` stops at the first fold release; ``"peak"`` also stops once the
-    lateral force during the slide has fallen ``peak_drop`` (``[loading]``, default
-    0.25) below its running maximum, i.e. when the static-friction peak has passed.
+    lateral force during the slide has fallen ``peak_drop`` (``[loading]``, see
+    :mod:`fem.spec`) below its running maximum, i.e. when the static-friction peak has
+    passed.
     """
 
     built: object
-    snapshot_interval: float = 1e-6
+    snapshot_interval: float | None = None
     rows: list = field(default_factory=list)
     snapshots: list = field(default_factory=list)
     _next_snap_x: float = 0.0
     work: float = 0.0
 
     def __post_init__(self):
+        if self.snapshot_interval is None:  # the scene's [output], else its default
+            out = getattr(getattr(self.built, "scene", None), "output", None)
+            self.snapshot_interval = (out.snapshot_interval if out is not None
+                                      else default("output", "snapshot_interval"))
         self._next_snap_x = self.snapshot_interval
-        ld = getattr(getattr(self.built, "scene", None), "loading", {}) or {}
-        self.stop = str(ld.get("stop", "end"))
-        if self.stop not in ("end", "peak", "release"):
-            raise ValueError(f"[loading] stop must be 'end', 'peak' or 'release': {self.stop!r}")
-        self.peak_drop = float(ld.get("peak_drop", 0.25))
+        ld = getattr(getattr(self.built, "scene", None), "loading", None)
+        self.stop = ld.stop if ld is not None else default("loading", "stop")
+        self.peak_drop = ld.peak_drop if ld is not None else default("loading", "peak_drop")
         self._fl_max = 0.0
         self._t0 = time.perf_counter()
 

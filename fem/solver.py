@@ -26,9 +26,10 @@ __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run
            "tangent_predictor"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class SolverOptions:
-    """Increment and Newton controls (times in s).
+    """Increment and Newton controls (times in s); a scene's ``[solver]`` table
+    (validated by :mod:`fem.spec`, whose defaults these are).
 
     The line search accepts the full Newton step if the potential decreases (Armijo) or
     the residual grows by less than ``full_step_growth``; shorter steps must decrease

@@ -43,7 +43,8 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 
     tmp = store.tmpdir(h)
     fs = Scene.from_dict(fem_scene(scene), source=f"scene {h}")
     built = build(fs)
-    rec = Recorder(built, float(fs.output.get("snapshot_interval", snapshot_interval)))
+    rec = Recorder(built, fs.output.snapshot_interval if "snapshot_interval"
+                   in fs.to_dict().get("output", {}) else snapshot_interval)
     result = run(built.model, built.path, built.options, on_converged=rec)
     summary = write_outputs(tmp, built, result, rec)
     (tmp / "scene.json").write_text(json.dumps(scene, indent=1, sort_keys=True,
