@@ -51,6 +51,7 @@ A pipeline file (paths relative to the file)::
 
 from __future__ import annotations
 
+import difflib
 import itertools
 import json
 import time
@@ -63,8 +64,9 @@ import pandas as pd
 
 from afmconfocal.atomic import write_text
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
-from afmconfocal.simulate.scenes import merge_scene
+from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
+from fem.spec import Rule, SceneError, check_keys, check_tables
 
 __all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "load_pipeline",
            "run_pipeline"]
@@ -114,13 +116,112 @@ class PipelineSummary:
                 f"{self.scenes_failed} failed; {self.wall_time_s:.1f} s → {self.report}")
 
 
+_LEVEL = Rule("str", choices=tuple(LEVELS))
+_SELF_CONTACT = Rule("str", choices=("auto", "on", "off"))
+#: The keys of each single table of a pipeline file and what they accept.
+_TABLE_KEYS: dict[str, dict[str, Rule]] = {
+    "pipeline": {"name": Rule("str"), "data": Rule("str"), "rheology": Rule("str"),
+                 "prony": Rule("str"), "level": _LEVEL, "jobs": Rule("int", ge=1),
+                 "scheduler": Rule("str")},
+    "simulate": {"from": Rule("str", choices=("lateral",)), "viscoelastic": Rule("bool"),
+                 "sigma_max": Rule("float", gt=0), "delta_f": Rule("float", gt=0),
+                 "W_ad": Rule("float", gt=0), "max_scenes": Rule("int", ge=0),
+                 "slide_distance": Rule("float", gt=0), "self_contact": _SELF_CONTACT,
+                 "reversible": Rule("bool"), "damping": Rule("float", ge=0)},
+    "report": {"title": Rule("str"), "snapshots": Rule("int", ge=0)},
+    "fold_map": {"W_ad": Rule("float", gt=0), "d_over_R": Rule("float", gt=0, lt=1),
+                 "v": Rule("float", gt=0), "level": _LEVEL,
+                 "slide_distance": Rule("float", gt=0), "viscoelastic": Rule("bool"),
+                 "sigma_lo": Rule("float", gt=0), "sigma_hi": Rule("float", gt=0),
+                 "steps": Rule("int", ge=0)},
+}
+#: Keys of a ``[[sweep]]`` table that take a number or a list (``*_AXES``) or one value.
+_SWEEP_RULES: dict[str, Rule] = {
+    "d_over_R": Rule("float", gt=0, lt=1), "v": Rule("float", gt=0),
+    "sigma_max": Rule("float", gt=0), "W_ad": Rule("float", gt=0),
+    "delta_f": Rule("float", gt=0), "levels": _LEVEL, "surface_element": Rule("float", gt=0),
+    "mesh_shift": Rule("float"), "name": Rule("str"), "slide_distance": Rule("float", gt=0),
+    "viscoelastic": Rule("bool"), "self_contact": _SELF_CONTACT, "reversible": Rule("bool"),
+    "damping": Rule("float", ge=0),
+}
+
+
+def _check_list(value, rule: Rule, *, source: str, table: str, key: str, scalar: bool):
+    """A list of values each checked by ``rule`` (or one value when ``scalar``)."""
+    if not isinstance(value, list):
+        if scalar:
+            value = [value]
+        else:
+            raise SceneError(f"must be a list, not {value!r}", source=source, table=table,
+                             key=key)
+    if not value:
+        raise SceneError("must not be empty", source=source, table=table, key=key)
+    for v in value:
+        check_keys({key: v}, {key: rule}, source=source, table=table)
+
+
+def _check_file(path: Path, d: dict) -> None:
+    """Every table and key of a parsed pipeline file (raises :class:`SceneError`)."""
+    src = str(path)
+    tables = {"pipeline", "simulate", "sweep", "fold_map", "report", "scene", "expect"}
+    for name in d:
+        if name not in tables:
+            near = difflib.get_close_matches(str(name), sorted(tables), n=1, cutoff=0.5)
+            raise SceneError(f"unknown table {name!r}" + (f"; did you mean {near[0]!r}?"
+                             if near else "") + f"; valid: {', '.join(sorted(tables))}",
+                             source=src, table=str(name))
+    for name, rules in _TABLE_KEYS.items():
+        if name not in d:
+            continue
+        fm = d[name]
+        if name == "fold_map" and isinstance(fm, dict):  # W_ad is a list
+            if "W_ad" not in fm:
+                raise SceneError("missing required key W_ad", source=src, table=name,
+                                 key="W_ad")
+            _check_list(fm["W_ad"], rules["W_ad"], source=src, table=name, key="W_ad",
+                        scalar=False)
+            fm = {k: v for k, v in fm.items() if k != "W_ad"}
+        check_keys(fm, rules, source=src, table=name)
+    if "scene" in d:
+        check_tables(d["scene"], source=src, prefix="scene.")
+    sweeps = d.get("sweep", [])
+    if not isinstance(sweeps, list):
+        raise SceneError("must be an array of tables ([[sweep]])", source=src, table="sweep")
+    for i, sw in enumerate(sweeps):
+        label = f"sweep {i + 1}"
+        if not isinstance(sw, dict):
+            raise SceneError("must be a table", source=src, table=label)
+        label = f"sweep {i + 1} ({sw.get('name', 'unnamed')})"
+        for key, value in sw.items():
+            if key == "scene":
+                check_tables(value, source=src, prefix=f"{label} scene.")
+            elif key in _SWEEP_AXES:
+                _check_list(value, _SWEEP_RULES[key], source=src, table=label, key=key,
+                            scalar=True)
+            else:  # one value (an unknown key: named with the nearest valid one)
+                check_keys({key: value}, {**_SWEEP_RULES, "scene": Rule("str")},
+                           source=src, table=label)
+    for i, e in enumerate(d.get("expect", [])):
+        bad = set(e) - set(_EXPECT_MATCH) - {"sweep", "viscoelastic", "fold", "source"}
+        if bad or not isinstance(e.get("fold"), bool):
+            raise SceneError("needs fold = true/false" + (
+                f"; unknown keys {sorted(bad)}" if bad else ""), source=src,
+                table=f"expect {i + 1}", key=sorted(bad)[0] if bad else "fold")
+
+
 def load_pipeline(path: str | Path) -> Pipeline:
     """Read and check a pipeline file (paths resolved against its folder).
+
+    Every table and key is checked (unknown, mistyped or out-of-range keys, with the
+    nearest valid key), and so is every scene of the ``[[sweep]]`` tables and of the
+    fold map as fem will read it (a viscoelastic sweep is checked as elastic: the Prony
+    fit comes later).
 
     Raises
     ------
     ValueError
-        Unknown tables or keys, or a missing data file; the message names them.
+        Unknown tables or keys, bad values, or a missing data file; a
+        :class:`fem.spec.SceneError` names the file, the table and the key.
     """
     path = Path(path)
     try:
@@ -128,20 +229,7 @@ def load_pipeline(path: str | Path) -> Pipeline:
             d = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise ValueError(f"{path}: {exc}") from None
-    unknown = set(d) - {"pipeline", "simulate", "sweep", "fold_map", "report", "scene",
-                        "expect"}
-    if unknown:
-        raise ValueError(f"{path}: unknown tables {sorted(unknown)}")
-    for i, sw in enumerate(d.get("sweep", [])):
-        bad = set(sw) - _SWEEP_KEYS
-        if bad:
-            raise ValueError(f"{path}: [[sweep]] {i + 1} ({sw.get('name', 'unnamed')}): "
-                             f"unknown keys {sorted(bad)}; known: {sorted(_SWEEP_KEYS)}")
-    for i, e in enumerate(d.get("expect", [])):
-        bad = set(e) - set(_EXPECT_MATCH) - {"sweep", "viscoelastic", "fold", "source"}
-        if bad or not isinstance(e.get("fold"), bool):
-            raise ValueError(f"{path}: [[expect]] {i + 1}: needs fold = true/false"
-                             + (f"; unknown keys {sorted(bad)}" if bad else ""))
+    _check_file(path, d)
     p = d.get("pipeline", {})
     base = path.parent
 
@@ -150,16 +238,60 @@ def load_pipeline(path: str | Path) -> Pipeline:
             return None
         q = (base / p[key]).resolve()
         if not q.exists():
-            raise ValueError(f"{path}: [pipeline] {key} = {p[key]!r}: {q} does not exist")
+            raise SceneError(f"{p[key]!r}: {q} does not exist", source=str(path),
+                             table="pipeline", key=key)
         return q
 
-    return Pipeline(path=path, name=p.get("name", path.stem), data=rel("data"),
-                    rheology=rel("rheology"), level=p.get("level", "fast"),
-                    jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
-                    simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
-                    report=d.get("report", {}), fold_map=d.get("fold_map", {}),
-                    prony=rel("prony"), scene=d.get("scene", {}),
-                    expect=list(d.get("expect", [])))
+    pl = Pipeline(path=path, name=p.get("name", path.stem), data=rel("data"),
+                  rheology=rel("rheology"), level=p.get("level", "fast"),
+                  jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
+                  simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
+                  report=d.get("report", {}), fold_map=d.get("fold_map", {}),
+                  prony=rel("prony"), scene=d.get("scene", {}),
+                  expect=list(d.get("expect", [])))
+    _check_scenes(pl)
+    return pl
+
+
+def _check_scenes(pl: Pipeline) -> None:
+    """Build every sweep scene (and a fold-map scene) once, so that fem's checks of the
+    merged tables (e.g. a depth beyond the substrate) fail at load, not mid-run."""
+    from afmconfocal.simulate.foldmap import _scene as fold_map_scene
+    from afmconfocal.simulate.foldmap import fold_map
+
+    ready = pl.prony if pl.prony is not None and pl.rheology is None else None
+    fitted = pl.rheology is not None or pl.prony is not None
+    for i, sw in enumerate(pl.sweeps):
+        if sw.get("viscoelastic") and not fitted:
+            raise SceneError("viscoelastic scenes need a Prony fit: set [pipeline] rheology "
+                             "or prony", source=str(pl.path),
+                             table=f"sweep {i + 1} ({sw.get('name', 'unnamed')})",
+                             key="viscoelastic")
+        stand_in = sw if ready is not None else {**sw, "viscoelastic": False}
+        expand_sweep(stand_in, prony=ready, level=pl.level, scene=pl.scene,
+                     source=f"{pl.path}: [[sweep]] {i + 1} ({sw.get('name', 'unnamed')})")
+    fm = pl.fold_map
+    if fm:
+        if fm.get("viscoelastic") and not fitted:
+            raise SceneError("a viscoelastic fold map needs a Prony fit: set [pipeline] "
+                             "rheology or prony", source=str(pl.path), table="fold_map",
+                             key="viscoelastic")
+        base = fold_map_base(pl, ready)
+        for end in ("sigma_lo", "sigma_hi"):
+            sigma = float(fm.get(end, fold_map.__kwdefaults__[end]))
+            for W in fm["W_ad"]:
+                fold_map_scene(float(W), sigma, base)
+
+
+def fold_map_base(pl: Pipeline, prony_json: Path | None) -> dict:
+    """The ``base`` of :func:`afmconfocal.simulate.foldmap.fold_map` for a pipeline's
+    ``[fold_map]`` (its defaults: the paper's d/R and speed, :data:`SLIDE_DISTANCE`)."""
+    fm = pl.fold_map
+    return {"d_over_R": fm.get("d_over_R", PAPER["d_over_R"]),
+            "v": fm.get("v", PAPER["slide_speed"]), "level": fm.get("level", pl.level),
+            "slide_distance": fm.get("slide_distance", SLIDE_DISTANCE),
+            "prony": str(prony_json) if fm.get("viscoelastic") and prony_json else None,
+            "scene": pl.scene}
 
 
 def _matches(expect: dict, meta: dict) -> bool:
@@ -216,7 +348,7 @@ _SWEEP_KEYS = {*_SWEEP_AXES, "name", "slide_distance", "viscoelastic", "self_con
 def _effects(spec: dict, prony: Path | None, **over) -> Effects:
     s = dict(spec, **over)
     sigma = s.get("sigma_max")
-    delta_f = float(s.get("delta_f", 2e-6))
+    delta_f = float(s.get("delta_f", PAPER["delta_f"]))
     W = s.get("W_ad")
     if W is not None and not isinstance(W, list):
         if sigma is None:  # W_ad and delta_f given: the strength follows
@@ -234,23 +366,24 @@ def _effects(spec: dict, prony: Path | None, **over) -> Effects:
 
 
 def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
-                 scene: dict | None = None) -> list[dict]:
+                 scene: dict | None = None, source: str = "[[sweep]]") -> list[dict]:
     """The scenes of a ``[[sweep]]`` table (the product of its lists), with the fem
     tables of ``scene`` (the pipeline's ``[scene]``) and then those of the sweep's own
-    ``scene`` table merged into each."""
+    ``scene`` table merged into each; each validated by fem (errors name ``source``)."""
     axes = {k: (v if isinstance(v, list) else [v]) for k, v in sweep.items()
             if k in _SWEEP_AXES}
     axes.setdefault("levels", [level])
-    axes.setdefault("delta_f", [2e-6])
+    axes.setdefault("delta_f", [PAPER["delta_f"]])
     keys = list(axes)
     scenes = []
     for values in itertools.product(*(axes[k] for k in keys)):
         a = dict(zip(keys, values, strict=True))
         eff = _effects(sweep, prony, delta_f=a["delta_f"], sigma_max=a.get("sigma_max"),
                        W_ad=a.get("W_ad"))
-        sc = make_scene(d_over_R=float(a.get("d_over_R", 0.4)), v=float(a.get("v", 1e-6)),
-                        effects=eff, level=a["levels"],
-                        slide_distance=float(sweep.get("slide_distance", 10e-6)),
+        sc = make_scene(d_over_R=float(a.get("d_over_R", PAPER["d_over_R"])),
+                        v=float(a.get("v", PAPER["slide_speed"])), effects=eff,
+                        level=a["levels"],
+                        slide_distance=float(sweep.get("slide_distance", SLIDE_DISTANCE)),
                         name=sweep.get("name", "sweep"))
         if "surface_element" in a:  # an explicit mesh (a convergence study)
             sc["mesh"]["surface_element"] = float(a["surface_element"])
@@ -259,7 +392,8 @@ def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
             sc["mesh"]["shift"] = float(a["mesh_shift"])
             sc["meta"]["mesh_shift_m"] = float(a["mesh_shift"])
         sc["meta"]["sweep"] = sweep.get("name", "sweep")
-        scenes.append(merge_scene(merge_scene(sc, scene or {}), sweep.get("scene", {})))
+        scenes.append(merge_scene(merge_scene(sc, scene or {}, source=source),
+                                  sweep.get("scene", {}), source=source))
     return scenes
 
 
@@ -344,11 +478,7 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
 
         t = time.perf_counter()
         fm = pl.fold_map
-        base = {"d_over_R": fm.get("d_over_R", 0.4), "v": fm.get("v", 1e-6),
-                "level": fm.get("level", pl.level),
-                "slide_distance": fm.get("slide_distance", 10e-6),
-                "prony": str(prony_json) if fm.get("viscoelastic") and prony_json else None,
-                "scene": pl.scene}
+        base = fold_map_base(pl, prony_json)
         fold_df = fold_map(fm["W_ad"], store_root, sigma_lo=fm.get("sigma_lo", 1e3),
                            sigma_hi=fm.get("sigma_hi", 12e3), steps=int(fm.get("steps", 3)),
                            base=base, jobs=pl.jobs, scheduler=pl.scheduler,

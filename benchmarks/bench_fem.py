@@ -77,7 +77,7 @@ def fem_indentation(h: float, rtol: float, increments: int | None = None) -> tup
     scene = indentation_scene(h, rtol)
     if increments:
         dt = 0.4 * R / 1e-6 / increments
-        scene.solver.update(initial_increment=dt, max_increment=dt)
+        scene = scene.updated({"solver": {"initial_increment": dt, "max_increment": dt}})
     built = build(scene)
     depths, forces = [], []
 

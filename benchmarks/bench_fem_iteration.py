@@ -52,9 +52,8 @@ def iteration_costs(scene_path: Path, h: float, fine_depth: float,
                     repeat: int) -> dict[str, float | int | str]:
     """Mesh, band and the median times (ms) of one iteration's parts (``h``,
     ``fine_depth`` in m)."""
-    scene = load_scene(scene_path)
-    scene.mesh["surface_element"] = h
-    scene.mesh["fine_depth"] = fine_depth
+    scene = load_scene(scene_path).updated(
+        {"mesh": {"surface_element": h, "fine_depth": fine_depth}})
     built = build(scene)
     model = built.model
     u = np.zeros(model.n_dofs)

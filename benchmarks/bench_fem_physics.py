@@ -32,20 +32,22 @@ from fem.solver import run  # noqa: E402
 def one(path: str, h_um: float | None, slide_um: float | None, width: float | None,
         thickness: float | None, out: str | None, overrides: dict) -> dict:
     scene = load_scene(path)
+    d = scene.to_dict()
     if h_um is not None:
-        scene.mesh["surface_element"] = h_um * 1e-6
+        d["mesh"]["surface_element"] = h_um * 1e-6
     if slide_um is not None:
-        scene.loading["slide_distance"] = slide_um * 1e-6
+        d["loading"]["slide_distance"] = slide_um * 1e-6
     if width is not None:
-        scene.geometry["substrate_width"] = width * 1e-6
+        d["geometry"]["substrate_width"] = width * 1e-6
     if thickness is not None:
-        scene.geometry["substrate_thickness"] = thickness * 1e-6
-        scene.mesh.setdefault("max_element", min(3e-6, thickness * 1e-6 / 10))
+        d["geometry"]["substrate_thickness"] = thickness * 1e-6
+        d["mesh"].setdefault("max_element", min(3e-6, thickness * 1e-6 / 10))
     for key, value in overrides.items():
         table, name = key.split(".")
-        getattr(scene, table)[name] = value
+        d.setdefault(table, {})[name] = value
+    scene = type(scene).from_dict(d, source=scene.source)
     built = build(scene)
-    rec = Recorder(built, float(scene.output.get("snapshot_interval", 1e-6)))
+    rec = Recorder(built, scene.output.snapshot_interval)
     t0 = time.perf_counter()
     res = run(built.model, built.path, built.options, on_converged=rec)
     wall = time.perf_counter() - t0

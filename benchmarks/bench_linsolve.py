@@ -52,8 +52,7 @@ SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sig
 def matrices(h_um: float) -> tuple[list[tuple[str, sp.csr_matrix]], np.ndarray | None, int]:
     """The three (name, reduced tangent) pairs of the paper scene at ``h_um`` um, the
     band ordering of its free DOFs and the mesh's DOF count."""
-    scene = load_scene(SCENE)
-    scene.mesh["surface_element"] = h_um * 1e-6
+    scene = load_scene(SCENE).updated({"mesh": {"surface_element": h_um * 1e-6}})
     built = build(scene)
     model = built.model
     _, _, K = model.evaluate(np.zeros(model.n_dofs), matrix=True)

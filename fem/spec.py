@@ -56,12 +56,12 @@ from .solver import SolverOptions
 
 __all__ = ["BoundarySpec", "ContactSpec", "DampingSpec", "FoldsSpec", "GeometrySpec",
            "InterfaceSpec", "LayerSpec", "LoadingSpec", "MAX_DOFS", "MaterialSpec",
-           "MeshSpec", "OutputSpec", "SceneError", "SceneSpec", "SelfContactSpec", "TABLES",
-           "check_tables", "default", "estimate_dofs", "load_spec"]
+           "MeshSpec", "OutputSpec", "Rule", "SceneError", "SceneSpec", "SelfContactSpec",
+           "TABLES", "check_keys", "check_tables", "default", "estimate_dofs", "load_spec"]
 
 #: Default ``[mesh] max_dofs``: a larger mesh is refused before it is built (a scene may
-#: raise it). The paper's 0.2 um mesh has about 0.5e5 DOFs; 1e6 DOFs of the banded
-#: Cholesky need several GB.
+#: raise it). The paper's 0.2 um mesh has 2.7e4 DOFs; the banded Cholesky of 1e6 DOFs
+#: needs several GB.
 MAX_DOFS = 1_000_000
 
 
@@ -88,8 +88,10 @@ class SceneError(ValueError):
 # -- field rules ----------------------------------------------------------------------
 
 @dataclass(frozen=True)
-class _Rule:
-    """What a key accepts: ``kind`` float/int/bool/str/pair and its range or choices."""
+class Rule:
+    """What a key accepts: ``kind`` (``"float"``, ``"int"``, ``"bool"``, ``"str"`` or
+    ``"pair"``, two increasing floats) and its range (``gt``, ``ge``, ``lt``, ``le``),
+    whether +inf (``inf``) or None (``optional``) is allowed, or the ``choices``."""
 
     kind: str
     gt: float | None = None
@@ -146,7 +148,7 @@ class _Rule:
 
 def _key(kind: str, default: Any = MISSING, **rule: Any) -> Any:
     """A dataclass field with its rule (no default: required)."""
-    return field(default=default, metadata={"rule": _Rule(kind, **rule)})
+    return field(default=default, metadata={"rule": Rule(kind, **rule)})
 
 
 def _num(default: Any = MISSING, **rule: Any) -> Any:
@@ -298,26 +300,26 @@ class FoldsSpec:
 
 
 #: Rules of ``[solver]`` (the defaults are :class:`fem.solver.SolverOptions`'s).
-_SOLVER_RULES: dict[str, _Rule] = {
-    "initial_increment": _Rule("float", gt=0), "max_increment": _Rule("float", gt=0),
-    "min_increment": _Rule("float", gt=0), "rtol": _Rule("float", gt=0),
-    "force_floor": _Rule("float", ge=0), "utol": _Rule("float", ge=0),
-    "max_iterations": _Rule("int", ge=1), "easy_iterations": _Rule("int", ge=0),
-    "growth": _Rule("float", ge=1), "cutback": _Rule("float", gt=0, lt=1),
-    "line_search": _Rule("bool"), "full_step_growth": _Rule("float", gt=0, inf=True),
-    "max_backtracks": _Rule("int", ge=0),
-    "predictor": _Rule("str", choices=("tangent", "none")),
-    "linear_solver": _Rule("str", choices=("auto", "banded", "superlu", "pardiso")),
-    "max_corrections": _Rule("int", ge=0), "freeze_after": _Rule("int", ge=0),
-    "diverge_factor": _Rule("float", gt=0, inf=True), "stall_after": _Rule("int", ge=0),
-    "stall_factor": _Rule("float", gt=0), "stall_window": _Rule("int", ge=1),
-    "stall_band": _Rule("pair", gt=0), "cycle_after": _Rule("int", ge=0),
-    "cycle_window": _Rule("int", ge=1), "cycle_tol": _Rule("float", gt=0),
-    "adapt_below": _Rule("float", ge=0), "max_wall_time": _Rule("float", gt=0, inf=True),
-    "relax_below": _Rule("float", ge=0), "relax_iterations": _Rule("int", ge=1),
-    "relax_shift": _Rule("float", gt=0), "relax_max_shift": _Rule("float", gt=0),
-    "relax_raise": _Rule("float", gt=1), "relax_newton": _Rule("float", gt=0),
-    "indefinite": _Rule("str", choices=("lu", "shift")),
+_SOLVER_RULES: dict[str, Rule] = {
+    "initial_increment": Rule("float", gt=0), "max_increment": Rule("float", gt=0),
+    "min_increment": Rule("float", gt=0), "rtol": Rule("float", gt=0),
+    "force_floor": Rule("float", ge=0), "utol": Rule("float", ge=0),
+    "max_iterations": Rule("int", ge=1), "easy_iterations": Rule("int", ge=0),
+    "growth": Rule("float", ge=1), "cutback": Rule("float", gt=0, lt=1),
+    "line_search": Rule("bool"), "full_step_growth": Rule("float", gt=0, inf=True),
+    "max_backtracks": Rule("int", ge=0),
+    "predictor": Rule("str", choices=("tangent", "none")),
+    "linear_solver": Rule("str", choices=("auto", "banded", "superlu", "pardiso")),
+    "max_corrections": Rule("int", ge=0), "freeze_after": Rule("int", ge=0),
+    "diverge_factor": Rule("float", gt=0, inf=True), "stall_after": Rule("int", ge=0),
+    "stall_factor": Rule("float", gt=0), "stall_window": Rule("int", ge=1),
+    "stall_band": Rule("pair", gt=0), "cycle_after": Rule("int", ge=0),
+    "cycle_window": Rule("int", ge=1), "cycle_tol": Rule("float", gt=0),
+    "adapt_below": Rule("float", ge=0), "max_wall_time": Rule("float", gt=0, inf=True),
+    "relax_below": Rule("float", ge=0), "relax_iterations": Rule("int", ge=1),
+    "relax_shift": Rule("float", gt=0), "relax_max_shift": Rule("float", gt=0),
+    "relax_raise": Rule("float", gt=1), "relax_newton": Rule("float", gt=0),
+    "indefinite": Rule("str", choices=("lu", "shift")),
 }
 
 #: Every scene table and its class.
@@ -332,7 +334,7 @@ TABLES: dict[str, type] = {
 _OPTIONAL = ("interface", "damping", "layer")
 
 
-def _rules(cls: type) -> dict[str, _Rule]:
+def _rules(cls: type) -> dict[str, Rule]:
     if cls is SolverOptions:
         return _SOLVER_RULES
     return {f.name: f.metadata["rule"] for f in fields(cls)}
@@ -357,29 +359,40 @@ def _unknown(key: str, valid: list[str], *, source: str, table: str) -> SceneErr
                       source=source, table=table, key=key)
 
 
-def _check_table(name: str, values: Any, *, source: str, label: str | None = None,
-                 partial: bool = False) -> dict[str, Any]:
-    """Typed values of the keys given in one table (raises :class:`SceneError`)."""
-    label = label or name
+def check_keys(values: Any, rules: Mapping[str, Rule], *, source: str, table: str,
+               required: tuple[str, ...] | list[str] = ()) -> dict[str, Any]:
+    """Typed values of the keys of one table, each checked by its rule.
+
+    Raises
+    ------
+    SceneError
+        Not a table, an unknown key (with the nearest valid one), a missing required key,
+        or a value its rule refuses; naming ``source``, ``table`` and the key.
+    """
     if not isinstance(values, Mapping):
         raise SceneError(f"must be a table of keys, not {values!r}", source=source,
-                         table=label)
-    rules = _rules(TABLES[name])
+                         table=table)
     out = {}
     for key, value in values.items():
         if key not in rules:
-            raise _unknown(str(key), list(rules), source=source, table=label)
+            raise _unknown(str(key), list(rules), source=source, table=table)
         try:
             out[key] = rules[key].check(value)
         except ValueError as exc:
-            raise SceneError(str(exc), source=source, table=label, key=key) from None
-    if not partial:
-        missing = [k for k in _required(TABLES[name]) if k not in values]
-        if missing:
-            raise SceneError(f"missing required key{'s' if len(missing) > 1 else ''} "
-                             f"{', '.join(missing)}", source=source, table=label,
-                             key=missing[0])
+            raise SceneError(str(exc), source=source, table=table, key=key) from None
+    missing = [k for k in required if k not in values]
+    if missing:
+        raise SceneError(f"missing required key{'s' if len(missing) > 1 else ''} "
+                         f"{', '.join(missing)}", source=source, table=table, key=missing[0])
     return out
+
+
+def _check_table(name: str, values: Any, *, source: str, label: str | None = None,
+                 partial: bool = False) -> dict[str, Any]:
+    """Typed values of the keys given in one scene table (raises :class:`SceneError`)."""
+    cls = TABLES[name]
+    return check_keys(values, _rules(cls), source=source, table=label or name,
+                      required=() if partial else _required(cls))
 
 
 def check_tables(d: Mapping, *, source: str = "", prefix: str = "") -> None:

@@ -59,11 +59,12 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 
 
 def _simulate_task(args: tuple) -> tuple[str, dict | None, str]:
     scene, root = args
+    h = scene_hash(scene)  # valid: run_scenes checked every scene
     try:
         h, s = simulate(scene, root)
         return h, s, ""
     except (ValueError, FloatingPointError, ArithmeticError, RuntimeError) as exc:
-        return scene_hash(scene), None, f"{type(exc).__name__}: {exc}"
+        return h, None, f"{type(exc).__name__}: {exc}"
 
 
 @dataclass
@@ -74,7 +75,8 @@ class SweepReport:
     summaries: dict[str, dict] = field(default_factory=dict)
     simulated: int = 0
     reused: int = 0
-    #: scenes that raised, or whose run stopped before the end of its path (hash → message)
+    #: scenes that raised, or whose run stopped before the end of its path (hash → message;
+    #: a scene fem refuses has the key ``invalid-<index>``)
     failed: dict[str, str] = field(default_factory=dict)
     wall_time_s: float = 0.0
 
@@ -103,8 +105,14 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
     rep = SweepReport()
     todo: list[dict] = []
     seen: set[str] = set()
-    for sc in scenes:
-        h = scene_hash(sc)
+    for i, sc in enumerate(scenes):
+        try:
+            h = scene_hash(sc)
+        except ValueError as exc:  # fem refuses the scene: a failure, the others go on
+            h = f"invalid-{i}"
+            rep.hashes.append(h)
+            rep.failed[h] = f"{type(exc).__name__}: {exc}"
+            continue
         rep.hashes.append(h)
         if h in seen:
             continue

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 
 from afmconfocal.simulate.engine import run_scenes
-from afmconfocal.simulate.scenes import Effects, make_scene, merge_scene
+from afmconfocal.simulate.scenes import PAPER, SLIDE_DISTANCE, Effects, make_scene, merge_scene
 from afmconfocal.simulate.store import scene_hash
 
 __all__ = ["fold_map"]
@@ -25,12 +25,13 @@ __all__ = ["fold_map"]
 
 def _scene(W: float, sigma: float, base: dict) -> dict:
     eff = Effects(prony=base.get("prony"), sigma_max=float(sigma), delta_f=2 * W / sigma,
-                  stiffness=float(base.get("stiffness", 2e11)))
-    sc = make_scene(d_over_R=float(base.get("d_over_R", 0.4)), v=float(base.get("v", 1e-6)),
-                      effects=eff, level=base.get("level", "fast"),
-                      slide_distance=float(base.get("slide_distance", 10e-6)),
-                      name=f"W{W * 1e3:g}mJ_s{sigma / 1e3:g}kPa")
-    return merge_scene(sc, base.get("scene") or {})
+                  stiffness=float(base.get("stiffness", PAPER["stiffness"])))
+    name = f"W{W * 1e3:g}mJ_s{sigma / 1e3:g}kPa"
+    sc = make_scene(d_over_R=float(base.get("d_over_R", PAPER["d_over_R"])),
+                    v=float(base.get("v", PAPER["slide_speed"])),
+                    effects=eff, level=base.get("level", "fast"),
+                    slide_distance=float(base.get("slide_distance", SLIDE_DISTANCE)), name=name)
+    return merge_scene(sc, base.get("scene") or {}, source=f"fold map scene {name}")
 
 
 def fold_map(W_values: Sequence[float], store_root: str | Path, *, sigma_lo: float = 1e3,

@@ -14,18 +14,25 @@ converged   0.2e-6                1e-9                 the paper's mesh
 ==========  ====================  ===================  ======================
 
 ``fem`` assembles only the items of the enabled effects; an effect that is off
-is simply absent from the scene.
+is simply absent from the scene. Every scene made here is validated by
+:class:`fem.spec.SceneSpec` (the defaults of fem's keys live there); the defaults of
+a simulated experiment (d/R, slide speed and distance) are :data:`PAPER` and
+:data:`SLIDE_DISTANCE`, nowhere else.
 """
 
 from __future__ import annotations
 
 import copy
+import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from fem.spec import SceneError, SceneSpec, default
+
 __all__ = ["LEVELS", "Effects", "make_scene", "scene_from_lateral", "load_scene_file",
-           "with_level", "merge_scene", "PAPER"]
+           "with_level", "merge_scene", "check_scene", "PAPER", "SLIDE_DISTANCE"]
 
 #: Mesh and solver settings of each accuracy level.
 LEVELS: dict[str, dict[str, float]] = {
@@ -34,12 +41,19 @@ LEVELS: dict[str, dict[str, float]] = {
     "converged": {"surface_element": 0.2e-6, "rtol": 1e-9},
 }
 
-#: The paper's model (Methods, Supplementary Note 2): geometry, substrate, loading.
+#: The paper's model (Methods, Supplementary Note 2): geometry, substrate, loading
+#: (indented to d/R = 0.4 at 1 um/s, held 17 s, slid at 1 um/s), interface; SI units.
+#: These are also the defaults of a scene's d/R and slide speed where a sweep or a lab
+#: file leaves them open. The cohesive stiffness is fem's default (:mod:`fem.spec`).
 PAPER = {
     "radius": 8.5e-6, "substrate_width": 200e-6, "substrate_thickness": 50e-6,
     "shear_modulus": 1.89e3, "approach_speed": 1e-6, "hold": 17.0,
-    "delta_f": 2e-6, "stiffness": 2e11,
+    "d_over_R": 0.4, "slide_speed": 1e-6,
+    "delta_f": 2e-6, "stiffness": default("interface", "stiffness"),
 }
+
+#: Slide distance (m) of a scene whose sweep or lab file gives none.
+SLIDE_DISTANCE = 10e-6
 
 
 @dataclass(frozen=True)
@@ -76,6 +90,32 @@ class Effects:
     layer: tuple[float, float] | None = None
     damping: float | None = None
 
+    def __post_init__(self) -> None:
+        def bad(key: str, why: str) -> SceneError:
+            return SceneError(f"must be {why}, not {getattr(self, key)!r}", source="Effects",
+                              key=key)
+
+        def number(v) -> bool:
+            return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+        if self.prony is not None and not isinstance(self.prony, str):
+            raise bad("prony", "a path (str) or None")
+        if self.sigma_max is not None and not (number(self.sigma_max) and self.sigma_max > 0):
+            raise bad("sigma_max", "a finite strength > 0 Pa or None")
+        for key in ("delta_f", "stiffness"):
+            if not (number(getattr(self, key)) and getattr(self, key) > 0):
+                raise bad(key, "finite and > 0")
+        if not isinstance(self.reversible, bool):
+            raise bad("reversible", "true or false")
+        if self.self_contact not in ("auto", "on", "off"):
+            raise bad("self_contact", "'auto', 'on' or 'off'")
+        if self.layer is not None and not (
+                isinstance(self.layer, tuple | list) and len(self.layer) == 2
+                and all(map(number, self.layer)) and self.layer[0] >= 0 and self.layer[1] > 0):
+            raise bad("layer", "(thickness >= 0 m, modulus ratio > 0) or None")
+        if self.damping is not None and not (number(self.damping) and self.damping >= 0):
+            raise bad("damping", "a finite factor >= 0 or None")
+
     @property
     def W_ad(self) -> float | None:
         """Adhesion energy σ_max·δ_f/2, J/m²."""
@@ -99,8 +139,9 @@ class Effects:
                                              and self.sigma_max is not None)
 
 
-def make_scene(*, d_over_R: float, v: float, effects: Effects = Effects(),
-               level: str = "fast", slide_distance: float = 10e-6,
+def make_scene(*, d_over_R: float = PAPER["d_over_R"], v: float = PAPER["slide_speed"],
+               effects: Effects = Effects(),
+               level: str = "fast", slide_distance: float = SLIDE_DISTANCE,
                radius: float = PAPER["radius"], shear_modulus: float | None = None,
                substrate_width: float = PAPER["substrate_width"],
                substrate_thickness: float = PAPER["substrate_thickness"],
@@ -120,6 +161,12 @@ def make_scene(*, d_over_R: float, v: float, effects: Effects = Effects(),
         ``fast``, ``standard`` or ``converged`` (see :data:`LEVELS`).
     shear_modulus : float, optional
         Long-time shear modulus, Pa; default G∞ of the Prony file, else 1.89 kPa.
+
+    Raises
+    ------
+    ValueError
+        An unknown level, d/R outside (0, 1), or a scene fem refuses
+        (:class:`fem.spec.SceneError`, naming the table and key).
     """
     if level not in LEVELS:
         raise ValueError(f"unknown accuracy level {level!r}; choose from {', '.join(LEVELS)}")
@@ -156,6 +203,18 @@ def make_scene(*, d_over_R: float, v: float, effects: Effects = Effects(),
                           "modulus_ratio": float(effects.layer[1])}
     if effects.damping:
         scene["damping"] = {"factor": float(effects.damping)}
+    return check_scene(scene, source=f"scene {name}".strip())
+
+
+def check_scene(scene: dict, source: str = "scene") -> dict:
+    """``scene`` itself, once fem has validated its tables (``meta`` aside).
+
+    Raises
+    ------
+    fem.spec.SceneError
+        Naming ``source``, the table and the key.
+    """
+    SceneSpec.from_dict({k: v for k, v in scene.items() if k != "meta"}, source=source)
     return scene
 
 
@@ -166,7 +225,7 @@ def with_level(scene: dict, level: str) -> dict:
     out.setdefault("mesh", {})["surface_element"] = lv["surface_element"]
     out.setdefault("solver", {})["rtol"] = lv["rtol"]
     out.setdefault("meta", {})["level"] = level
-    return out
+    return check_scene(out, source=f"scene {out['meta'].get('name', '')}".strip())
 
 
 def _g_inf(prony: str) -> float:
@@ -195,7 +254,7 @@ def scene_from_lateral(row: dict, *, effects: Effects = Effects(), level: str = 
         raise ValueError(f"{row.get('file', 'row')}: needs d_over_R and v_m_per_s")
     if slide_distance is None:
         x_peak = row.get("x_peak_m")
-        slide_distance = 10e-6 if x_peak is None or x_peak != x_peak else min(
+        slide_distance = SLIDE_DISTANCE if x_peak is None or x_peak != x_peak else min(
             30e-6, max(6e-6, 2.5 * float(x_peak)))
     return make_scene(d_over_R=float(d_over_R), v=float(v), effects=effects, level=level,
                       slide_distance=slide_distance, radius=radius or PAPER["radius"],
@@ -208,11 +267,13 @@ def load_scene_file(path: str | Path) -> dict:
         return tomllib.load(fh)
 
 
-def merge_scene(scene: dict, extra: dict) -> dict:
-    """``scene`` with the fem tables of ``extra`` merged in, key by key (pure)."""
+def merge_scene(scene: dict, extra: Mapping, source: str = "[scene]") -> dict:
+    """``scene`` with the fem tables of ``extra`` merged in, key by key (pure); the
+    result is validated (:func:`check_scene`; errors name ``source``)."""
     out = {k: dict(v) if isinstance(v, dict) else v for k, v in scene.items()}
     for table, values in extra.items():
-        if not isinstance(values, dict):
-            raise ValueError(f"[scene] {table} must be a table of fem keys, got {values!r}")
+        if not isinstance(values, Mapping):
+            raise SceneError(f"must be a table of fem keys, got {values!r}", source=source,
+                             table=str(table))
         out[table] = {**out.get(table, {}), **values}
-    return out
+    return check_scene(out, source=source)

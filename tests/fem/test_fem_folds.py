@@ -31,8 +31,7 @@ def coarse(sigma, slide, run_to, h=0.5e-6, interface=(), damping=(), hook=None, 
     }
     sc = Scene.from_dict(d)
     b = build(sc)  # mesh of the long slide, path cut short
-    sc.loading["slide_distance"] = run_to
-    b.path = make_path(sc)
+    b.path = make_path(sc.updated({"loading": {"slide_distance": run_to}}))
     b.probe.path = b.path
     b.folds.position = b.path.position
     rec = Recorder(b)
@@ -213,10 +212,10 @@ def test_fem_folds_fold_before_the_peak_then_released_by_the_slip():
     from fem.scene import load_scene
 
     sc = load_scene(Path(__file__).parents[2] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml")
-    sc.mesh.update(surface_element=0.4e-6, max_element=3e-6)
-    sc.geometry.update(substrate_width=120e-6, substrate_thickness=40e-6)
-    sc.loading.update(slide_distance=16e-6, stop="release")
-    sc.solver["min_increment"] = 1e-7
+    sc = sc.updated({"mesh": {"surface_element": 0.4e-6, "max_element": 3e-6},
+                     "geometry": {"substrate_width": 120e-6, "substrate_thickness": 40e-6},
+                     "loading": {"slide_distance": 16e-6, "stop": "release"},
+                     "solver": {"min_increment": 1e-7}})
     b = build(sc)
     rec = Recorder(b)
     res = run(b.model, b.path, b.options, on_converged=rec)

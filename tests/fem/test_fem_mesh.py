@@ -62,10 +62,9 @@ def test_fem_scene_mesh_shift_moves_the_fine_band_grid_lines():
     from fem.scene import load_scene, make_mesh
 
     scene = load_scene(Path(__file__).parents[2] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml")
-    scene.mesh["surface_element"] = 1e-6
+    scene = scene.updated({"mesh": {"surface_element": 1e-6}})
     base = make_mesh(scene)
-    scene.mesh["shift"] = 0.25e-6
-    moved = make_mesh(scene)
+    moved = make_mesh(scene.updated({"mesh": {"shift": 0.25e-6}}))
     h = 1e-6
     inside = lambda m: m.xs[(m.xs > -5e-6) & (m.xs < 20e-6)]  # noqa: E731
     a, b = inside(base), inside(moved)

@@ -136,8 +136,8 @@ def test_fem_physics_stop_after_the_peak():
     """``[loading] stop = "peak"`` ends the slide once F_L fell 25 % below its maximum."""
     sc = scene(slide=10e-6, interface={"sigma_max": 2.5e3, "delta_f": 2e-6,
                                        "tangent": "implex"},
-               selfcontact={"enabled": False}, damping={"factor": 0.05})
-    sc.loading["stop"] = "peak"
+               selfcontact={"enabled": False}, damping={"factor": 0.05},
+               loading={"stop": "peak"})
     b, res, rec = go(sc)
     assert res.success and "below its peak" in res.message, res.message
     h = rec.history()
@@ -150,15 +150,13 @@ def test_fem_physics_stop_after_the_peak():
 
 
 def test_fem_physics_retract_phase_and_bad_stop():
-    sc = scene(slide=2e-6)
-    sc.loading.update(retract_distance=5e-6, retract_speed=2e-6)
+    sc = scene(slide=2e-6, loading={"retract_distance": 5e-6, "retract_speed": 2e-6})
     p = build(sc).path
     ret = p.phases[-1]
     assert ret.name == "retract" and ret.t1 - ret.t0 == pytest.approx(2.5)
     assert p.position(ret.t1) == pytest.approx([2e-6, R - 0.4 * R + 5e-6])
-    sc.loading["stop"] = "never"
-    with pytest.raises(ValueError, match="stop"):
-        Recorder(build(sc))
+    with pytest.raises(ValueError, match=r"\[loading\] stop: must be one of"):
+        sc.updated({"loading": {"stop": "never"}})
 
 
 def test_fem_damping_adapts_within_its_bounds():
