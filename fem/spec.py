@@ -57,7 +57,8 @@ from .solver import SolverOptions
 __all__ = ["BoundarySpec", "ContactSpec", "DampingSpec", "FoldsSpec", "GeometrySpec",
            "InterfaceSpec", "LayerSpec", "LoadingSpec", "MAX_DOFS", "MaterialSpec",
            "MeshSpec", "OutputSpec", "Rule", "SceneError", "SceneSpec", "SelfContactSpec",
-           "TABLES", "check_keys", "check_tables", "default", "estimate_dofs", "load_spec"]
+           "TABLES", "check_keys", "check_tables", "default", "estimate_dofs", "load_spec",
+           "required", "rules"]
 
 #: Default ``[mesh] max_dofs``: a larger mesh is refused before it is built (a scene may
 #: raise it). The paper's 0.2 um mesh has 2.7e4 DOFs; the banded Cholesky of 1e6 DOFs
@@ -340,6 +341,16 @@ def _rules(cls: type) -> dict[str, Rule]:
     return {f.name: f.metadata["rule"] for f in fields(cls)}
 
 
+def rules(table: str) -> dict[str, Rule]:
+    """The keys of scene table ``table`` and what each accepts."""
+    return dict(_rules(TABLES[table]))
+
+
+def required(table: str) -> list[str]:
+    """The required keys of scene table ``table``."""
+    return _required(TABLES[table])
+
+
 def _required(cls: type) -> list[str]:
     return [f.name for f in fields(cls)
             if f.default is MISSING and f.default_factory is MISSING]
@@ -416,40 +427,43 @@ def check_tables(d: Mapping, *, source: str = "", prefix: str = "") -> None:
 
 # -- the mesh size before meshing -----------------------------------------------------
 
-def _graded_count(length: float, h: float, growth: float, h_max: float) -> float:
-    """Elements of sizes ``min(h q^k, h_max)`` that fill ``length`` (cf. fem.mesh._grow)."""
-    if length <= 1e-9 * h:
-        return 0.0
-    if h_max <= h or growth <= 1.0:
-        return math.ceil(length / min(h, h_max))
-    q = growth
-    k1 = math.ceil(math.log(h_max / h) / math.log(q))  # steps until the cap
-    grown = h * q * (q**k1 - 1) / (q - 1)
-    if grown >= length:
-        return math.ceil(math.log1p(length * (q - 1) / (h * q)) / math.log(q))
-    return k1 + math.ceil((length - grown) / h_max)
+def _lines_at_least(lo: float, hi: float, fine_lo: float, fine_hi: float, h: float,
+                    h_max: float) -> float:
+    """A lower bound of the grid lines of :func:`fem.mesh.graded_axis`: the band in
+    elements of ``h``, the rest in elements no longer than ``max(h, h_max)``."""
+    fine_lo, fine_hi = max(lo, fine_lo), min(hi, fine_hi)
+    band = max(fine_hi - fine_lo, 0.0)
+    return 1 + band / h + (hi - lo - band) / max(h, h_max)
 
 
-def _axis_count(lo: float, hi: float, band_lo: float, band_hi: float, h: float,
-                growth: float, h_max: float) -> float:
-    band_lo, band_hi = max(lo, band_lo), min(hi, band_hi)
-    n = max(1.0, round((band_hi - band_lo) / h)) if band_hi > band_lo else 1.0
-    return (1 + n + _graded_count(band_lo - lo, h, growth, h_max)
-            + _graded_count(hi - band_hi, h, growth, h_max))
-
-
-def estimate_dofs(spec: SceneSpec) -> int:
-    """DOFs of the scene's mesh, computed from the sizes without building it (within a few
-    grid lines of :func:`fem.scene.make_mesh`)."""
+def _bands(spec: SceneSpec) -> tuple[tuple, tuple]:
+    """(lo, hi, fine_lo, fine_hi) along x and y, as :func:`fem.scene.make_mesh` sets them."""
     g, ld, m = spec.geometry, spec.loading, spec.mesh
     R, d = g.radius, ld.depth
     half = math.sqrt(max(d * (2 * R - d), 0.0))
-    x0 = -half - m.fine_margin + m.shift
-    x1 = ld.slide_distance + half + m.fine_margin + m.shift
-    W, H, h = g.substrate_width, g.substrate_thickness, m.surface_element
-    nx = _axis_count(-W / 2, W / 2, x0, x1, h, m.growth, m.max_element)
-    ny = _axis_count(-H, 0.0, -m.fine_depth, 0.0, h, m.growth, m.max_element)
-    return int(min(2 * nx * ny, 1e300))
+    W, H = g.substrate_width, g.substrate_thickness
+    x = (-W / 2, W / 2, -half - m.fine_margin + m.shift,
+         ld.slide_distance + half + m.fine_margin + m.shift)
+    return x, (-H, 0.0, -m.fine_depth, 0.0)
+
+
+def estimate_dofs(spec: SceneSpec) -> int:
+    """DOFs of the scene's mesh, counted before it is built.
+
+    The grid lines of each axis come from :func:`fem.mesh.graded_axis` (one dimension:
+    cheap) once a lower bound of the count is within ``[mesh] max_dofs``; above it the
+    lower bound is returned (the mesh is refused either way), so a tiny surface
+    element never allocates its grid.
+    """
+    from .mesh import graded_axis
+
+    m = spec.mesh
+    x, y = _bands(spec)
+    h, q, h_max = m.surface_element, m.growth, m.max_element
+    bound = 2 * _lines_at_least(*x, h, h_max) * _lines_at_least(*y, h, h_max)
+    if bound > m.max_dofs:
+        return int(min(bound, 1e300))
+    return 2 * len(graded_axis(*x, h, q, h_max)) * len(graded_axis(*y, h, q, h_max))
 
 
 # -- the scene ------------------------------------------------------------------------
@@ -557,7 +571,7 @@ class SceneSpec:
         n = estimate_dofs(self)
         if n > m.max_dofs:
             raise SceneError(
-                f"surface_element = {m.surface_element:g} m would make a mesh of about "
+                f"{m.surface_element:g} m would make a mesh of about "
                 f"{n:.3g} DOFs, above max_dofs = {m.max_dofs} (use a coarser surface element "
                 f"or raise [mesh] max_dofs)", source=src, table="mesh",
                 key="surface_element")

@@ -86,7 +86,7 @@ def test_a_reused_failed_scene_is_still_reported_failed(tmp_path):
     """A scene that stopped early is stored (it would stop again) and reported failed,
     also when a rerun reuses it instead of simulating it."""
     bad = make_scene(d_over_R=0.4, v=1e-6, slide_distance=2e-6, hold=1.0, name="bad")
-    bad["solver"].update(max_iterations=0, min_increment=0.01)  # no increment can converge
+    bad["solver"].update(max_iterations=1, min_increment=0.01)  # no increment can converge
     first = run_scenes([bad], tmp_path / "store")
     h = scene_hash(bad)
     assert first.simulated == 1 and h in first.failed
