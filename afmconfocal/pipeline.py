@@ -169,18 +169,20 @@ def _check_file(path: Path, d: dict) -> None:
             near = difflib.get_close_matches(str(name), sorted(tables), n=1, cutoff=0.5)
             raise SceneError(f"unknown table {name!r}" + (f"; did you mean {near[0]!r}?"
                              if near else "") + f"; valid: {', '.join(sorted(tables))}",
-                             source=src, table=str(name))
+                             source=src, key=str(name))
     for name, rules in _TABLE_KEYS.items():
         if name not in d:
             continue
         fm = d[name]
-        if name == "fold_map" and isinstance(fm, dict):  # W_ad is a list
+        if name == "fold_map" and isinstance(fm, dict):  # W_ad is a list, and required
+            check_keys({k: v for k, v in fm.items() if k != "W_ad"}, rules, source=src,
+                       table=name)
             if "W_ad" not in fm:
                 raise SceneError("missing required key W_ad", source=src, table=name,
                                  key="W_ad")
             _check_list(fm["W_ad"], rules["W_ad"], source=src, table=name, key="W_ad",
                         scalar=False)
-            fm = {k: v for k, v in fm.items() if k != "W_ad"}
+            continue
         check_keys(fm, rules, source=src, table=name)
     if "scene" in d:
         check_tables(d["scene"], source=src, prefix="scene.")

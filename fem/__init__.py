@@ -9,7 +9,8 @@ neo-Hooke laws), :mod:`fem.items` (the item interface), :mod:`fem.solid` (Q1/P0
 substrate item), :mod:`fem.contact` (rigid circular probe item), :mod:`fem.path`
 (approach/hold/slide), :mod:`fem.assembly` (precomputed sparse pattern),
 :mod:`fem.linsolve` (banded/SuperLU/PARDISO), :mod:`fem.solver` (Newton and
-incrementation), :mod:`fem.scene` (TOML scenes), :mod:`fem.output` (files),
+incrementation), :mod:`fem.spec` (typed, validated scene tables and their defaults),
+:mod:`fem.scene` (the model a scene describes), :mod:`fem.output` (files),
 :mod:`fem.plot` (figures, matplotlib imported lazily), :mod:`fem.crosscheck` (FElupe),
 :mod:`fem.cli`.
 """

@@ -23,9 +23,12 @@ def fem_scene(scene: dict) -> dict:
     return {k: v for k, v in scene.items() if k != "meta"}
 
 
-def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 1e-6
+def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float | None = None
              ) -> tuple[str, dict]:
     """Simulate one scene into the store (unless it is there); returns (hash, summary).
+
+    ``snapshot_interval`` (m) applies where the scene's ``[output]`` gives none (default:
+    fem's, :mod:`fem.spec`).
 
     Raises
     ------
@@ -43,8 +46,8 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 
     tmp = store.tmpdir(h)
     fs = Scene.from_dict(fem_scene(scene), source=f"scene {h}")
     built = build(fs)
-    rec = Recorder(built, fs.output.snapshot_interval if "snapshot_interval"
-                   in fs.to_dict().get("output", {}) else snapshot_interval)
+    given = "snapshot_interval" in fs.to_dict().get("output", {})  # the scene's wins
+    rec = Recorder(built, None if given else snapshot_interval)
     result = run(built.model, built.path, built.options, on_converged=rec)
     summary = write_outputs(tmp, built, result, rec)
     (tmp / "scene.json").write_text(json.dumps(scene, indent=1, sort_keys=True,
