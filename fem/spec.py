@@ -430,10 +430,21 @@ def check_tables(d: Mapping, *, source: str = "", prefix: str = "") -> None:
 def _lines_at_least(lo: float, hi: float, fine_lo: float, fine_hi: float, h: float,
                     h_max: float) -> float:
     """A lower bound of the grid lines of :func:`fem.mesh.graded_axis`: the band in
-    elements of ``h``, the rest in elements no longer than ``max(h, h_max)``."""
+    elements of ``h`` (rounded: within h / 2), the rest in elements no longer than
+    ``max(1.5 h, h_max)``."""
     fine_lo, fine_hi = max(lo, fine_lo), min(hi, fine_hi)
     band = max(fine_hi - fine_lo, 0.0)
-    return 1 + band / h + (hi - lo - band) / max(h, h_max)
+    return band / h + max(hi - lo - band - h, 0.0) / max(1.5 * h, h_max)
+
+
+def _lines_at_most(lo: float, hi: float, fine_lo: float, fine_hi: float, h: float,
+                   h_max: float) -> float:
+    """An upper bound of the grid lines of :func:`fem.mesh.graded_axis` (but for one per
+    side, no element is shorter than ``min(h, h_max) / 2``; the band's rounding moves
+    its ends by at most h / 2)."""
+    fine_lo, fine_hi = max(lo, fine_lo), min(hi, fine_hi)
+    band = max(fine_hi - fine_lo, 0.0)
+    return 4 + band / h + 2 * (hi - lo - band + h) / min(h, h_max)
 
 
 def _bands(spec: SceneSpec) -> tuple[tuple, tuple]:
@@ -568,7 +579,10 @@ class SceneSpec:
             raise SceneError(f"must not exceed max_increment = {s.max_increment:g} s, not "
                              f"{s.min_increment:g}", source=src, table="solver",
                              key="min_increment")
-        n = estimate_dofs(self)
+        x, y = _bands(self)
+        h, h_max = m.surface_element, m.max_element
+        at_most = 2 * _lines_at_most(*x, h, h_max) * _lines_at_most(*y, h, h_max)
+        n = 0 if at_most <= m.max_dofs else estimate_dofs(self)  # count only when close
         if n > m.max_dofs:
             raise SceneError(
                 f"{m.surface_element:g} m would make a mesh of about "

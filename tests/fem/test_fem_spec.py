@@ -364,3 +364,30 @@ def test_check_tables_partial():
     with pytest.raises(SceneError) as e:
         check_tables({"dampign": {}}, source="p.toml", prefix="scene.")
     assert (e.value.table, e.value.key) == ("scene", "dampign")
+
+
+@settings(max_examples=40, deadline=None)
+@given(h=st.floats(0.3e-6, 4e-6), growth=st.floats(1.0, 3.0),
+       max_element=st.one_of(st.none(), st.floats(0.1e-6, 8e-6)),
+       shift=st.floats(-5e-6, 5e-6), width=st.floats(30e-6, 120e-6),
+       fine_depth=st.one_of(st.none(), st.floats(0.5e-6, 15e-6)))
+def test_property_dof_bounds_bracket_the_mesh(h, growth, max_element, shift, width,
+                                              fine_depth):
+    """The cheap bounds that decide when the exact count is needed hold, and the count
+    is the mesh's."""
+    from fem.spec import _bands, _lines_at_least, _lines_at_most
+
+    d = copy.deepcopy({t: FULL[t] for t in ("geometry", "material", "loading")})
+    d["geometry"]["substrate_width"] = width
+    d["mesh"] = {"surface_element": h, "growth": growth, "shift": shift}
+    if max_element is not None:
+        d["mesh"]["max_element"] = max_element
+    if fine_depth is not None:
+        d["mesh"]["fine_depth"] = fine_depth
+    s = SceneSpec.from_dict(d)
+    mesh = make_mesh(s)
+    for axis, lines in zip(_bands(s), (mesh.nx, mesh.ny), strict=True):
+        lo = _lines_at_least(*axis, h, s.mesh.max_element)
+        hi = _lines_at_most(*axis, h, s.mesh.max_element)
+        assert lo <= lines <= hi, (axis, lo, lines, hi)
+    assert estimate_dofs(s) == mesh.n_dofs
