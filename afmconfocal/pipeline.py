@@ -203,7 +203,10 @@ def _check_file(path: Path, d: dict) -> None:
             else:  # one value (an unknown key: named with the nearest valid one)
                 check_keys({key: value}, {**_SWEEP_RULES, "scene": Rule("str")},
                            source=src, table=label)
-    for i, e in enumerate(d.get("expect", [])):
+    expect = d.get("expect", [])
+    if not isinstance(expect, list) or not all(isinstance(e, dict) for e in expect):
+        raise SceneError("must be an array of tables ([[expect]])", source=src, table="expect")
+    for i, e in enumerate(expect):
         bad = set(e) - set(_EXPECT_MATCH) - {"sweep", "viscoelastic", "fold", "source"}
         if bad or not isinstance(e.get("fold"), bool):
             raise SceneError("needs fold = true/false" + (
