@@ -173,17 +173,17 @@ def _check_file(path: Path, d: dict) -> None:
     for name, rules in _TABLE_KEYS.items():
         if name not in d:
             continue
-        fm = d[name]
-        if name == "fold_map" and isinstance(fm, dict):  # W_ad is a list, and required
-            check_keys({k: v for k, v in fm.items() if k != "W_ad"}, rules, source=src,
+        values = d[name]
+        if name == "fold_map" and isinstance(values, dict):  # W_ad: a list, required
+            check_keys({k: v for k, v in values.items() if k != "W_ad"}, rules, source=src,
                        table=name)
-            if "W_ad" not in fm:
+            if "W_ad" not in values:
                 raise SceneError("missing required key W_ad", source=src, table=name,
                                  key="W_ad")
-            _check_list(fm["W_ad"], rules["W_ad"], source=src, table=name, key="W_ad",
+            _check_list(values["W_ad"], rules["W_ad"], source=src, table=name, key="W_ad",
                         scalar=False)
             continue
-        check_keys(fm, rules, source=src, table=name)
+        check_keys(values, rules, source=src, table=name)
     if "scene" in d:
         check_tables(d["scene"], source=src, prefix="scene.")
     sweeps = d.get("sweep", [])
