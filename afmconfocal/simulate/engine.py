@@ -23,9 +23,12 @@ def fem_scene(scene: dict) -> dict:
     return {k: v for k, v in scene.items() if k != "meta"}
 
 
-def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 1e-6
+def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float | None = None
              ) -> tuple[str, dict]:
     """Simulate one scene into the store (unless it is there); returns (hash, summary).
+
+    ``snapshot_interval`` (m) applies where the scene's ``[output]`` gives none (default:
+    fem's, :mod:`fem.spec`).
 
     Raises
     ------
@@ -43,7 +46,8 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 
     tmp = store.tmpdir(h)
     fs = Scene.from_dict(fem_scene(scene), source=f"scene {h}")
     built = build(fs)
-    rec = Recorder(built, float(fs.output.get("snapshot_interval", snapshot_interval)))
+    given = "snapshot_interval" in fs.to_dict().get("output", {})  # the scene's wins
+    rec = Recorder(built, None if given else snapshot_interval)
     result = run(built.model, built.path, built.options, on_converged=rec)
     summary = write_outputs(tmp, built, result, rec)
     (tmp / "scene.json").write_text(json.dumps(scene, indent=1, sort_keys=True,
@@ -58,11 +62,12 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 
 
 def _simulate_task(args: tuple) -> tuple[str, dict | None, str]:
     scene, root = args
+    h = scene_hash(scene)  # valid: run_scenes checked every scene
     try:
         h, s = simulate(scene, root)
         return h, s, ""
     except (ValueError, FloatingPointError, ArithmeticError, RuntimeError) as exc:
-        return scene_hash(scene), None, f"{type(exc).__name__}: {exc}"
+        return h, None, f"{type(exc).__name__}: {exc}"
 
 
 @dataclass
@@ -73,7 +78,8 @@ class SweepReport:
     summaries: dict[str, dict] = field(default_factory=dict)
     simulated: int = 0
     reused: int = 0
-    #: scenes that raised, or whose run stopped before the end of its path (hash → message)
+    #: scenes that raised, or whose run stopped before the end of its path (hash → message;
+    #: a scene fem refuses has the key ``invalid-<index>``)
     failed: dict[str, str] = field(default_factory=dict)
     wall_time_s: float = 0.0
 
@@ -102,8 +108,14 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
     rep = SweepReport()
     todo: list[dict] = []
     seen: set[str] = set()
-    for sc in scenes:
-        h = scene_hash(sc)
+    for i, sc in enumerate(scenes):
+        try:
+            h = scene_hash(sc)
+        except ValueError as exc:  # fem refuses the scene: a failure, the others go on
+            h = f"invalid-{i}"
+            rep.hashes.append(h)
+            rep.failed[h] = f"{type(exc).__name__}: {exc}"
+            continue
         rep.hashes.append(h)
         if h in seen:
             continue
