@@ -86,6 +86,10 @@ class IndentationOptions:
     weight_cp_m : float
         Linear down-weighting of residuals within this distance of the contact point, m
         (nanite's ``weight_cp``; 0: none).
+    tip : {"model", "measured"}
+        Tip position z = h + F/k with the model force F (the measured height carries the
+        abscissa, so force noise does not enter it: no errors-in-variables bias when the
+        sample is as stiff as the lever), or with the measured force (nanite, JPK).
     threshold_sigma : float
         Half-width of the baseline band, in baseline noise σ.
     max_iter : int
@@ -106,6 +110,7 @@ class IndentationOptions:
     contact_point: str = "fit"
     initial_contact_point_m: float | None = None
     weight_cp_m: float = 0.0
+    tip: str = "model"
     threshold_sigma: float = 5.0
     max_iter: int = 200
 
@@ -130,6 +135,8 @@ class IndentationOptions:
                                                  and self.tip_range_m[0] < self.tip_range_m[1]):
             raise IndentationError(f"tip_range_m must be (lo, hi) with lo < hi, got "
                                    f"{self.tip_range_m!r}")
+        if self.tip not in ("model", "measured"):
+            raise IndentationError(f"tip must be 'model' or 'measured', got {self.tip!r}")
         if self.weight_cp_m < 0:
             raise IndentationError(f"weight_cp_m must be ≥ 0, got {self.weight_cp_m!r}")
         try:
@@ -288,14 +295,38 @@ def _baselines(h, f, valid, sigma):
 # ----------------------------------------------------------------------------- the fit
 
 
-def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, jac=True):
-    """Weighted residuals (n, m) and their Jacobian in scaled parameters (n, m, 3)."""
+def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever=None, jac=True):
+    """Weighted residuals (n, m) and their Jacobian in scaled parameters (n, m, 3).
+
+    ``lever = (h, 1/k)``: the tip position uses the model force, z = h + F/k, so F solves
+    F = E*·G(z_c − h − F/k) (Newton; φ(F) is concave and increasing, so the iterates
+    approach the root from below); otherwise z is the measured tip position.
+    """
     Es = p[:, 0:1] * scale[:, 0:1]
     cp = p[:, 1:2] * scale[:, 1:2]
     b = p[:, 2:3] * scale[:, 2:3]
-    d = cp - z
-    G, dG = shape_function(np.where(mask, d, 0.0), geom, nu)
-    r0 = f - b - Es * G
+    if lever is None:
+        d = np.where(mask, cp - z, 0.0)
+        G, dG = shape_function(d, geom, nu)
+        model = Es * G
+        dE, dcp = G, Es * dG
+    else:
+        h, kinv = lever
+        gap = np.where(mask, cp - h, 0.0)
+        F = np.zeros_like(gap)
+        for _ in range(60):
+            G, dG = shape_function(gap - F * kinv, geom, nu)
+            phi = F - Es * G
+            dphi = 1 + Es * dG * kinv
+            step = phi / dphi
+            F = np.clip(F - step, 0.0, np.maximum(gap, 0.0) / kinv)
+            if np.all(np.abs(step) <= 1e-12 * np.maximum(np.abs(F), 1e-30)):
+                break
+        G, dG = shape_function(gap - F * kinv, geom, nu)
+        den = 1 + Es * dG * kinv
+        model = F
+        dE, dcp = G / den, Es * dG / den
+    r0 = f - b - model
     if wcp > 0:
         u = np.abs(z - cp) / wcp
         w = np.minimum(u, 1.0)
@@ -306,18 +337,18 @@ def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, jac=True):
     if not jac:
         return r, None
     J = np.empty(r.shape + (3,))
-    J[..., 0] = -w * G * scale[:, 0:1]
-    J[..., 1] = (-w * Es * dG + dw * r0) * scale[:, 1:2]
+    J[..., 0] = -w * dE * scale[:, 0:1]
+    J[..., 1] = (-w * dcp + dw * r0) * scale[:, 1:2]
     J[..., 2] = -w * scale[:, 2:3] * np.ones_like(r)
     J = np.where(mask[..., None], J, 0.0) * free[None, None, :]
     return r, J
 
 
-def _lm(p, z, f, mask, geom, nu, wcp, free, scale, max_iter):
+def _lm(p, z, f, mask, geom, nu, wcp, free, scale, max_iter, lever=None):
     """Batched Levenberg–Marquardt (Marquardt scaling); returns p, iterations, converged."""
     n = p.shape[0]
     lam = np.full(n, 1e-3)
-    r, J = _evaluate(p, z, f, mask, geom, nu, wcp, free, scale)
+    r, J = _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever)
     ssr = (r * r).sum(1)
     active = np.ones(n, bool)
     iters = np.zeros(n, int)
@@ -340,7 +371,8 @@ def _lm(p, z, f, mask, geom, nu, wcp, free, scale, max_iter):
                                                                                        strict=True)])
         trial = p[a] + step
         trial[:, 0] = np.maximum(trial[:, 0], 1e-9)  # E stays positive
-        rt, Jt = _evaluate(trial, z[a], f[a], mask[a], geom, nu, wcp, free, scale[a])
+        lv = None if lever is None else (lever[0][a], lever[1][a])
+        rt, Jt = _evaluate(trial, z[a], f[a], mask[a], geom, nu, wcp, free, scale[a], lv)
         st = (rt * rt).sum(1)
         better = st < ssr[a]
         iters[a] += 1
@@ -463,9 +495,8 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
     gmax = G0.max(1)
     fallback = fmax / np.where(gmax > 0, gmax, np.inf)
     es0 = np.where((es0 > 0) & np.isfinite(es0), es0, np.where(fallback > 0, fallback, 1e3))
-    depth_scale = np.maximum(np.nanmax(np.where(mask, cp0[:, None] - zs, np.nan), axis=1)
-                             if mask.any() else 1e-6, 1e-9)
-    depth_scale = np.where(np.isfinite(depth_scale), depth_scale, 1e-6)
+    dmask = np.where(mask, cp0[:, None] - zs, 0.0).max(1)
+    depth_scale = np.where(np.isfinite(dmask) & (dmask > 1e-9), dmask, 1e-6)
     fscale = np.where(fmax > 0, fmax, 1e-9)
     scale = np.stack([es0, depth_scale, fscale], axis=1)
     p = np.stack([np.ones(n), cp0 / depth_scale, b0 / fscale], axis=1)
@@ -476,12 +507,14 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
     ssr = np.full(n, np.nan)
     A = np.tile(np.eye(3), (n, 1, 1))
     zf = np.where(valid, z, np.inf)
+    hf = np.where(valid, h, np.inf)
     sel = np.flatnonzero(fit)
     for _ in range(8 if o.max_depth_m else 1):
         if sel.size == 0:
             break
+        lever = None if o.tip == "measured" else (hf[sel], 1 / k[sel, None])
         ps, ss, As, it, cv = _lm(p[sel].copy(), zf[sel], fc[sel], mask[sel], geom, nu,
-                                 o.weight_cp_m, free, scale[sel], o.max_iter)
+                                 o.weight_cp_m, free, scale[sel], o.max_iter, lever)
         p[sel], ssr[sel], A[sel], conv[sel] = ps, ss, As, cv
         iters_total[sel] += it
         if not o.max_depth_m:

@@ -17,7 +17,9 @@ The ``thickness`` option multiplies the sphere models by the bottom-effect serie
 Dimitriadis et al. (2002) for a layer of thickness h on a rigid substrate, with
 χ = √(Rδ)/h: F = F_Hertz (1 − 2α₀χ/π + 4α₀²χ²/π² − 8(α₀³ + 4π²β₀/15)χ³/π³
 + 16α₀(α₀³ + 3π²β₀/5)χ⁴/π⁴), α₀, β₀ of ν for a bonded or a sliding (not bonded) layer
-(for ν = 0.5 bonded: 1 + 1.133χ + 1.283χ² + 0.769χ³ + 0.0975χ⁴).
+(for ν = 0.5 the published polynomials are used: bonded 1 + 1.133χ + 1.283χ² +
+0.769χ³ + 0.0975χ⁴, sliding 1 + 0.884χ + 0.781χ² + 0.386χ³ + 0.0048χ⁴; the general-ν χ⁴
+term is taken positive, as in both published polynomials; χ ≲ 1 is the series' range).
 
 The JKR approach of an adhesive contact (``jkr``) is in :func:`jkr_force`: F(δ) on
 the stable branch for E and the work of adhesion W; it is not linear in E and is fitted
@@ -123,12 +125,16 @@ def dimitriadis_coefficients(nu: float, bonded: bool = True) -> tuple[float, flo
 def bottom_effect(chi: np.ndarray, nu: float, bonded: bool = True
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The Dimitriadis factor P(χ) and its derivative dP/dχ (χ = √(Rδ)/h)."""
-    a0, b0 = dimitriadis_coefficients(nu, bonded)
-    pi = np.pi
-    c1 = -2 * a0 / pi
-    c2 = 4 * a0**2 / pi**2
-    c3 = -8 / pi**3 * (a0**3 + 4 * pi**2 / 15 * b0)
-    c4 = 16 * a0 / pi**4 * (a0**3 + 3 * pi**2 / 5 * b0)
+    if nu == 0.5:  # the published polynomials (Dimitriadis et al. 2002, eqs. 12 and 13)
+        c1, c2, c3, c4 = (1.133, 1.283, 0.769, 0.0975) if bonded else (0.884, 0.781, 0.386,
+                                                                      0.0048)
+    else:
+        a0, b0 = dimitriadis_coefficients(nu, bonded)
+        pi = np.pi
+        c1 = -2 * a0 / pi
+        c2 = 4 * a0**2 / pi**2
+        c3 = -8 / pi**3 * (a0**3 + 4 * pi**2 / 15 * b0)
+        c4 = abs(16 * a0 / pi**4 * (a0**3 + 3 * pi**2 / 5 * b0))
     x = np.asarray(chi, dtype=float)
     p = 1 + x * (c1 + x * (c2 + x * (c3 + x * c4)))
     dp = c1 + x * (2 * c2 + x * (3 * c3 + x * 4 * c4))
@@ -174,7 +180,13 @@ def shape_function(delta: np.ndarray, geometry: Geometry, nu: float = 0.5
     elif g.model == "sneddon_sphere":
         R = g.radius_m
         x = np.minimum(a / R, 1 - 1e-12)
-        G = 0.5 * R * R * ((x * x + 1) * np.log((1 + x) / (1 - x)) - 2 * x)
+        # (1 + x²) ln((1+x)/(1−x)) − 2x = Σ_k 8k x^{2k+1}/(4k² − 1): the series below
+        # x = 0.01, where the closed form loses digits to cancellation
+        x2 = x * x
+        series = x * x2 * (8 / 3 + x2 * (16 / 15 + x2 * (24 / 35 + x2 * 32 / 63)))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            closed = (x2 + 1) * np.log((1 + x) / (1 - x)) - 2 * x
+        G = 0.5 * R * R * np.where(x < 0.01, series, closed)
     elif g.model == "cone":
         G = 2 * np.tan(g.half_angle_rad) * d * d / np.pi
     else:
