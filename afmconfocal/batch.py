@@ -7,11 +7,18 @@ Kinds of force files (recognised from their segments):
   (``OUT/calibration.json``) unless one is given.
 * ``lateral``: a lateral-translation segment (style ``lateral``, or an
   ``other`` segment after a pause); analysed with the calibration.
-* ``adhesion``: extend and retract (pauses allowed); normal adhesion.
+* ``adhesion``: extend and retract (pauses allowed) of an adhesive contact (the approach
+  jumps in: :func:`afmconfocal.indentation.classify.adhesion_check`); normal adhesion (JKR).
+* ``indentation``: an approach without adhesion while loading; Young's modulus and
+  contact point from a Hertz / Sneddon fit (:mod:`afmconfocal.indentation`). Force maps
+  and QI files are fitted in one vectorised fit and get ``OUT/maps/<file>.modulus.csv``
+  and ``.png`` (modulus and contact-point height over the grid). ``kind=`` forces
+  ``indentation`` or ``adhesion`` for every approach/retract curve.
 * confocal stacks (TIFF, HDF5, LIF) when :mod:`afmconfocal.confocal` is present.
 
 Output: ``OUT/curves.csv`` (one row per curve: file, curve, kind, d_over_R,
-v_m_per_s, F_peak_N, x_peak_m, plateau_N, W_ad_J_m2, E_star_Pa, flags, error),
+v_m_per_s, F_peak_N, x_peak_m, plateau_N, W_ad_J_m2, E_star_Pa, E_Pa, E_err_Pa,
+contact_point_m, indentation_max_m, model, fit_rms_N, flags, error),
 a PNG per curve in ``OUT/plots/``, and ``OUT/summary.json``. A file that fails
 gets its error in its row and the batch goes on.
 """
@@ -46,7 +53,11 @@ __all__ = ["BatchSummary", "COLUMNS", "find_files", "classify", "run_batch", "pr
 
 #: Columns of ``curves.csv`` (SI units in the names).
 COLUMNS = ["file", "curve", "kind", "d_over_R", "v_m_per_s", "F_peak_N", "x_peak_m",
-           "plateau_N", "W_ad_J_m2", "E_star_Pa", "flags", "error"]
+           "plateau_N", "W_ad_J_m2", "E_star_Pa", "E_Pa", "E_err_Pa", "contact_point_m",
+           "indentation_max_m", "model", "fit_rms_N", "flags", "error"]
+#: Columns an indentation fit fills (keys of IndentationFit.as_row()).
+INDENTATION_COLUMNS = ("E_Pa", "E_err_Pa", "contact_point_m", "indentation_max_m", "model",
+                       "fit_rms_N")
 
 FORCE_SUFFIXES = (".jpk-force", ".jpk-force-map", ".jpk-qi-data", ".jpk-qi-series", ".txt")
 STACK_SUFFIXES = (".tif", ".tiff", ".h5", ".hdf5", ".lif")
@@ -98,16 +109,38 @@ def find_files(root: str | Path) -> list[Path]:
     return out
 
 
-def classify(curve: Curve) -> str:
-    """``calibration``, ``lateral``, ``adhesion`` or ``unknown``."""
+def classify(curve: Curve, kind: str | None = None) -> str:
+    """``calibration``, ``lateral``, ``adhesion``, ``indentation`` or ``unknown``.
+
+    ``kind`` (``indentation`` or ``adhesion``) is taken for every curve with an approach
+    and a retract; otherwise the approach decides (see the module docstring).
+    """
+    return _classify(curve, kind)[0]
+
+
+def _classify(curve: Curve, kind: str | None = None) -> tuple[str, list[str]]:
+    """The kind and, for an indentation, its extra flags (``retract_adhesion``)."""
     if is_calibration_curve(curve):
-        return "calibration"
+        return "calibration", []
     if is_lateral_curve(curve):
-        return "lateral"
+        return "lateral", []
     kinds = set(curve.kinds)
     if "extend" in kinds and "retract" in kinds:
-        return "adhesion"
-    return "unknown"
+        from afmconfocal.indentation import IndentationError
+        from afmconfocal.indentation.classify import adhesion_check
+
+        try:
+            check = adhesion_check(curve)
+        except (IndentationError, LoaderError, ValueError):
+            # not readable as an approach: the analysis of the kind says why
+            return kind or "adhesion", []
+        flags = ["retract_adhesion"] if check.retract_adhesion else []
+        if kind is not None:
+            return kind, flags
+        return ("adhesion", []) if check.adhesive else ("indentation", flags)
+    if "extend" in kinds:
+        return "indentation", []
+    return "unknown", []
 
 
 def probe_radius(path: Path, root: Path, default: float | None) -> float | None:
@@ -147,7 +180,7 @@ def _plot_name(plots: Path, path: Path, root: Path, curve: int) -> Path:
 
 def _process(task: tuple) -> list[dict]:
     """Analyse one file (runs in a worker process)."""
-    path, root, calibration, radius, speed, plots, make_plots, load_opts = task
+    path, root, calibration, radius, speed, plots, make_plots, load_opts, indent = task
     rows: list[dict] = []
     name = path.name.lower()
     if name.endswith(STACK_SUFFIXES):
@@ -157,21 +190,100 @@ def _process(task: tuple) -> list[dict]:
     except LoaderError as exc:
         return [_row(path, None, "unknown", error=str(exc))]
     with curves:
+        fitted = _indentation_map(curves, path, root, radius, plots, make_plots, indent) \
+            if len(curves) > 1 else {}
         for i in range(len(curves)):
+            if i in fitted:
+                rows.append(fitted[i])
+                continue
             try:
                 rows.append(_process_curve(curves[i], i, path, root, calibration, radius, speed,
-                                           plots, make_plots))
+                                           plots, make_plots, indent))
             except (LoaderError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
                 rows.append(_row(path, i, "unknown", error=str(exc)))
     return rows
 
 
+def _indentation_options(radius: float | None, indent: dict):
+    from afmconfocal.indentation import IndentationOptions
+
+    return IndentationOptions(radius_m=radius if radius is not None else float("nan"),
+                              **indent.get("options", {}))
+
+
+def _indentation_row(path: Path, i: int, fit, flags: Sequence[str] = ()) -> dict:
+    values = fit.as_row()
+    row = {k: values[k] for k in INDENTATION_COLUMNS}
+    return _row(path, i, "indentation", **row, flags=";".join([*fit.flags, *flags]))
+
+
+def _no_radius(path: Path, i: int | None, kind: str) -> dict:
+    return _row(path, i, kind, error="no probe radius: pass --radius or put a probe.json "
+                                     "with radius_m beside the files")
+
+
+def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots: Path,
+                     make_plots: bool, indent: dict) -> dict[int, dict]:
+    """Fit the indentation curves of a map / QI file at once; rows by curve index.
+
+    Writes ``maps/<file>.modulus.csv`` (and ``.png`` with plots) beside ``plots/`` when
+    the curves carry a grid. Curves of other kinds are left to :func:`_process_curve`.
+    """
+    from afmconfocal.indentation import IndentationError, fit_curves, modulus_map
+
+    picked = []
+    for i in range(len(curves)):
+        try:
+            c = curves[i]
+            kind, extra = _classify(c, indent.get("kind"))
+            if kind == "indentation":
+                picked.append((i, c, extra))
+        except (LoaderError, ValueError):
+            continue  # _process_curve reports it
+    if not picked:
+        return {}
+    if radius is None:
+        return {i: _no_radius(path, i, "indentation") for i, _, _ in picked}
+    opts = _indentation_options(radius, indent)
+    fits = fit_curves([c for _, c, _ in picked], opts)
+    rows = {}
+    for (i, _, extra), r in zip(picked, fits, strict=True):
+        rows[i] = (_row(path, i, "indentation", error=str(r))
+                   if isinstance(r, IndentationError) else _indentation_row(path, i, r, extra))
+    good = [(c, r) for (_, c, _), r in zip(picked, fits, strict=True)
+            if not isinstance(r, IndentationError)]
+    try:
+        mm = modulus_map([c.metadata for c, _ in good], [r for _, r in good])
+    except ValueError:
+        return rows  # no grid (a QI series, an extracted set): rows only
+    stem = _plot_name(plots.parent / "maps", path, root, 0).name.removesuffix(".curve0.png")
+    table = pd.DataFrame([{"curve": i, "grid_x": c.metadata.grid_index[0],
+                           "grid_y": c.metadata.grid_index[1],
+                           "x_m": mm.x_m[c.metadata.grid_index[0]],
+                           "y_m": mm.y_m[c.metadata.grid_index[1]],
+                           **{k: r.as_row()[k] for k in ("E_Pa", "E_err_Pa", "contact_point_m",
+                                                          "indentation_max_m", "fit_rms_N",
+                                                          "flags")}}
+                          for (i, c, _), r in zip(picked, fits, strict=True)
+                          if not isinstance(r, IndentationError)])
+    maps = plots.parent / "maps"
+    maps.mkdir(parents=True, exist_ok=True)
+    write_text(maps / f"{stem}.modulus.csv", table.to_csv(index=False))
+    if make_plots:
+        from afmconfocal.indentation.plot import plot_modulus_map
+
+        plot_modulus_map(mm, maps / f"{stem}.modulus.png", title=path.name)
+    return rows
+
+
 def _process_curve(curve: Curve, i: int, path: Path, root: Path,
                    calibration: LateralCalibration | None, radius: float | None,
-                   speed: float | None, plots: Path, make_plots: bool) -> dict:
+                   speed: float | None, plots: Path, make_plots: bool,
+                   indent: dict | None = None) -> dict:
     from afmconfocal import plots as plotting
 
-    kind = classify(curve)
+    indent = indent or {}
+    kind, extra = _classify(curve, indent.get("kind"))
     png = _plot_name(plots, path, root, i)
     title = f"{path.name} [{i}]"
     if kind == "calibration":
@@ -193,6 +305,19 @@ def _process_curve(curve: Curve, i: int, path: Path, root: Path,
         dR = r.depth_m / radius if (r.depth_m is not None and radius) else None
         return _row(path, i, kind, d_over_R=dR, v_m_per_s=r.speed_m_per_s, F_peak_N=r.F_peak_N,
                     x_peak_m=r.x_peak_m, plateau_N=r.plateau_N, flags=";".join(r.flags))
+    if kind == "indentation":
+        if radius is None:
+            return _no_radius(path, i, kind)
+        from afmconfocal.indentation import approach_arrays, fit_approaches
+
+        opts = _indentation_options(radius, indent)
+        h, f, k, _ = approach_arrays(curve)
+        fit = fit_approaches([h], [f], k, opts)[0]
+        if make_plots:
+            from afmconfocal.indentation.plot import plot_indentation_fit
+
+            plot_indentation_fit(h, f, k, fit, opts, png, title=title)
+        return _indentation_row(path, i, fit, extra)
     if kind == "adhesion":
         if radius is None:
             return _row(path, i, kind, error="no probe radius: pass --radius or put a "
@@ -257,8 +382,8 @@ def _calibrate(files: Sequence[Path], load_opts: dict) -> tuple[LateralCalibrati
 def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | None = None,
               radius: float | None = None, lateral_speed: float | None = None,
               jobs: int = 1, plots: bool = True, progress: bool = True,
-              spring_constant: float | None = None, sensitivity: float | None = None
-              ) -> BatchSummary:
+              spring_constant: float | None = None, sensitivity: float | None = None,
+              kind: str | None = None, indentation: dict | None = None) -> BatchSummary:
     """Process every file under ``root`` into ``out`` (see the module docstring).
 
     Parameters
@@ -275,8 +400,17 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
         Stage speed, m/s, for lateral tests without a stage channel or planned move.
     jobs : int
         Worker processes (1: in this process).
+    kind : {"indentation", "adhesion"}, optional
+        Analyse every approach/retract curve as this kind (default: recognised per curve).
+    indentation : dict, optional
+        :class:`~afmconfocal.indentation.IndentationOptions` fields for the indentation
+        fits (``model``, ``poisson_ratio``, ``max_depth_m``, …; the radius is ``radius``).
     """
     t0 = time.perf_counter()
+    if kind not in (None, "indentation", "adhesion"):
+        raise ValueError(f"kind must be 'indentation' or 'adhesion', got {kind!r}")
+    indent = {"kind": kind, "options": dict(indentation or {})}
+    _indentation_options(1.0, indent)  # bad options fail here, once, not per curve
     root, out = Path(root), Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plot_dir = out / "plots"
@@ -292,7 +426,7 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
         if cal is not None:
             summary.calibration = str(cal.save(out / "calibration.json"))
     tasks = [(f, root, cal, probe_radius(f, root, radius), lateral_speed, plot_dir, plots,
-              load_opts) for f in files]
+              load_opts, indent) for f in files]
     rows: list[dict] = []
     bar = _progress(len(tasks), progress)
     if jobs > 1 and len(tasks) > 1:
