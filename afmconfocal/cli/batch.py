@@ -18,8 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "batch", help="analyse every force file (and confocal stack) in a folder",
         description="Find force files (JPK .jpk-force, maps, QI, text exports) and confocal "
         "stacks under DIR, recognise their kind (friction-loop calibration, lateral test, "
-        "normal adhesion), analyse them and write OUT/curves.csv (one row per curve, SI units), "
-        "a PNG per curve in OUT/plots/ and OUT/summary.json. A bad file gets its error in its "
+        "normal adhesion, indentation), analyse them and write OUT/curves.csv (one row per "
+        "curve, SI units), modulus maps of force maps in OUT/maps/, a PNG per curve in "
+        "OUT/plots/ and OUT/summary.json. A bad file gets its error in its "
         "row and the batch goes on. Exit status 0 when all succeeded, 1 when any failed.")
     p.add_argument("dir", type=Path, metavar="DIR", help="folder (recursive) or one file")
     p.add_argument("--out", type=Path, required=True, metavar="OUT", help="output folder")
@@ -32,6 +33,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="stage speed in m/s for lateral tests without a stage channel")
     p.add_argument("--spring-constant", type=float, metavar="K", help="override, N/m")
     p.add_argument("--sensitivity", type=float, metavar="S", help="override, m/V")
+    p.add_argument("--kind", choices=("indentation", "adhesion"),
+                   help="analyse every approach/retract curve as this kind (default: "
+                   "adhesion when the approach jumps in, else indentation)")
+    p.add_argument("--model", default="hertz",
+                   choices=("hertz", "sneddon_sphere", "flat_punch"),
+                   help="indentation model (default: hertz paraboloid of the probe radius)")
+    p.add_argument("--poisson-ratio", type=float, default=0.5, metavar="NU",
+                   help="sample Poisson ratio for the indentation fits (default 0.5)")
+    p.add_argument("--max-depth", type=float, metavar="D",
+                   help="fit indentations up to this depth, m (default: the whole approach)")
     p.add_argument("--jobs", type=int, default=default_jobs(),
                    help="worker processes (default: CPUs, at most 4)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG per curve")
@@ -47,7 +58,9 @@ def run(args: argparse.Namespace) -> int:
         s = run_batch(args.dir, args.out, calibration=args.calibration, radius=args.radius,
                       lateral_speed=args.lateral_speed, jobs=args.jobs, plots=not args.no_plots,
                       progress=not args.quiet, spring_constant=args.spring_constant,
-                      sensitivity=args.sensitivity)
+                      sensitivity=args.sensitivity, kind=args.kind,
+                      indentation={"model": args.model, "poisson_ratio": args.poisson_ratio,
+                                   "max_depth_m": args.max_depth})
     except ValueError as exc:
         print(f"afmconfocal batch: error: {exc}", file=sys.stderr)
         return 2
