@@ -409,7 +409,8 @@ def _prepare(heights, forces, k, opts):
 
 
 def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
-                   spring_constants: float | Sequence[float], options: IndentationOptions
+                   spring_constants: float | Sequence[float], options: IndentationOptions,
+                   *, initial_contact_points_m: Sequence[float] | None = None
                    ) -> list[IndentationFit]:
     """Fit many approach curves at once (one batched Levenberg–Marquardt).
 
@@ -423,6 +424,9 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
         Cantilever spring constant(s), N/m.
     options : IndentationOptions
         Model, probe, range and contact-point rule.
+    initial_contact_points_m : sequence of float, optional
+        Start value of the contact point per curve (tip position, m); overrides
+        ``options.initial_contact_point_m`` and the baseline-band rule.
 
     Returns
     -------
@@ -456,8 +460,10 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
     rows = np.arange(n)
     i0 = np.clip(ic - 1, 0, None)
     cp_band = z[rows, i0]
-    if o.initial_contact_point_m is not None:
-        cp0 = np.full(n, float(o.initial_contact_point_m))
+    if initial_contact_points_m is not None or o.initial_contact_point_m is not None:
+        start = (initial_contact_points_m if initial_contact_points_m is not None
+                 else o.initial_contact_point_m)
+        cp0 = np.broadcast_to(np.asarray(start, dtype=float), (n,)).copy()
         found = np.isfinite(cp0)
     else:
         cp0 = cp_band
