@@ -360,6 +360,7 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
     frames = _confocal_frames(table, out / "confocal", cli_main)
     data = _report_data(pl, out, table, scenes, made_for, rep, SceneStore(store_root),
                         prony_png)
+    _indentation_section(data, table, out / "batch", prony_json)
     data.confocal_frames = frames
     _fem_snapshots(data.simulated, limit=int(pl.report.get("snapshots", 2)))
     if fold_df is not None:
@@ -371,6 +372,46 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
         {**{k: v for k, v in vars(summary).items() if k != "report"},
          "report": str(summary.report)}, indent=1) + "\n")
     return summary
+
+
+def _indentation_section(data, table, batch_dir: Path, prony_json) -> None:
+    """Modulus maps of the batch and E from indentation against 3·G of the Prony fit."""
+    if table is None or "E_Pa" not in table:
+        return
+    import afmconfocal
+    from afmconfocal.indentation.compare import compare_with_prony, contact_time_s
+    from afmconfocal.io.errors import LoaderError
+
+    maps = sorted((batch_dir / "maps").glob("*.modulus.png"))
+    ind = table[(table.kind == "indentation") & table.error.isna()].dropna(subset=["E_Pa"])
+    rows, notes = [], []
+    for file, g in ind.groupby("file", sort=True):
+        E = float(g.E_Pa.median())
+        row = {"file": Path(file).name, "curves": len(g), "model": g.model.iloc[0],
+               "E median (kPa)": E / 1e3,
+               "E range (kPa)": f"{g.E_Pa.min() / 1e3:.4g}–{g.E_Pa.max() / 1e3:.4g}"}
+        if prony_json is not None:
+            try:
+                with afmconfocal.load(file) as curves:
+                    tc = contact_time_s(curves[int(g.curve.iloc[0])],
+                                        float(g.contact_point_m.iloc[0]))
+                cmp = compare_with_prony(E, prony_json, contact_time_s=tc)
+            except (OSError, ValueError, LoaderError) as exc:
+                notes.append(f"{Path(file).name}: no rheology comparison ({exc})")
+            else:
+                row.update({"3 G∞ (kPa)": cmp.E_from_G_inf_Pa / 1e3,
+                            "E / 3 G∞ − 1 (%)": 100 * cmp.difference_G_inf,
+                            "t_c (s)": cmp.contact_time_s,
+                            "3 G(t_c) (kPa)": cmp.E_from_G_t_Pa / 1e3,
+                            "E / 3 G(t_c) − 1 (%)": 100 * cmp.difference_G_t})
+                if any(Path(m).name.removesuffix(".modulus.png").endswith(Path(file).name)
+                       for m in maps):
+                    notes.append(f"{Path(file).name} ({len(g)} curves): {cmp.sentence()} "
+                                 "G(t) is the Prony relaxation modulus; E = 3G for ν = 0.5.")
+        rows.append(row)
+    data.modulus_maps = maps
+    data.modulus_comparison = pd.DataFrame(rows) if rows else None
+    data.modulus_notes = notes
 
 
 def _folded_before_peak(summary: dict) -> bool:

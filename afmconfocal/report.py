@@ -9,6 +9,8 @@ archived as one file. Figures (when their data are given):
 * fold size and F_peak against σ_max (Fig. 5),
 * the fold map in the (σ_max, W_ad) plane,
 * confocal overlay frames beside simulated εxx snapshots,
+* modulus and contact-point maps of indentation force maps, and E from indentation
+  against 3·G of the rheology's Prony fit,
 * tables: the batch, the simulated scenes (with wall time), mesh convergence / accuracy
   against cost.
 
@@ -71,6 +73,9 @@ class ReportData:
     fold_map: pd.DataFrame | None = None
     notes: Sequence[str] = ()
     extra_tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    modulus_maps: Sequence[Path] = ()
+    modulus_comparison: pd.DataFrame | None = None
+    modulus_notes: Sequence[str] = ()
 
 
 def _fig_lateral(data: ReportData, path: Path) -> Path | None:
@@ -300,6 +305,15 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
     parts += [_img(p, c) for p, c in figs]
     if data.prony_plot:
         parts.append(_img(Path(data.prony_plot), "Prony fit of the rheology"))
+    if data.modulus_maps or data.modulus_comparison is not None:
+        parts.append("<h2>Indentation modulus</h2>")
+        parts += [_img(Path(p), f"Young's modulus (kPa) and contact-point height (µm) over "
+                                f"the grid: {Path(p).name.removesuffix('.modulus.png')}")
+                  for p in data.modulus_maps]
+        parts += [f"<p>{html.escape(n)}</p>" for n in data.modulus_notes]
+        if data.modulus_comparison is not None and not data.modulus_comparison.empty:
+            parts.append(data.modulus_comparison.to_html(index=False, float_format="%.4g",
+                                                         na_rep="", border=0))
     frames = [Path(p) for p in data.confocal_frames]
     sims_with_runs = [s for s in data.simulated if s.run_dir and (s.run_dir / "fig3.png")
                       .is_file()]
