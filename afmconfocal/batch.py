@@ -12,7 +12,8 @@ Kinds of force files (recognised from their segments):
 * ``indentation``: an approach without adhesion while loading; Young's modulus and
   contact point from a Hertz / Sneddon fit (:mod:`afmconfocal.indentation`). Force maps
   and QI files are fitted in one vectorised fit and get ``OUT/maps/<file>.modulus.csv``
-  and ``.png`` (modulus and contact-point height over the grid). ``kind=`` forces
+  and ``.png`` (modulus and contact-point height over the grid; no PNG per curve for
+  them). ``kind=`` forces
   ``indentation`` or ``adhesion`` for every approach/retract curve.
 * confocal stacks (TIFF, HDF5, LIF) when :mod:`afmconfocal.confocal` is present.
 

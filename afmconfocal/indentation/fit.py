@@ -44,6 +44,8 @@ FLAGS = {
     "deep_indentation": "Hertz paraboloid beyond δ = 0.3 R (the exact sphere is ~3 % softer "
                         "in force there; use model='sneddon_sphere')",
     "too_few_points": "fewer than 10 points in the fit range",
+    "retract_adhesion": "(batch) the retract pulls off beyond 5σ and 10 % of the load "
+                        "(tethers, dwell adhesion); the approach fit is unaffected",
 }
 
 

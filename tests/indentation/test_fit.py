@@ -81,6 +81,19 @@ def test_dimitriadis_coefficients_at_nu_half():
                                + 0.0048 * chi**4, rtol=2e-3)
 
 
+def test_jkr_force_against_the_parametric_form():
+    from afmconfocal.adhesion import jkr
+
+    R, E, W = 5e-6, 2e4, 4e-3
+    es = E / 0.75
+    a_po = jkr.pull_off_radius(R=R, E_star=es, W=W)
+    a = np.linspace(a_po * 1.001, 3 * a_po, 50)
+    d = jkr.indentation_from_radius(a, R=R, E_star=es, W=W)
+    np.testing.assert_allclose(jkr_force(d, E, W, radius=R),
+                               jkr.force_from_radius(a, R=R, E_star=es, W=W), rtol=1e-8,
+                               atol=1e-6 * jkr.pull_off_force(W, R=R))
+
+
 def test_jkr_force_limits():
     R, E = 5e-6, 1e4
     d = np.linspace(0.2e-6, 1e-6, 5)
