@@ -226,6 +226,16 @@ def _pad(arrays: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     return out, valid
 
 
+def _rowmedian(a: np.ndarray) -> np.ndarray:
+    """Median of each row ignoring NaN (NaN for an empty row); a fast ``nanmedian(axis=1)``."""
+    s = np.sort(a, axis=1)  # NaN sort last
+    n = np.sum(~np.isnan(a), axis=1)
+    lo = np.clip((n - 1) // 2, 0, None)[:, None]
+    hi = np.clip(n // 2, 0, a.shape[1] - 1)[:, None]
+    med = 0.5 * (np.take_along_axis(s, lo, 1) + np.take_along_axis(s, hi, 1))[:, 0]
+    return np.where(n > 0, med, np.nan)
+
+
 def _line(h, f, sel, tilt):
     """Batched least-squares line f = o + s(h − ref) over the points ``sel`` (n, m)."""
     nw = sel.sum(1)
@@ -236,11 +246,11 @@ def _line(h, f, sel, tilt):
     shh = (hc * hc).sum(1)
     use = tilt & (nw >= 3) & (shh > 0)
     slope = np.where(use, (hc * fs).sum(1) / np.where(shh > 0, shh, 1.0), 0.0)
-    med = np.nanmedian(np.where(sel, f, np.nan), axis=1) if (~use).any() else 0.0
+    med = _rowmedian(np.where(sel, f, np.nan)) if (~use).any() else 0.0
     offset = np.where(use, fs.sum(1) / np.maximum(nw, 1), med)
     resid = np.where(sel, f - offset[:, None] - slope[:, None] * (h - ref[:, None]), np.nan)
-    dev = np.abs(resid - np.nanmedian(resid, axis=1, keepdims=True))
-    noise = 1.4826 * np.nanmedian(dev, axis=1)
+    dev = np.abs(resid - _rowmedian(resid)[:, None])
+    noise = 1.4826 * _rowmedian(dev)
     return slope, offset, ref, noise
 
 
@@ -271,8 +281,8 @@ def _baselines(h, f, valid, sigma):
     n1 = np.maximum((0.3 * nv).astype(int), 3)
     sel = valid & (idx < n1[:, None])
     slope, off, ref, noise = _line(h, f, sel, np.ones(n, bool))
-    dnoise = 1.4826 * np.nanmedian(np.abs(np.diff(np.where(valid, f, np.nan), axis=1)),
-                                   axis=1) / np.sqrt(2)
+    dnoise = 1.4826 * _rowmedian(np.abs(np.diff(np.where(valid, f, np.nan), axis=1))) \
+        / np.sqrt(2)
     noise = np.where(noise > 0, noise, dnoise)
     fc = f - off[:, None] - slope[:, None] * (h - ref[:, None])
     thr = sigma * np.maximum(noise, 1e-15)
@@ -307,42 +317,51 @@ def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever=None, jac=True):
     Es = p[:, 0:1] * scale[:, 0:1]
     cp = p[:, 1:2] * scale[:, 1:2]
     b = p[:, 2:3] * scale[:, 2:3]
+    # the contact part only (δ > 0 there; elsewhere the model is the offset b)
+    ref = z if lever is None else lever[0]
+    rows, cols = np.nonzero(mask & (ref < cp))
+    Es_c, cp_c = Es[rows, 0], cp[rows, 0]
     if lever is None:
-        d = np.where(mask, cp - z, 0.0)
-        G, dG = shape_function(d, geom, nu)
-        model = Es * G
-        dE, dcp = G, Es * dG
+        G, dG = shape_function(cp_c - z[rows, cols], geom, nu)
+        model_c = Es_c * G
+        dE_c, dcp_c = G, Es_c * dG
     else:
         h, kinv = lever
-        gap = np.where(mask, cp - h, 0.0)
-        F = np.zeros_like(gap)
+        kinv_c = kinv[rows, 0]
+        gap = cp_c - h[rows, cols]
+        fmax = gap / kinv_c
+        # start at the measured force (within noise of the root; from above, one step
+        # lands below the root, then the iterates rise monotonically to it)
+        F = np.clip(f[rows, cols] - b[rows, 0], 0.0, fmax)
         for _ in range(60):
-            G, dG = shape_function(gap - F * kinv, geom, nu)
-            phi = F - Es * G
-            dphi = 1 + Es * dG * kinv
-            step = phi / dphi
-            F = np.clip(F - step, 0.0, np.maximum(gap, 0.0) / kinv)
+            G, dG = shape_function(gap - F * kinv_c, geom, nu)
+            step = (F - Es_c * G) / (1 + Es_c * dG * kinv_c)
+            F = np.clip(F - step, 0.0, fmax)
             if np.all(np.abs(step) <= 1e-12 * np.maximum(np.abs(F), 1e-30)):
                 break
-        G, dG = shape_function(gap - F * kinv, geom, nu)
-        den = 1 + Es * dG * kinv
-        model = F
-        dE, dcp = G / den, Es * dG / den
-    r0 = f - b - model
+        G, dG = shape_function(gap - F * kinv_c, geom, nu)
+        den = 1 + Es_c * dG * kinv_c
+        model_c = F
+        dE_c, dcp_c = G / den, Es_c * dG / den
+    r0 = np.where(mask, f - b, 0.0)
+    r0[rows, cols] -= model_c
     if wcp > 0:
         u = np.abs(z - cp) / wcp
         w = np.minimum(u, 1.0)
-        dw = np.where(u < 1.0, -np.sign(z - cp) / wcp, 0.0)
+        dw = np.where(mask & (u < 1.0), -np.sign(z - cp) / wcp, 0.0)
+        r = w * r0
     else:
-        w, dw = 1.0, 0.0
-    r = np.where(mask, w * r0, 0.0)
+        w, dw = None, None
+        r = r0
     if not jac:
         return r, None
-    J = np.empty(r.shape + (3,))
-    J[..., 0] = -w * dE * scale[:, 0:1]
-    J[..., 1] = (-w * dcp + dw * r0) * scale[:, 1:2]
-    J[..., 2] = -w * scale[:, 2:3] * np.ones_like(r)
-    J = np.where(mask[..., None], J, 0.0) * free[None, None, :]
+    J = np.zeros(r.shape + (3,))
+    wc = 1.0 if w is None else w[rows, cols]
+    J[rows, cols, 0] = -wc * dE_c * (scale[rows, 0] * free[0])
+    J[rows, cols, 1] = -wc * dcp_c * (scale[rows, 1] * free[1])
+    if dw is not None:
+        J[..., 1] += dw * r0 * (scale[:, 1:2] * free[1])
+    J[..., 2] = np.where(mask, -(1.0 if w is None else w), 0.0) * (scale[:, 2:3] * free[2])
     return r, J
 
 
@@ -361,8 +380,9 @@ def _lm(p, z, f, mask, geom, nu, wcp, free, scale, max_iter, lever=None):
             break
         a = np.flatnonzero(active)
         Ja, ra = J[a], r[a]
-        A = np.einsum("nmi,nmj->nij", Ja, Ja)
-        g = np.einsum("nmi,nm->ni", Ja, ra)
+        JaT = Ja.transpose(0, 2, 1)
+        A = JaT @ Ja
+        g = (JaT @ ra[..., None])[..., 0]
         D = np.einsum("nii->ni", A)
         D = np.where(D > 0, D, 1.0)
         M = A + lam[a, None, None] * D[:, :, None] * eye + fixed
@@ -387,7 +407,7 @@ def _lm(p, z, f, mask, geom, nu, wcp, free, scale, max_iter, lever=None):
         small = np.abs(step).max(1) < 1e-10
         done = (better & (gain < 1e-13)) | small | (lam[a] > 1e12)
         active[a[done]] = False
-    A = np.einsum("nmi,nmj->nij", J, J) + fixed
+    A = J.transpose(0, 2, 1) @ J + fixed
     return p, ssr, A, iters, ~active
 
 
@@ -454,7 +474,7 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
         fc = fc_det
     elif o.baseline == "offset":
         pre = valid & (np.arange(m)[None, :] < np.maximum(ic, 1)[:, None])
-        fc = f - np.nanmedian(np.where(pre, f, np.nan), axis=1)[:, None]
+        fc = f - _rowmedian(np.where(pre, f, np.nan))[:, None]
     else:
         fc = f
     fc = np.where(valid, fc, 0.0)
