@@ -8,10 +8,12 @@ Steps (SI units; heights decrease towards the sample, JPK convention):
    80 % of the contact index, band 5σ, 5 points), vectorised over curves here.
 2. Tip position z = h + F/k; indentation δ = z_c − z for the contact point z_c.
 3. Fit ``F = b + E/(1 − ν²)·G(z_c − z)`` (:mod:`afmconfocal.indentation.models`) to the
-   approach in the fit range, E, z_c (unless fixed by the baseline-band rule) and the
-   force offset b (unless fixed at 0) free, by Levenberg–Marquardt on all curves at once:
-   one batched 3 × 3 normal-equation solve per iteration, Jacobian in closed form
-   (dF/dδ = 2aE/(1 − ν²)). Points before the contact are fitted too (δ < 0: F = b).
+   approach in the fit range, E, z_c (unless fixed by the baseline-band rule), the force
+   offset b (unless fixed at 0) and, with ``baseline="tilt"``, a residual baseline tilt
+   s·(h − h̄) free (so the tilt's uncertainty enters the standard error of E), by
+   Levenberg–Marquardt on all curves at once: one batched 4 × 4 normal-equation solve per
+   iteration, Jacobian in closed form (dF/dδ = 2aE/(1 − ν²)). Points before the contact
+   are fitted too (δ < 0: F = b + s·(h − h̄)).
 4. Standard errors from the covariance (JᵀJ)⁻¹·SSR/(n − p); ``fit_rms_N`` is the RMS
    residual.
 
@@ -307,8 +309,12 @@ def _baselines(h, f, valid, sigma):
 # ----------------------------------------------------------------------------- the fit
 
 
-def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever=None, jac=True):
-    """Weighted residuals (n, m) and their Jacobian in scaled parameters (n, m, 3).
+def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, hrel, lever=None, jac=True):
+    """Weighted residuals (n, m) and their Jacobian in scaled parameters (n, m, 4).
+
+    Parameters p = (E*, z_c, b, s): the model is F = b + s·(h − h̄) + E*·G(δ); ``hrel`` is
+    h − h̄ (the residual baseline tilt s is fitted with the rest when ``baseline="tilt"``,
+    so its uncertainty enters the standard error of E).
 
     ``lever = (h, 1/k)``: the tip position uses the model force, z = h + F/k, so F solves
     F = E*·G(z_c − h − F/k) (Newton; φ(F) is concave and increasing, so the iterates
@@ -317,6 +323,7 @@ def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever=None, jac=True):
     Es = p[:, 0:1] * scale[:, 0:1]
     cp = p[:, 1:2] * scale[:, 1:2]
     b = p[:, 2:3] * scale[:, 2:3]
+    tilt = p[:, 3:4] * scale[:, 3:4] * hrel
     # the contact part only (δ > 0 there; elsewhere the model is the offset b)
     ref = z if lever is None else lever[0]
     rows, cols = np.nonzero(mask & (ref < cp))
@@ -332,7 +339,7 @@ def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever=None, jac=True):
         fmax = gap / kinv_c
         # start at the measured force (within noise of the root; from above, one step
         # lands below the root, then the iterates rise monotonically to it)
-        F = np.clip(f[rows, cols] - b[rows, 0], 0.0, fmax)
+        F = np.clip(f[rows, cols] - b[rows, 0] - tilt[rows, cols], 0.0, fmax)
         for _ in range(60):
             G, dG = shape_function(gap - F * kinv_c, geom, nu)
             step = (F - Es_c * G) / (1 + Es_c * dG * kinv_c)
@@ -343,7 +350,7 @@ def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever=None, jac=True):
         den = 1 + Es_c * dG * kinv_c
         model_c = F
         dE_c, dcp_c = G / den, Es_c * dG / den
-    r0 = np.where(mask, f - b, 0.0)
+    r0 = np.where(mask, f - b - tilt, 0.0)
     r0[rows, cols] -= model_c
     if wcp > 0:
         u = np.abs(z - cp) / wcp
@@ -355,25 +362,27 @@ def _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever=None, jac=True):
         r = r0
     if not jac:
         return r, None
-    J = np.zeros(r.shape + (3,))
+    J = np.zeros(r.shape + (4,))
     wc = 1.0 if w is None else w[rows, cols]
     J[rows, cols, 0] = -wc * dE_c * (scale[rows, 0] * free[0])
     J[rows, cols, 1] = -wc * dcp_c * (scale[rows, 1] * free[1])
     if dw is not None:
         J[..., 1] += dw * r0 * (scale[:, 1:2] * free[1])
-    J[..., 2] = np.where(mask, -(1.0 if w is None else w), 0.0) * (scale[:, 2:3] * free[2])
+    wm = np.where(mask, -(1.0 if w is None else w), 0.0)
+    J[..., 2] = wm * (scale[:, 2:3] * free[2])
+    J[..., 3] = wm * hrel * (scale[:, 3:4] * free[3])
     return r, J
 
 
-def _lm(p, z, f, mask, geom, nu, wcp, free, scale, max_iter, lever=None):
+def _lm(p, z, f, mask, geom, nu, wcp, free, scale, hrel, max_iter, lever=None):
     """Batched Levenberg–Marquardt (Marquardt scaling); returns p, iterations, converged."""
     n = p.shape[0]
     lam = np.full(n, 1e-3)
-    r, J = _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, lever)
+    r, J = _evaluate(p, z, f, mask, geom, nu, wcp, free, scale, hrel, lever)
     ssr = (r * r).sum(1)
     active = np.ones(n, bool)
     iters = np.zeros(n, int)
-    eye = np.eye(3)
+    eye = np.eye(p.shape[1])
     fixed = np.diag((~free.astype(bool)).astype(float))
     for _ in range(max_iter):
         if not active.any():
@@ -394,7 +403,8 @@ def _lm(p, z, f, mask, geom, nu, wcp, free, scale, max_iter, lever=None):
         trial = p[a] + step
         trial[:, 0] = np.maximum(trial[:, 0], 1e-9)  # E stays positive
         lv = None if lever is None else (lever[0][a], lever[1][a])
-        rt, Jt = _evaluate(trial, z[a], f[a], mask[a], geom, nu, wcp, free, scale[a], lv)
+        rt, Jt = _evaluate(trial, z[a], f[a], mask[a], geom, nu, wcp, free, scale[a],
+                           hrel[a], lv)
         st = (rt * rt).sum(1)
         better = st < ssr[a]
         iters[a] += 1
@@ -502,7 +512,7 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
         first = np.where(above.any(1), np.argmax(above, axis=1), m)
         base &= idx < first[:, None]
     free = np.array([1.0, 1.0 if o.contact_point == "fit" else 0.0,
-                     1.0 if o.fit_offset else 0.0])
+                     1.0 if o.fit_offset else 0.0, 1.0 if o.baseline == "tilt" else 0.0])
     # starting E and b: linear least squares at the starting contact point
     zs = np.where(valid, z, 0.0)
     mask = base & (zs >= cp0[:, None] - o.max_depth_m) if o.max_depth_m else base.copy()
@@ -526,14 +536,19 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
     dmask = np.where(mask, cp0[:, None] - zs, 0.0).max(1)
     depth_scale = np.where(np.isfinite(dmask) & (dmask > 1e-9), dmask, 1e-6)
     fscale = np.where(fmax > 0, fmax, 1e-9)
-    scale = np.stack([es0, depth_scale, fscale], axis=1)
-    p = np.stack([np.ones(n), cp0 / depth_scale, b0 / fscale], axis=1)
+    hspan = np.nanmax(np.where(valid, h, np.nan), axis=1) - np.nanmin(np.where(valid, h, np.nan),
+                                                                       axis=1)
+    hspan = np.where(np.isfinite(hspan) & (hspan > 0), hspan, 1e-6)
+    scale = np.stack([es0, depth_scale, fscale, fscale / hspan], axis=1)
+    p = np.stack([np.ones(n), cp0 / depth_scale, b0 / fscale, np.zeros(n)], axis=1)
+    hmean = np.nanmean(np.where(valid, h, np.nan), axis=1)
+    hrel = np.where(valid, h - hmean[:, None], 0.0)
     p = np.where(found[:, None], p, 0.0)
     iters_total = np.zeros(n, int)
     fit = found & (mask.sum(1) >= 10)
     conv = np.zeros(n, bool)
     ssr = np.full(n, np.nan)
-    A = np.tile(np.eye(3), (n, 1, 1))
+    A = np.tile(np.eye(4), (n, 1, 1))
     zf = np.where(valid, z, np.inf)
     hf = np.where(valid, h, np.inf)
     sel = np.flatnonzero(fit)
@@ -542,7 +557,7 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
             break
         lever = None if o.tip == "measured" else (hf[sel], 1 / k[sel, None])
         ps, ss, As, it, cv = _lm(p[sel].copy(), zf[sel], fc[sel], mask[sel], geom, nu,
-                                 o.weight_cp_m, free, scale[sel], o.max_iter, lever)
+                                 o.weight_cp_m, free, scale[sel], hrel[sel], o.max_iter, lever)
         p[sel], ssr[sel], A[sel], conv[sel] = ps, ss, As, cv
         iters_total[sel] += it
         if not o.max_depth_m:
@@ -570,7 +585,8 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
         if short[i] and ic[i] >= 0:
             fl.append("short_baseline")
         nan = float("nan")
-        common = dict(model=o.model, baseline_slope_N_per_m=float(slope[i]),
+        common = dict(model=o.model,
+                      baseline_slope_N_per_m=float(slope[i] + p[i, 3] * scale[i, 3]),
                       baseline_noise_N=float(noise[i]), poisson_ratio=nu,
                       radius_m=float(o.radius_m))
         if not found[i]:

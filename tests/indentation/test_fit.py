@@ -322,3 +322,20 @@ def test_sample_force_map_modulus_and_height_maps():
     gy, gx = np.gradient(mm.contact_point_m, 5e-6)
     assert np.median(gx) == pytest.approx(0.05, abs=1e-3)
     assert np.median(gy) == pytest.approx(-0.03, abs=1e-3)
+
+
+@pytest.mark.parametrize("model,kw", [("hertz", {"radius": 5e-6, "tilt_N_per_m": 2e-4}),
+                                      ("sneddon_sphere", {"radius": 4e-6, "depth": 1.5e-6})])
+def test_standard_errors_are_calibrated(model, kw):
+    """Over 80 curves the misses scatter as the stated standard errors say (the baseline
+    tilt is fitted with E, so its uncertainty is in E_err)."""
+    rng = np.random.default_rng(42)
+    E = rng.uniform(3e3, 30e3, 80)
+    curves = [approach_curve(rng, E=e, model=model, noise_rel=0.005, **kw) for e in E]
+    fits = fit_approaches([c.height_m for c in curves], [c.force_N for c in curves], 0.05,
+                          IndentationOptions(model=model, radius_m=kw["radius"]))
+    z = (np.array([r.E_Pa for r in fits]) - E) / np.array([r.E_err_Pa for r in fits])
+    assert 0.75 < z.std() < 1.3
+    assert abs(z.mean()) < 0.4
+    # and at 0.5 % noise the modulus is within 1 % for at least 95 % of the curves
+    assert np.mean(np.abs(np.array([r.E_Pa for r in fits]) / E - 1) < 0.01) >= 0.95
