@@ -35,9 +35,9 @@ import afmconfocal  # noqa: E402
 from afmconfocal.indentation import (  # noqa: E402
     IndentationOptions,
     approach_arrays,
+    band_contact_points,
     fit_approaches,
 )
-from afmconfocal.indentation.fit import _baselines  # noqa: E402
 from afmconfocal.io.jpk.writer import WriterCurve, WriterSegment, write_jpk_force_map  # noqa: E402
 from afmconfocal.synth.indentation_curves import approach_curve  # noqa: E402
 
@@ -71,12 +71,6 @@ def make_map(path: Path, n: int, points: int, seed: int = 0) -> np.ndarray:
     return np.array(truth)
 
 
-def band_contact(h: np.ndarray, f: np.ndarray, k: float) -> float:
-    *_, ic, _, _ = _baselines(h[None], f[None], np.ones((1, h.size), bool), 5.0)
-    i = max(int(ic[0]) - 1, 0)
-    return float(h[i] + f[i] / k)
-
-
 def run_ours(path: Path, same_rule: bool):
     t0 = time.perf_counter()
     with afmconfocal.load(path) as curves:
@@ -85,7 +79,7 @@ def run_ours(path: Path, same_rule: bool):
     hs, fs, ks = [a[0] for a in arrays], [a[1] for a in arrays], [a[2] for a in arrays]
     t1 = time.perf_counter()
     if same_rule:
-        cp0 = [band_contact(h, f, k) for h, f, k in zip(hs, fs, ks, strict=True)]
+        cp0 = band_contact_points(hs, fs, ks)  # the rule, for all curves at once
         opts = IndentationOptions(radius_m=R, tip="measured", baseline="none")
         fits = fit_approaches(hs, fs, ks, opts, initial_contact_points_m=cp0)
     else:
@@ -107,8 +101,8 @@ def run_nanite(path: Path, limit: int):
         ap.apply_preprocessing(["compute_tip_position"])
         seg = ap["segment"] == 0
         k = ap.metadata["spring constant"]
-        cp0 = band_contact(np.asarray(ap["height (measured)"][seg]),
-                           np.asarray(ap["force"][seg]), k)
+        cp0 = float(band_contact_points([np.asarray(ap["height (measured)"][seg])],
+                                        [np.asarray(ap["force"][seg])], k)[0])
         params = nanite.model.model_hertz_paraboloidal.get_parameter_defaults()
         params["R"].set(R)
         params["baseline"].vary = True
@@ -128,18 +122,23 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--n", type=int, default=32, help="map is n × n")
     p.add_argument("--points", type=int, default=1000, help="points per segment")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="afmconfocal timings: median of this many runs (nanite runs once)")
     p.add_argument("--nanite-curves", type=int, default=None,
                    help="fit only this many curves with nanite (default: all)")
     a = p.parse_args(argv)
     total = a.n * a.n
     limit = a.nanite_curves or total
     print(machine_line("bench_indentation", f"{a.n}x{a.n} map, {a.points} points/segment, "
-                       "Hertz R = 10 um, 0.5 % noise"))
+                       f"Hertz R = 10 um, 0.5 % noise; afmconfocal median of {a.repeat} runs"))
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "map.jpk-force-map"
         truth = make_map(path, a.n, a.points)
-        fits_same, l1, f1 = run_ours(path, same_rule=True)
-        fits_def, l2, f2 = run_ours(path, same_rule=False)
+        runs_same = [run_ours(path, same_rule=True) for _ in range(a.repeat)]
+        runs_def = [run_ours(path, same_rule=False) for _ in range(a.repeat)]
+        fits_same, fits_def = runs_same[0][0], runs_def[0][0]
+        l1, f1 = (float(np.median([r[i] for r in runs_same])) for i in (1, 2))
+        l2, f2 = (float(np.median([r[i] for r in runs_def])) for i in (1, 2))
         try:
             nan, l3, f3, n_loaded = run_nanite(path, limit)
         except ImportError:

@@ -15,6 +15,7 @@ from afmconfocal.indentation.fit import (
     IndentationError,
     IndentationFit,
     IndentationOptions,
+    band_contact_points,
     fit_approaches,
     fit_indentation_arrays,
 )
@@ -30,6 +31,7 @@ __all__ = [
     "IndentationOptions",
     "ModulusMap",
     "approach_arrays",
+    "band_contact_points",
     "fit_approaches",
     "fit_curves",
     "fit_indentation",

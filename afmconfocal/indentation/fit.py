@@ -33,7 +33,7 @@ import numpy as np
 from afmconfocal.indentation.models import MODELS, Geometry, shape_function
 
 __all__ = ["IndentationOptions", "IndentationFit", "IndentationError", "FLAGS",
-           "fit_indentation_arrays", "fit_approaches"]
+           "fit_indentation_arrays", "fit_approaches", "band_contact_points"]
 
 #: Flags a fit can carry, with their meaning.
 FLAGS = {
@@ -614,6 +614,26 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
                                   offset_N=float(b[i]), n_points=int(nfit[i]),
                                   iterations=int(iters_total[i]), flags=tuple(fl), **common))
     return out
+
+
+def band_contact_points(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
+                        spring_constants: float | Sequence[float], *,
+                        threshold_sigma: float = 5.0) -> np.ndarray:
+    """Contact points by the baseline-band rule, for many approaches at once.
+
+    The tip position z = h + F/k (measured force) of the last approach point inside the
+    ±``threshold_sigma``·σ baseline band before the contact (the rule of
+    :func:`afmconfocal.adhesion.contact.find_contact` after the two-pass baseline), m;
+    NaN for a curve without contact.
+    """
+    h, f, valid, k, _ = _prepare(heights, forces, spring_constants, None)
+    if h.shape[0] == 0:
+        return np.empty(0)
+    *_, ic, _, _ = _baselines(h, f, valid, threshold_sigma)
+    i0 = np.clip(ic - 1, 0, None)
+    rows = np.arange(h.shape[0])
+    z = h[rows, i0] + f[rows, i0] / k
+    return np.where(ic >= 0, z, np.nan)
 
 
 def fit_indentation_arrays(height_m: np.ndarray, force_N: np.ndarray, *,

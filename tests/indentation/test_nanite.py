@@ -15,8 +15,12 @@ import numpy as np
 import pytest
 
 import afmconfocal
-from afmconfocal.indentation import IndentationOptions, approach_arrays, fit_indentation
-from afmconfocal.indentation.fit import _baselines
+from afmconfocal.indentation import (
+    IndentationOptions,
+    approach_arrays,
+    band_contact_points,
+    fit_indentation,
+)
 
 nanite = pytest.importorskip("nanite", reason="nanite (test extra) is not installed")
 
@@ -38,8 +42,7 @@ def _options(cp0: float, tip_range=None) -> IndentationOptions:
 
 def _band_contact(curve) -> float:
     h, f, k, _ = approach_arrays(curve)
-    *_, ic, _, _ = _baselines(h[None], f[None], np.ones((1, h.size), bool), 5.0)
-    return float(h[max(ic[0] - 1, 0)] + f[max(ic[0] - 1, 0)] / k)
+    return float(band_contact_points([h], [f], k)[0])
 
 
 def _nanite_fit(apret, cp0: float, range_x=(0, 0)):
