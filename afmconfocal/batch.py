@@ -18,11 +18,13 @@ gets its error in its row and the batch goes on.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
 import warnings
-from collections.abc import Sequence
+from collections import Counter
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +32,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import write_text
+from afmconfocal.atomic import is_output_dir, output_lock, write_text
 from afmconfocal.calibrate import (
     LateralCalibration,
     fit_lateral_calibration,
@@ -82,9 +84,7 @@ def find_files(root: str | Path) -> list[Path]:
     if root.is_file():
         return [root]
     out = []
-    for p in sorted(root.rglob("*")):
-        if not p.is_file():
-            continue
+    for p in sorted(_walk(root)):
         name = p.name.lower()
         if name.endswith(FORCE_SUFFIXES):
             if name.endswith(".txt"):
@@ -96,6 +96,17 @@ def find_files(root: str | Path) -> list[Path]:
         elif name.endswith(STACK_SUFFIXES):
             out.append(p)
     return out
+
+
+def _walk(root: Path) -> Iterator[Path]:
+    """Files under ``root``, not descending into output folders of a run (a batch's or a
+    pipeline's ``--out`` inside the data folder) nor following folder symlinks."""
+    for folder, dirs, names in os.walk(root):
+        dirs[:] = [d for d in dirs if not is_output_dir(Path(folder) / d)]
+        for n in names:
+            p = Path(folder) / n
+            if p.is_file():
+                yield p
 
 
 def classify(curve: Curve) -> str:
@@ -136,18 +147,43 @@ def _row(path: Path, curve: int | None, kind: str, **values) -> dict:
     return row
 
 
-def _plot_name(plots: Path, path: Path, root: Path, curve: int) -> Path:
-    try:
-        rel = path.relative_to(root if root.is_dir() else root.parent)
-    except ValueError:
-        rel = Path(path.name)
-    stem = "__".join(rel.parts)
-    return plots / f"{stem}.curve{curve}.png"
+def _plot_stems(files: Sequence[Path], root: Path) -> dict[Path, str]:
+    """A unique file-name stem per file for its plots: its path below ``root`` joined by
+    ``__``, with a short hash of the path when two paths give one stem (``a/x`` and
+    ``a__x``)."""
+    base = root if root.is_dir() else root.parent
+    stems = {}
+    for f in files:
+        try:
+            rel = f.relative_to(base)
+        except ValueError:
+            rel = Path(f.name)
+        stems[f] = "__".join(rel.parts)
+    count = Counter(stems.values())
+    return {f: (st if count[st] == 1 else
+                f"{st}.{hashlib.sha1(str(f).encode()).hexdigest()[:8]}")
+            for f, st in stems.items()}
+
+
+def _error(exc: BaseException) -> str:
+    """A row's error text: the message, with the exception's kind when it is not one of
+    the loaders' (which name the file and the problem)."""
+    if isinstance(exc, LoaderError | ValueError) and str(exc):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
 
 
 def _process(task: tuple) -> list[dict]:
-    """Analyse one file (runs in a worker process)."""
-    path, root, calibration, radius, speed, plots, make_plots, load_opts = task
+    """Analyse one file (runs in a worker process); whatever it raises goes in its rows."""
+    path = task[0]
+    try:
+        return _process_file(*task)
+    except Exception as exc:  # one bad file never ends the batch (MemoryError included)
+        return [_row(path, None, "unknown", error=f"{path}: {_error(exc)}")]
+
+
+def _process_file(path: Path, root: Path, calibration, radius, speed, plots: Path,
+                  make_plots: bool, load_opts: dict) -> list[dict]:
     rows: list[dict] = []
     name = path.name.lower()
     if name.endswith(STACK_SUFFIXES):
@@ -161,8 +197,8 @@ def _process(task: tuple) -> list[dict]:
             try:
                 rows.append(_process_curve(curves[i], i, path, root, calibration, radius, speed,
                                            plots, make_plots))
-            except (LoaderError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
-                rows.append(_row(path, i, "unknown", error=str(exc)))
+            except Exception as exc:  # the next curve may be fine
+                rows.append(_row(path, i, "unknown", error=_error(exc)))
     return rows
 
 
@@ -172,7 +208,7 @@ def _process_curve(curve: Curve, i: int, path: Path, root: Path,
     from afmconfocal import plots as plotting
 
     kind = classify(curve)
-    png = _plot_name(plots, path, root, i)
+    png = plots.with_name(f"{plots.name}.curve{i}.png")  # plots: the file's plot stem
     title = f"{path.name} [{i}]"
     if kind == "calibration":
         L, W = loops_from_curve(curve)
@@ -221,8 +257,8 @@ def _process_stack(path: Path, radius: float | None) -> list[dict]:
         return [_row(path, None, "confocal", error="confocal analysis not available")]
     try:
         frames = analyse_stack(path, radius=radius)
-    except (LoaderError, ValueError) as exc:
-        return [_row(path, None, "confocal", error=str(exc))]
+    except Exception as exc:  # IndexError, MemoryError...: the file's row, not the batch's end
+        return [_row(path, None, "confocal", error=_error(exc))]
     dR = frames["d_over_R"].median() if "d_over_R" in frames else None
     return [_row(path, None, "confocal", d_over_R=dR,
                  flags=f"frames={len(frames)}")]
@@ -243,7 +279,7 @@ def _calibrate(files: Sequence[Path], load_opts: dict) -> tuple[LateralCalibrati
                         loads.append(L)
                         widths.append(W)
                         used.append(p)
-        except (LoaderError, ValueError):
+        except Exception:  # noqa: BLE001 - its error is reported by the file's own row
             continue
     if not loads:
         return None, []
@@ -276,13 +312,24 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
     jobs : int
         Worker processes (1: in this process).
     """
-    t0 = time.perf_counter()
     root, out = Path(root), Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    for name, v in (("radius", radius), ("lateral_speed", lateral_speed),
+                    ("spring_constant", spring_constant), ("sensitivity", sensitivity)):
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number (SI units), not {v!r}")
+    with output_lock(out):
+        return _run_batch(root, out, calibration, radius, lateral_speed, jobs, plots,
+                          progress, spring_constant, sensitivity)
+
+
+def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, plots,
+               progress, spring_constant, sensitivity) -> BatchSummary:
+    t0 = time.perf_counter()
     plot_dir = out / "plots"
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
                                    ("sensitivity", sensitivity)) if v is not None}
     files = [f for f in find_files(root) if out.resolve() not in f.resolve().parents]
+    stems = _plot_stems(files, root)
     summary = BatchSummary(files=len(files))
     if calibration is not None:
         cal = load_calibration(calibration)
@@ -291,8 +338,8 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
         cal, used = _calibrate(files, load_opts)
         if cal is not None:
             summary.calibration = str(cal.save(out / "calibration.json"))
-    tasks = [(f, root, cal, probe_radius(f, root, radius), lateral_speed, plot_dir, plots,
-              load_opts) for f in files]
+    tasks = [(f, root, cal, probe_radius(f, root, radius), lateral_speed, plot_dir / stems[f],
+              plots, load_opts) for f in files]
     rows: list[dict] = []
     bar = _progress(len(tasks), progress)
     if jobs > 1 and len(tasks) > 1:

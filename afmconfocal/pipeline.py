@@ -61,7 +61,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import write_text
+from afmconfocal.atomic import check_out_dir, output_lock, write_text
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
 from afmconfocal.simulate.scenes import merge_scene
 from afmconfocal.simulate.store import SceneStore
@@ -265,15 +265,23 @@ def expand_sweep(sweep: dict, *, prony: Path | None, level: str,
 
 def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
                  ) -> PipelineSummary:
-    """Run a pipeline file into ``out`` (see the module docstring)."""
+    """Run a pipeline file into ``out`` (see the module docstring).
+
+    ``out`` is locked while the run writes it: a second run on it raises ValueError
+    at once, and finding data files never descends into it.
+    """
+    t0 = time.perf_counter()
+    check_out_dir(out)
+    pl = load_pipeline(path)
+    with output_lock(out):
+        return _run_locked(pl, Path(out), progress, t0)
+
+
+def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineSummary:
     from afmconfocal.batch import run_batch
     from afmconfocal.cli import main as cli_main
     from afmconfocal.report import write_report
 
-    t0 = time.perf_counter()
-    pl = load_pipeline(path)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     summary = PipelineSummary()
     table = None
     if pl.data is not None:
@@ -367,7 +375,7 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
     summary.report = write_report(data, out / "report")
     summary.steps["report"] = time.perf_counter() - t
     summary.wall_time_s = time.perf_counter() - t0
-    (out / "pipeline_summary.json").write_text(json.dumps(
+    write_text(out / "pipeline_summary.json", json.dumps(
         {**{k: v for k, v in vars(summary).items() if k != "report"},
          "report": str(summary.report)}, indent=1) + "\n")
     return summary

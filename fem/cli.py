@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 __all__ = ["main"]
 
@@ -16,7 +17,11 @@ def _run(args: argparse.Namespace) -> int:
     from .scene import build, load_scene
     from .solver import run
 
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():  # before the simulation, not hours after it
+        raise ValueError(f"--out {out}: exists and is not a folder")
     scene = load_scene(args.scene)
+    out.mkdir(parents=True, exist_ok=True)
     if args.linear_solver:
         scene.solver["linear_solver"] = args.linear_solver
     built = build(scene)

@@ -33,6 +33,7 @@ import contextlib
 import csv
 import json
 import os
+import shutil
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -47,6 +48,12 @@ HISTORY_COLUMNS = ["time_s", "x_m", "z_m", "F_normal_N", "F_lateral_N",
                    "iterations", "wall_s"]
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(target: str | Path):
     """Yield a temporary path beside ``target``; ``os.replace`` it onto ``target`` on success."""
@@ -55,6 +62,7 @@ def atomic_path(target: str | Path):
     os.close(fd)
     try:
         yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; outputs follow the umask
         os.replace(tmp, target)
     finally:
         if os.path.exists(tmp):
@@ -241,22 +249,35 @@ def summary(built, result, recorder: Recorder) -> dict:
 
 def write_outputs(out_dir: str | Path, built, result, recorder: Recorder) -> dict:
     """Write ``summary.json``, ``history.csv`` and ``result.h5``; return the summary."""
-    import h5py
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if not recorder.snapshots or recorder.snapshots[-1]["time_s"] != result.time:
         recorder.snapshot(result.time, result.u, "final" if result.success else "last converged")
     s = summary(built, result, recorder)
-    with atomic_path(out / "summary.json") as tmp:
-        tmp.write_text(json.dumps(s, indent=2) + "\n")
-    with atomic_path(out / "history.csv") as tmp, open(tmp, "w", newline="") as fh:
+    # one commit step: all three are written into a temporary folder, then moved in,
+    # summary.json last (it marks a finished run); a failure leaves the old ones intact
+    tmp = Path(tempfile.mkdtemp(prefix=".fem-outputs-", dir=out))
+    try:
+        _write_all(tmp, built, s, recorder)
+        for name in ("result.h5", "history.csv", "summary.json"):
+            os.chmod(tmp / name, 0o666 & ~_umask())
+            os.replace(tmp / name, out / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return s
+
+
+def _write_all(out: Path, built, s: dict, recorder: Recorder) -> None:
+    import h5py
+
+    (out / "summary.json").write_text(json.dumps(s, indent=2) + "\n")
+    with open(out / "history.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(HISTORY_COLUMNS)
         for row in recorder.history():
             w.writerow([f"{v:.9g}" for v in row[:-2]] + [int(row[-2]), f"{row[-1]:.6g}"])
     mesh = built.mesh
-    with atomic_path(out / "result.h5") as tmp, h5py.File(tmp, "w") as f:
+    with h5py.File(out / "result.h5", "w") as f:
         f.attrs["radius_m"] = built.probe.radius
         f.attrs["summary"] = json.dumps(s)
         g = f.create_group("mesh")
@@ -268,4 +289,3 @@ def write_outputs(out_dir: str | Path, built, result, recorder: Recorder) -> dic
                 gi.create_dataset(key, data=sn[key], compression="gzip")
             for key in ("time_s", "x_m", "z_m", "label", "volume_error"):
                 gi.attrs[key] = sn[key]
-    return s

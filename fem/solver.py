@@ -59,7 +59,7 @@ class SolverOptions:
     Items with ``adapt`` (adaptive damping) are told to stiffen after a failed
     increment shorter than ``adapt_below * max_increment`` and to relax after each
     easy increment at least that long (so the damping stays up through a snap).
-    ``max_wall_time`` (s) ends a run, successfully, at the first converged increment
+    ``max_wall_time`` (s) ends a run, unsuccessfully, at the first converged increment
     past that wall-clock budget (a benchmark or a sweep keeps what it has).
     ``max_corrections`` bounds the re-solves of an increment whose converged state an
     item corrects (the implex cohesive law's damage). ``predictor`` is ``"tangent"``
@@ -619,11 +619,12 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 message = f"stopped at t = {t:.6g} s: {reason}"
                 break
             if time.perf_counter() - t_wall > opts.max_wall_time:
+                success = False  # stopped early: fem run exits 1, a sweep reports it
                 message = (f"stopped at t = {t:.6g} s: wall-time budget of "
                            f"{opts.max_wall_time:.0f} s reached")
                 break
-    except KeyboardInterrupt:
-        success, message = False, f"interrupted at t = {t:.6g} s"
+    except KeyboardInterrupt as exc:  # the caller's to handle, never a result
+        raise KeyboardInterrupt(f"interrupted at t = {t:.6g} s") from exc
     return RunResult(u=u, time=t, success=success, message=message, increments=n_inc,
                      newton_iterations=n_it, cutbacks=n_cut,
                      wall_time=time.perf_counter() - t_wall, failures=failures,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -48,6 +49,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        print(f"afmconfocal {args.command}: error: out of memory (an input declares more data "
+              "than can be held; see the size caps in the README)", file=sys.stderr)
+        return 2
+    except (OSError, ValueError) as exc:  # what a command did not turn into its own message
+        if os.environ.get("AFMCONFOCAL_TRACEBACK"):
+            raise
+        print(f"afmconfocal {args.command}: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

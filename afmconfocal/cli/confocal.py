@@ -20,7 +20,7 @@ import math
 import sys
 from pathlib import Path
 
-from afmconfocal.atomic import write_text
+from afmconfocal.atomic import check_out_dir, write_text
 from afmconfocal.io import LoaderError, load_stack
 
 __all__ = ["register", "run"]
@@ -59,6 +59,27 @@ def _json_num(v: float | None) -> float | None:
     return None if v is None or not math.isfinite(v) else float(v)
 
 
+#: Largest plausible length for --radius and the pixel sizes, m: a larger value is
+#: almost surely micrometres typed where metres are meant.
+MAX_LENGTH_M = 1e-3
+
+
+def _check_flags(args: argparse.Namespace) -> None:
+    """Raise ValueError naming the flag when a number flag is not a plausible SI value."""
+    for flag, v, length in (("--radius", args.radius, True),
+                            ("--pixel-size-x", args.pixel_size_x, True),
+                            ("--pixel-size-z", args.pixel_size_z, True),
+                            ("--axial-scale", args.axial_scale, False),
+                            ("--frame-interval", args.frame_interval, False)):
+        if v is None:
+            continue
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{flag} must be > 0, not {v:g}")
+        if length and v > MAX_LENGTH_M:
+            raise ValueError(f"{flag} {v:g} is in metres ({v:g} m is implausible); for "
+                             f"{v:g} µm write {v:g}e-6")
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -68,17 +89,18 @@ def run(args: argparse.Namespace) -> int:
         fold_size_before_pull_under,
     )
 
+    try:  # the flags and --out before any work
+        _check_flags(args)
+        check_out_dir(args.out)
+    except ValueError as exc:
+        print(f"afmconfocal confocal: error: {exc}", file=sys.stderr)
+        return 2
     try:
         stack = load_stack(args.stack, pixel_size_x_m=args.pixel_size_x,
                            pixel_size_z_m=args.pixel_size_z, frame_interval_s=args.frame_interval)
     except (LoaderError, ImportError) as exc:
         print(f"afmconfocal confocal: error: {exc}", file=sys.stderr)
         return 2
-    for name, v in (("--radius", args.radius), ("--axial-scale", args.axial_scale)):
-        if v is not None and not (math.isfinite(v) and v > 0):
-            print(f"afmconfocal confocal: error: {args.stack}: {name} must be a positive number",
-                  file=sys.stderr)
-            return 2
 
     def progress(it):
         return tqdm(it, total=stack.n_frames, desc=args.stack.name, unit="frame",

@@ -91,6 +91,7 @@ def _table(obj: dict) -> str:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Run ``prony fit``."""
+    from afmconfocal.atomic import check_out_file, write_text
     from afmconfocal.rheology import (
         PronyFitError,
         RheologyTableError,
@@ -99,6 +100,12 @@ def run_fit(args: argparse.Namespace) -> int:
         read_rheology,
     )
 
+    try:  # every output before any work; none may be the input table
+        for flag in ("out", "csv", "abaqus", "plot"):
+            if getattr(args, flag) is not None:
+                check_out_file(getattr(args, flag), f"--{flag}", inputs=[args.file])
+    except ValueError as exc:
+        return _fail(str(exc))
     try:
         data = read_rheology(args.file, modulus_unit=args.modulus_unit,
                              frequency_unit=args.frequency_unit, time_unit=args.time_unit)
@@ -112,7 +119,7 @@ def run_fit(args: argparse.Namespace) -> int:
     obj = export.fit_to_dict(fit)
     try:
         if args.out:
-            args.out.write_text(json.dumps(obj, indent=2) + "\n", encoding="utf-8")
+            write_text(args.out, json.dumps(obj, indent=2) + "\n")
         if args.csv:
             export.write_modes_csv(fit.series, args.csv)
         if args.abaqus:

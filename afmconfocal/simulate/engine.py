@@ -7,6 +7,7 @@ restart after an interruption) simulates only what is missing.
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -32,15 +33,35 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 
     ValueError
         The scene is invalid for fem (the message names the table and key).
     """
+    h, summary, _ = _simulate(scene, store_root, snapshot_interval)
+    return h, summary
+
+
+def _simulate(scene: dict, store_root: str | Path, snapshot_interval: float = 1e-6
+              ) -> tuple[str, dict, bool]:
+    """:func:`simulate`, and whether this call simulated (False: found in the store)."""
+    store = SceneStore(store_root)
+    h = scene_hash(scene)
+    if store.done(h):
+        return h, store.summary(h), False
+    with store.lock(h):  # another run simulating h: wait for it, then reuse its result
+        if store.done(h):
+            return h, store.summary(h), False
+        tmp = store.tmpdir(h)
+        try:
+            summary = _simulate_into(tmp, scene, h, snapshot_interval)
+            store.commit(h, tmp)
+        except BaseException:  # an error or a signal: nothing half written is kept
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    return h, summary, True
+
+
+def _simulate_into(tmp: Path, scene: dict, h: str, snapshot_interval: float) -> dict:
     from fem.output import Recorder, write_outputs
     from fem.scene import Scene, build
     from fem.solver import run
 
-    store = SceneStore(store_root)
-    h = scene_hash(scene)
-    if store.done(h):
-        return h, store.summary(h)
-    tmp = store.tmpdir(h)
     fs = Scene.from_dict(fem_scene(scene), source=f"scene {h}")
     built = build(fs)
     rec = Recorder(built, float(fs.output.get("snapshot_interval", snapshot_interval)))
@@ -52,17 +73,16 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float = 
     summary["scene_hash"] = h
     summary["meta"] = scene.get("meta", {})
     (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    store.commit(h, tmp)
-    return h, summary
+    return summary
 
 
-def _simulate_task(args: tuple) -> tuple[str, dict | None, str]:
+def _simulate_task(args: tuple) -> tuple[str, dict | None, str, bool]:
     scene, root = args
     try:
-        h, s = simulate(scene, root)
-        return h, s, ""
+        h, s, fresh = _simulate(scene, root)
+        return h, s, "", fresh
     except (ValueError, FloatingPointError, ArithmeticError, RuntimeError) as exc:
-        return scene_hash(scene), None, f"{type(exc).__name__}: {exc}"
+        return scene_hash(scene), None, f"{type(exc).__name__}: {exc}", True
 
 
 @dataclass
@@ -99,6 +119,7 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
     """
     t0 = time.perf_counter()
     store = SceneStore(store_root)
+    store.clean_stale()  # a killed run's temporary folders
     rep = SweepReport()
     todo: list[dict] = []
     seen: set[str] = set()
@@ -120,11 +141,16 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
     if progress:
         progress(done, total)
 
-    def take(h: str, s: dict | None, err: str) -> None:
+    def take(h: str, s: dict | None, err: str, fresh: bool) -> None:
         nonlocal done
         done += 1
         if s is None:
             rep.failed[h] = err
+        elif not fresh:  # another run on this store finished it meanwhile
+            rep.reused += 1
+            rep.summaries[h] = s
+            if s.get("success") is False:
+                rep.failed[h] = s.get("message", "stopped early") + " (reused)"
         else:
             rep.simulated += 1
             rep.summaries[h] = s

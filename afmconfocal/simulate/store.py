@@ -3,15 +3,21 @@
 ``store/<hash>/`` holds ``scene.json``, and fem's ``summary.json``, ``history.csv``
 and ``result.h5``. A run writes into a temporary folder that is renamed into
 place when it has finished, so an interrupted run leaves nothing half written,
-and a finished one is never lost or redone.
+and a finished one is never lost or redone. A run holds a lock on its scene
+(``.locks/<hash>``, ``fcntl.flock``) while it simulates: two runs on one store
+never simulate one scene twice, and a temporary folder whose scene is not locked
+is a killed run's leftover, removed by :meth:`SceneStore.clean_stale`.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
 import os
 import shutil
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 __all__ = ["scene_hash", "SceneStore", "canonical"]
@@ -54,6 +60,39 @@ class SceneStore:
 
     def scene(self, h: str) -> dict:
         return json.loads((self.root / h / "scene.json").read_text())
+
+    @contextmanager
+    def lock(self, h: str, *, blocking: bool = True) -> Iterator[bool]:
+        """Hold the lock of scene ``h`` (exclusive, across processes) for the block.
+
+        Yields True when the lock is held; with ``blocking=False`` yields False
+        at once (and holds nothing) when another process holds it.
+        """
+        d = self.root / ".locks"
+        d.mkdir(exist_ok=True)
+        with open(d / h, "a") as fh:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+            except BlockingIOError:
+                yield False
+                return
+            try:
+                yield True
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+
+    def clean_stale(self) -> list[Path]:
+        """Remove the temporary folders of killed runs (those whose scene nobody locks)."""
+        removed = []
+        for p in self.root.glob(".tmp-*"):
+            parts = p.name.split("-")
+            if len(parts) < 3 or not p.is_dir():
+                continue
+            with self.lock(parts[1], blocking=False) as free:
+                if free:
+                    shutil.rmtree(p, ignore_errors=True)
+                    removed.append(p)
+        return removed
 
     def tmpdir(self, h: str) -> Path:
         """A fresh temporary folder for a run of ``h`` (inside the store, same disk)."""

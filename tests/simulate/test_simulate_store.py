@@ -46,19 +46,19 @@ def test_rerun_reuses_everything(tmp_path):
 
 def test_interrupted_sweep_resumes(tmp_path, monkeypatch):
     scenes = _scenes()
-    real = engine_module.simulate
+    real = engine_module._simulate
     calls = []
 
-    def dies_on_second(scene, root, **kw):
+    def dies_on_second(scene, root, *a, **kw):
         calls.append(scene_hash(scene))
         if len(calls) == 2:
             raise KeyboardInterrupt  # the sweep is killed while the 2nd scene runs
-        return real(scene, root, **kw)
+        return real(scene, root, *a, **kw)
 
-    monkeypatch.setattr(engine_module, "simulate", dies_on_second)
+    monkeypatch.setattr(engine_module, "_simulate", dies_on_second)
     with pytest.raises(KeyboardInterrupt):
         run_scenes(scenes, tmp_path / "store")
-    monkeypatch.setattr(engine_module, "simulate", real)
+    monkeypatch.setattr(engine_module, "_simulate", real)
     store = SceneStore(tmp_path / "store")
     assert store.hashes() == [calls[0]]          # the finished scene survived
     done_before = (store.path(calls[0]) / "summary.json").stat().st_mtime_ns
