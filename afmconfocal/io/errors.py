@@ -21,6 +21,8 @@ __all__ = [
     "EmptySegmentError",
     "UnknownSlotError",
     "TruncatedDataWarning",
+    "HeaderMismatchWarning",
+    "SizeLimitError",
     "malformed",
     "EmptyStackError",
     "MissingPixelSizeError",
@@ -109,6 +111,16 @@ class UnknownSlotError(LoaderError, KeyError):
 
 class TruncatedDataWarning(UserWarning):
     """Issued instead of :class:`TruncatedDataError` when truncated data is allowed."""
+
+
+class HeaderMismatchWarning(UserWarning):
+    """A header disagrees with the data it describes (a point count with the rows, an
+    unlisted member in a JPK zip); the data is read as it is, the warning names both."""
+
+
+class SizeLimitError(CorruptFileError):
+    """A file declares more data than its real size can hold, or than a cap allows
+    (see :mod:`afmconfocal.io.limits`); nothing was allocated."""
 
 
 #: Exceptions that malformed header values or data raise inside parsing code.

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
+
 __all__ = ["parse_properties", "format_properties", "to_number", "to_bool"]
 
 _ESCAPE = re.compile(r"\\(u[0-9a-fA-F]{4}|.)")
@@ -89,10 +91,13 @@ def _escape(text: str, key: bool) -> str:
 def format_properties(items: dict[str, object], stamp: str | None = None) -> bytes:
     """Serialise ``items`` as a properties document (ISO-8859-1 bytes).
 
-    Floats are written with ``repr`` (round-trip exact), booleans as ``true``/``false``.
+    Floats are written with ``repr`` (round-trip exact), booleans as ``true``/``false``;
+    numpy scalars as the Python numbers they hold (never ``np.float64(...)``).
     """
     lines = [f"#{stamp}"] if stamp else []
     for k, v in items.items():
+        if isinstance(v, np.generic):
+            v = v.item()
         if isinstance(v, bool):
             s = "true" if v else "false"
         elif isinstance(v, float):

@@ -274,10 +274,14 @@ class Segment:
 
     @property
     def time(self) -> np.ndarray:
-        """Segment time at bin centres, ``t_i = (i + 0.5)·duration/num_points``, s."""
+        """Segment time at bin centres, ``t_i = (i + 0.5)·duration/num_points``, s.
+
+        One value per point of the channels. A header count of 0 beside channel data
+        (a damaged header) gives the points of the channels over the duration.
+        """
         n = self.settings.num_points
         d = self.settings.duration
-        if not n or d is None:
+        if d is None or not np.isfinite(d):
             return np.zeros(0)
         names = self.channel_names
         m = n
@@ -286,7 +290,9 @@ class Segment:
                 m = len(self.channel(names[0]))
             except LoaderError:  # damaged or truncated data: fall back to the header count
                 m = n
-        return (np.arange(m) + 0.5) * (d / n)
+        if not m:
+            return np.zeros(0)
+        return (np.arange(m) + 0.5) * (d / (n or m))
 
     def __repr__(self) -> str:
         return (f"<Segment {self.index} {self.kind}: {self.num_points} points, "

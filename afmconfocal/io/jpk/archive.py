@@ -14,7 +14,8 @@ import zipfile
 import zlib
 from pathlib import Path
 
-from afmconfocal.io.errors import CorruptFileError, UnknownFormatError
+from afmconfocal.io import limits
+from afmconfocal.io.errors import CorruptFileError, SizeLimitError, UnknownFormatError
 from afmconfocal.io.jpk.zipdir import FastZip
 from afmconfocal.io.properties import parse_properties
 
@@ -24,6 +25,9 @@ __all__ = ["JPKArchive", "FORMAT_BY_TYPE", "ZIP_ERRORS"]
 ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedError,
               ValueError, RuntimeError, IndexError, KeyError, UnicodeDecodeError, struct.error,
               OverflowError, MemoryError)
+
+#: Deflate's largest expansion is 1032:1; a member declaring more is damaged.
+MAX_DEFLATE_RATIO = 1100
 
 #: Registry format name for each top-level ``type`` of a JPK header.
 FORMAT_BY_TYPE = {
@@ -113,8 +117,33 @@ class JPKArchive:
         """True when the archive holds entry ``name``."""
         return name in self._names
 
+    def _sizes(self, name: str) -> tuple[int, int, int]:
+        if isinstance(self._zip, FastZip):
+            return self._zip.sizes(name)
+        info = self._zip.getinfo(name)
+        return info.compress_size, info.file_size, info.compress_type
+
     def read(self, name: str, *, channel: str | None = None, segment: int | None = None) -> bytes:
-        """Bytes of entry ``name``; :class:`CorruptFileError` on damage."""
+        """Bytes of entry ``name``; :class:`CorruptFileError` on damage.
+
+        The inflated size is checked before inflating: against the member's declared
+        size (never inflated beyond it), against what deflate can give from the
+        compressed bytes, and against the ``member_bytes`` cap
+        (:mod:`afmconfocal.io.limits`); :class:`SizeLimitError` when it is too large.
+        """
+        try:
+            csize, usize, method = self._sizes(name)
+        except ZIP_ERRORS as exc:
+            raise CorruptFileError(f"cannot read {name!r} ({type(exc).__name__}: {exc})",
+                                   path=self.path, channel=channel, segment=segment) from None
+        if usize > limits.cap("member_bytes"):
+            raise SizeLimitError(f"{name!r} declares {usize:,} bytes inflated "
+                                 + limits.hint("member_bytes"), path=self.path,
+                                 channel=channel, segment=segment)
+        if method == zipfile.ZIP_DEFLATED and usize > MAX_DEFLATE_RATIO * csize + 1024:
+            raise SizeLimitError(f"{name!r} declares {usize:,} bytes from {csize:,} compressed: "
+                                 "more than deflate can give", path=self.path, channel=channel,
+                                 segment=segment)
         try:
             return self._zip.read(name)
         except ZIP_ERRORS as exc:

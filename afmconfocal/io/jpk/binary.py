@@ -14,11 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
+from afmconfocal.io import limits
 from afmconfocal.io.errors import (
     CorruptFileError,
     EmptySegmentError,
+    HeaderMismatchWarning,
     MissingCalibrationError,
     MissingChannelError,
+    SizeLimitError,
     TruncatedDataError,
     TruncatedDataWarning,
     UnknownSlotError,
@@ -128,11 +131,17 @@ class _JPKChannels:
         for c in listed:
             if self._data_file(c) in files or self._is_raster(c):
                 present.append(c)
-        # channel files not named in channels.list (rare): take them too, by name
+        # channel files not named in channels.list (rare): take them too, by name, when
+        # the header describes them; a stray member it does not describe is ignored
         for f in sorted(files):
             c = f.rsplit("/", 1)[-1][:-4]
             if c not in present and c not in listed:
-                present.append(c)
+                if any(k.startswith(f"channel.{c}.") for k in props):
+                    present.append(c)
+                else:
+                    warnings.warn(f"{archive.path}: segment {seg_index}: {seg_prefix}{f} is "
+                                  "not described by the segment header; ignored",
+                                  HeaderMismatchWarning, stacklevel=5)
         self._names = tuple(present)
 
     def _data_file(self, c: str) -> str:
@@ -202,6 +211,17 @@ class _JPKChannels:
                                    segment=self._seg)
         if enc.raster is not None:
             start, step = enc.raster
+            real = self._real_length(name)
+            if real is not None and n != real:  # the data's count, never the header's alone
+                warnings.warn(f"{path}: segment {self._seg}: raster channel {name!r} declares "
+                              f"{n} points, the data channels hold {real}; {real} used",
+                              HeaderMismatchWarning, stacklevel=4)
+                n = real
+            if real is None and 8 * n > limits.cap("array_bytes"):
+                raise SizeLimitError(f"raster channel declares {n:,} points and the segment "
+                                     "has no data channel to check them against "
+                                     + limits.hint("array_bytes"), path=path, channel=name,
+                                     segment=self._seg)
             base = start + np.arange(n) * step
         else:
             entry = self._prefix + self._data_file(name)
@@ -212,6 +232,11 @@ class _JPKChannels:
                     f"{entry}: {len(data)} bytes is not a whole number of {enc.data_type} "
                     f"values ({item} bytes each)", path=path, channel=name, segment=self._seg)
             m = len(data) // item
+            if n == 0 and m > 0:  # a count of 0 beside data: the header's mistake
+                warnings.warn(f"{path}: segment {self._seg}: {entry} holds {m} values, the "
+                              "header says 0; the values are read", HeaderMismatchWarning,
+                              stacklevel=4)
+                n = m
             if m != n:
                 msg = (f"{entry} holds {m} values but the header promises {n} "
                        f"({'truncated' if m < n else 'extra data'})")
@@ -231,6 +256,14 @@ class _JPKChannels:
                                     segment=self._seg)
         self._base[name] = base
         return base
+
+    def _real_length(self, raster: str) -> int | None:
+        """Points of the segment's first data (non-raster) channel: what a raster
+        channel's declared count must match (None when the segment has none)."""
+        for c in self._names:
+            if c != raster and not self._is_raster(c):
+                return len(self._read_base(c))
+        return None
 
     def values(self, name: str, slot: str) -> np.ndarray:
         with malformed(self._archive.path, channel=name, segment=self._seg):
@@ -302,6 +335,23 @@ def _settings(props: dict[str, str], cal: _Calibration) -> SegmentSettings:
         setpoint_N=sp_n, timestamp=parse_timestamp(g(_FSH + "time-stamp")))
 
 
+def _grid_length(archive: JPKArchive, key: str) -> int | None:
+    """A map's grid length from the top-level header: None when absent, a
+    :class:`CorruptFileError` naming the file and key when not a count (NaN, inf,
+    negative, fractional or beyond :data:`MAX_POINTS`)."""
+    text = archive.header.get(key)
+    if text is None or not text.strip():
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        v = float("nan")
+    if not (np.isfinite(v) and v >= 0 and v == int(v) and v <= MAX_POINTS):
+        raise CorruptFileError(f"header.properties: {key}={text.strip()!r} is not a point "
+                               "count", path=archive.path)
+    return int(v)
+
+
 class _CurveBuilder:
     def __init__(self, archive: JPKArchive, spring_constant: float | None,
                  sensitivity: float | None, allow_truncated: bool) -> None:
@@ -318,10 +368,10 @@ class _CurveBuilder:
         self.back_and_forth = False
         if archive.layout == "indexed":
             gp = f"{t}.position-pattern."
-            ni = to_number(h.get(gp + "grid.ilength"))
-            nj = to_number(h.get(gp + "grid.jlength"))
+            ni = _grid_length(archive, gp + "grid.ilength")
+            nj = _grid_length(archive, gp + "grid.jlength")
             if ni and nj:
-                self.grid_shape = (int(ni), int(nj))
+                self.grid_shape = (ni, nj)
                 u = to_number(h.get(gp + "grid.ulength"))
                 v = to_number(h.get(gp + "grid.vlength"))
                 if u is not None and v is not None:
@@ -345,6 +395,13 @@ class _CurveBuilder:
         ctype = cprops.get("type", a.type)
         seg_folders = a.segment_folders(folder)
         seg_props: list[dict[str, str]] = []
+        stray = [s for s in seg_folders
+                 if not a.has(f"{prefix}segments/{s}/segment-header.properties")]
+        if stray and len(stray) < len(seg_folders):  # stray members: the other segments stand
+            warnings.warn(f"{a.path}: {prefix}segments/{stray[0]}/ has no "
+                          f"segment-header.properties; ignored ({len(stray)} such folder(s))",
+                          HeaderMismatchWarning, stacklevel=3)
+            seg_folders = [s for s in seg_folders if s not in stray]
         for s in seg_folders:
             name = f"{prefix}segments/{s}/segment-header.properties"
             if not a.has(name):

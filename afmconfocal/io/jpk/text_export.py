@@ -15,6 +15,7 @@ from nominal to calibrated through ``heightMultiplier`` and ``heightOffset``.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -24,6 +25,7 @@ from afmconfocal.atomic import write_text
 from afmconfocal.io.errors import (
     CorruptFileError,
     EmptySegmentError,
+    HeaderMismatchWarning,
     LoaderError,
     MissingCalibrationError,
     MissingChannelError,
@@ -270,7 +272,7 @@ def read_jpk_text(path: str | Path, *, spring_constant: float | None = None,
         ``sensitivity`` (m/V).
     allow_truncated : bool
         Accepted for a uniform loader signature; a segment with fewer rows than
-        ``recorded-num-points`` is always read as it is.
+        ``recorded-num-points`` is always read as it is (with a HeaderMismatchWarning).
 
     Returns
     -------
@@ -310,8 +312,13 @@ def read_jpk_text(path: str | Path, *, spring_constant: float | None = None,
             style = h.get("segment", "")
             kind = style if style in ("extend", "retract", "pause") else "other"
             n_rec = to_number(h.get("recorded-num-points"))
+            rows = values.shape[0]
+            if n_rec is not None and n_rec != rows:  # the rows are the data; say so
+                warnings.warn(f"{path}: segment {j} (line {b.first_line}): recorded-num-points "
+                              f"{h.get('recorded-num-points')} but {rows} data rows; the time "
+                              "axis follows the rows", HeaderMismatchWarning, stacklevel=4)
             settings = SegmentSettings(
-                kind=kind, style=style or None, num_points=int(n_rec or values.shape[0]),
+                kind=kind, style=style or None, num_points=rows,
                 duration=_duration(b, values, file_header, kind))
             src = _TextChannels(path, j, b, values, k, s, k_file, s_file)
             segments.append(Segment(j, settings, src, dict(h)))

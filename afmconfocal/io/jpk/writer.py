@@ -247,7 +247,7 @@ def _curve_entries(curve: WriterCurve, prefix: str, shared: dict[str, object],
             props[f"channel.{c}.data.file.format"] = "raw"
             props[f"channel.{c}.data.num-points"] = n
             entries.append((f"{prefix}segments/{s}/channels/{c}.dat", raw.tobytes()))
-        dt = seg.duration / n if n else 0.0
+        dt = float(seg.duration) / n if n else 0.0
         props.update({"channel.time.data.type": "raster-data", "channel.time.data.num-points": n,
                       "channel.time.data.start": 0.5 * dt, "channel.time.data.step": dt,
                       "channel.time.unit.unit": "s",

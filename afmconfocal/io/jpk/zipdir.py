@@ -152,6 +152,11 @@ class FastZip:
         """Entry names in directory order."""
         return list(self._entries)
 
+    def sizes(self, name: str) -> tuple[int, int, int]:
+        """(compressed, declared uncompressed, method) of entry ``name`` (KeyError if absent)."""
+        _, csize, usize, method, _ = self._entries[name]
+        return csize, usize, method
+
     def read(self, name: str) -> bytes:
         """The uncompressed bytes of entry ``name`` (CRC-checked).
 
@@ -177,7 +182,7 @@ class FastZip:
             raise zipfile.BadZipFile(f"{name}: truncated entry")
         if method == 8:
             d = zlib.decompressobj(-15)
-            data = d.decompress(data, usize + 1) if usize else d.decompress(data)
+            data = d.decompress(data, usize + 1)  # never beyond the declared size (+1 to see it)
         elif method != 0:
             raise NotImplementedError(f"{name}: compression method {method}")
         if len(data) != usize or (zlib.crc32(data) & 0xFFFFFFFF) != crc:
