@@ -36,7 +36,7 @@ from afmconfocal.confocal.surface import (
     orient_air_top,
 )
 
-__all__ = ["FrameResult", "analyse_frame", "FLAGS", "DEFAULT_RADIUS_M"]
+__all__ = ["FrameResult", "analyse_frame", "fill_nonfinite", "FLAGS", "DEFAULT_RADIUS_M"]
 
 #: Radius assumed for the consensus step when none is given (the paper's probe), m.
 DEFAULT_RADIUS_M = 8.5e-6
@@ -50,7 +50,39 @@ FLAGS = {
     "far_field_fallback": "too little free surface for the 1/r far-field fit (mean used)",
     "axial_scale_mismatch": "free-radius fits disagree with the known radius (stack level)",
     "off_track": "the frame's own sphere fit departs from the stack-level track (stack level)",
+    "nonfinite_pixels": "NaN or inf pixels, filled from their finite neighbours",
 }
+
+
+def fill_nonfinite(frame: np.ndarray) -> tuple[np.ndarray, int]:
+    """A frame whose NaN / inf pixels are filled from their finite neighbours.
+
+    Each non-finite pixel takes the mean of the finite pixels in the smallest square
+    window (3, 7, 15, ... pixels) that holds any, so one bad pixel cannot spread
+    through the filters and statistics of the analysis. Returns the frame (the input
+    itself when all pixels are finite) and the number of pixels filled.
+    """
+    if not np.issubdtype(frame.dtype, np.floating):
+        return frame, 0
+    bad = ~np.isfinite(frame)
+    n_bad = int(np.count_nonzero(bad))
+    if not n_bad:
+        return frame, 0
+    from scipy.ndimage import uniform_filter
+
+    out = np.where(bad, 0.0, frame).astype(float)
+    if n_bad == frame.size:
+        return out, n_bad
+    weight = (~bad).astype(float)
+    todo, size = bad.copy(), 3
+    while todo.any():
+        num = uniform_filter(np.where(bad, 0.0, out), size, mode="nearest")
+        den = uniform_filter(weight, size, mode="nearest")
+        ok = todo & (den > 1e-12)
+        out[ok] = num[ok] / den[ok]
+        todo &= ~ok
+        size = 2 * size + 1
+    return out, n_bad
 
 
 @dataclass(frozen=True)
@@ -166,6 +198,9 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     FrameResult
     """
     flags: list[str] = []
+    frame, n_bad = fill_nonfinite(np.asarray(frame))
+    if n_bad:
+        flags.append("nonfinite_pixels")
     if _saturated(frame, saturation):
         flags.append("saturated")
     img, flipped = orient_air_top(frame)

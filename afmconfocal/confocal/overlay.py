@@ -41,7 +41,8 @@ def render_overlay(frame: np.ndarray, result: FrameResult, *, dx_m: float, dz_ac
     img = np.asarray(frame, np.float32)
     if result.flipped:
         img = img[::-1]
-    lo, hi = np.percentile(img, (0.5, 99.5))
+    lo, hi = np.nanpercentile(img, (0.5, 99.5)) if np.isfinite(img).any() else (0.0, 1.0)
+    img = np.nan_to_num(img, nan=lo, posinf=hi, neginf=lo)
     g = np.clip((img - lo) / max(hi - lo, 1e-9) * 255, 0, 255).astype(np.uint8)
     nz, nx = g.shape
     sx = scale

@@ -18,9 +18,12 @@ from __future__ import annotations
 
 import os
 
-__all__ = ["DEFAULTS", "ENV", "cap", "hint", "SizeLimitError"]
-
 from afmconfocal.io.errors import SizeLimitError
+
+__all__ = ["DEFAULTS", "ENV", "cap", "hint", "check_array", "SizeLimitError", "MAX_RATIO"]
+
+#: Largest plausible ratio of decoded to stored bytes (deflate's limit is 1032:1).
+MAX_RATIO = 1100
 
 #: Default caps.
 DEFAULTS: dict[str, int] = {"member_bytes": 1 << 30, "array_bytes": 4 << 30,
@@ -52,3 +55,27 @@ def cap(name: str) -> int:
 def hint(name: str) -> str:
     """How to raise cap ``name``: appended to a :class:`SizeLimitError` message."""
     return f"(cap {cap(name):,}; raise it with the environment variable {ENV[name]})"
+
+
+def check_array(shape: tuple[int, ...], itemsize: int, path: str | os.PathLike, what: str,
+                *, compressed: bool = True) -> None:
+    """Refuse, before allocating, an array a file declares larger than it can hold.
+
+    Raises
+    ------
+    SizeLimitError
+        ``shape`` needs more bytes than the ``array_bytes`` cap, than the file's size
+        (uncompressed data) or than :data:`MAX_RATIO` times its size (compressed data).
+    """
+    n = 1
+    for d in shape:
+        n *= max(int(d), 0)
+    nbytes = n * int(itemsize)
+    size = os.path.getsize(path)
+    shape_txt = " × ".join(str(int(d)) for d in shape)
+    if nbytes > cap("array_bytes"):
+        raise SizeLimitError(f"{what} declares {shape_txt} values ({nbytes:,} bytes) "
+                             + hint("array_bytes"), path=path)
+    if nbytes > (MAX_RATIO * size if compressed else size) + 65536:
+        raise SizeLimitError(f"{what} declares {shape_txt} values ({nbytes:,} bytes) but the "
+                             f"file holds {size:,} bytes", path=path)

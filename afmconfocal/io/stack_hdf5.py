@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from afmconfocal.atomic import write_with
+from afmconfocal.io import limits
 from afmconfocal.io.errors import CorruptFileError
 from afmconfocal.io.stack import Orientation, Stack
 
@@ -63,6 +64,10 @@ def read_hdf5_stack(path: str | Path, *, channel: int = 0) -> dict[str, Any]:
             raise CorruptFileError("HDF5 file has no /frames dataset (layout "
                                    f"{LAYOUT}, see afmconfocal.io.stack_hdf5)", path=path)
         ds = h5["frames"]
+        if not isinstance(ds, h5py.Dataset):
+            raise CorruptFileError("/frames is not a dataset", path=path)
+        limits.check_array(tuple(ds.shape), ds.dtype.itemsize, path, "/frames",
+                           compressed=ds.compression is not None or ds.chunks is not None)
         frames = np.asarray(ds[()])
         a = {k: _scalar(v) for k, v in ds.attrs.items()}
         meta = {k: _scalar(v) for k, v in h5.attrs.items() if np.ndim(v) == 0}

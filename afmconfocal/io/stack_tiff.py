@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from afmconfocal.io import limits
 from afmconfocal.io.errors import CorruptFileError
 from afmconfocal.io.stack import Orientation
 
@@ -145,6 +146,9 @@ def read_tiff_stack(path: str | Path, *, channel: int = 0) -> dict[str, Any]:
         if not tf.series:
             raise CorruptFileError("TIFF holds no image series", path=path)
         series = tf.series[0]
+        page0 = tf.pages[0]
+        limits.check_array(tuple(series.shape), np.dtype(series.dtype).itemsize, path,
+                           "TIFF series", compressed=int(getattr(page0, "compression", 1)) != 1)
         arr = series.asarray()
         page = tf.pages[0]
         meta: dict[str, Any] = {"format": "tiff", "axes": series.axes}

@@ -26,8 +26,6 @@ ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedE
               ValueError, RuntimeError, IndexError, KeyError, UnicodeDecodeError, struct.error,
               OverflowError, MemoryError)
 
-#: Deflate's largest expansion is 1032:1; a member declaring more is damaged.
-MAX_DEFLATE_RATIO = 1100
 
 #: Registry format name for each top-level ``type`` of a JPK header.
 FORMAT_BY_TYPE = {
@@ -140,7 +138,7 @@ class JPKArchive:
             raise SizeLimitError(f"{name!r} declares {usize:,} bytes inflated "
                                  + limits.hint("member_bytes"), path=self.path,
                                  channel=channel, segment=segment)
-        if method == zipfile.ZIP_DEFLATED and usize > MAX_DEFLATE_RATIO * csize + 1024:
+        if method == zipfile.ZIP_DEFLATED and usize > limits.MAX_RATIO * csize + 1024:
             raise SizeLimitError(f"{name!r} declares {usize:,} bytes from {csize:,} compressed: "
                                  "more than deflate can give", path=self.path, channel=channel,
                                  segment=segment)
