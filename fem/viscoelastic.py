@@ -35,14 +35,28 @@ def read_prony(path: str | Path) -> dict:
     Returns ``{"G_inf": Pa, "G": (N,) Pa, "tau": (N,) s}``; a tensile (``"E"``) fit is
     converted to shear moduli with ``G = E/3`` (incompressible).
     """
-    d = json.loads(Path(path).read_text())
-    if not str(d.get("schema", "")).startswith("afmconfocal.prony/"):
+    try:
+        d = json.loads(Path(path).read_text())
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not an afmconfocal.prony material file (binary)") from None
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not an afmconfocal.prony material file (not JSON: "
+                         f"{exc.msg}, line {exc.lineno})") from None
+    if not isinstance(d, dict) or not str(d.get("schema", "")).startswith("afmconfocal.prony/"):
         raise ValueError(f"{path}: not an afmconfocal.prony material file")
     scale = 1.0 / 3.0 if d.get("modulus", "G") == "E" else 1.0
-    modes = d.get("modes", [])
-    return {"G_inf": float(d["G_inf_Pa"]) * scale,
-            "G": np.array([float(m["G_Pa"]) for m in modes]) * scale,
-            "tau": np.array([float(m["tau_s"]) for m in modes])}
+    try:
+        modes = d.get("modes", [])
+        out = {"G_inf": float(d["G_inf_Pa"]) * scale,
+               "G": np.array([float(m["G_Pa"]) for m in modes]) * scale,
+               "tau": np.array([float(m["tau_s"]) for m in modes])}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: a Prony material file needs G_inf_Pa and modes of "
+                         f"G_Pa, tau_s ({type(exc).__name__}: {exc})") from None
+    if not (np.all(np.isfinite(out["G"])) and np.all(out["tau"] > 0)
+            and np.isfinite(out["G_inf"])):
+        raise ValueError(f"{path}: a Prony material file needs finite G_Pa and tau_s > 0")
+    return out
 
 
 def _S1(F, P1):

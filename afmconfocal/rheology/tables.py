@@ -25,6 +25,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from afmconfocal.io import limits
+
 __all__ = [
     "FrequencySweep",
     "RelaxationData",
@@ -119,18 +121,33 @@ def _unit_of(token: str) -> str | None:
     return _UNIT_TOKENS.get(t)
 
 
+#: Words a column name may end in that are not units (``storage_modulus``, ``G_prime``).
+_NOT_UNITS = {"storage", "loss", "modulus", "mod", "prime", "dprime", "stor", "omega", "freq",
+              "frequency", "time", "t", "g", "gp", "gpp", "e", "ep", "epp", "g'", "g''", "relax",
+              "relaxation", "sigma", "std", "err", "error", "sd", "uncert", "mean", "avg",
+              "value", "data", "measured", "exp", "w", "f", "angular", "ang", "shear", "tensile",
+              "1", "2", "gt", "g(t)", "e(t)"}
+
+
 def _name_unit(name: str) -> str | None:
-    """Unit written inside a column name: ``Gp_kPa``, ``G' (Pa)``, ``omega [rad/s]``."""
-    low = name.lower()
+    """Unit written inside a column name: ``Gp_kPa``, ``G' (Pa)``, ``omega [rad/s]``.
+
+    A unit the parser does not know (``Gp_psi``, ``omega [furlongs]``) comes back as
+    ``"?<unit>"``: the column cannot be read without ``--*-unit``, never read as SI.
+    """
+    low = name.lower().strip()
     m = re.search(r"[\[(]([^\])]*)[\])]", low)
-    if m and _unit_of(m.group(1)) is not None:
-        return _unit_of(m.group(1))
+    if m and m.group(1).strip() not in ("t", "") and not re.fullmatch(r"\d+", m.group(1)):
+        return _unit_of(m.group(1)) or f"?{m.group(1).strip()}"
     if low.endswith("rad_s") or low.endswith("rad/s"):
         return "rad/s"
-    for tok in reversed(re.split(r"[_\s]+", low)):
+    toks = [t for t in re.split(r"[_\s]+", low) if t]
+    for tok in reversed(toks):
         u = _unit_of(tok)
         if u:
             return u
+    if len(toks) >= 2 and toks[-1] not in _NOT_UNITS and re.fullmatch(r"[a-z/°µ]+", toks[-1]):
+        return f"?{toks[-1]}"
     return None
 
 
@@ -227,9 +244,9 @@ def read_rheology(
             cells = [c.replace(",", ".") for c in cells]
         rows.append(cells)
 
-    def numeric(i: int) -> bool:
+    def numeric(i: int) -> bool:  # a data row (NaN / inf cells are data, refused later)
         r = rows[i]
-        return len(r) >= 2 and all(_NUM.match(c) for c in r)
+        return len(r) >= 2 and all(_is_num(c) for c in r) and any(_NUM.match(c) for c in r)
 
     start = next(
         (i for i in range(len(rows)) if numeric(i)
@@ -259,6 +276,9 @@ def read_rheology(
     names = names + [f"col{j}" for j in range(len(names), ncol)]
     units = [u or _name_unit(n) for u, n in zip(units, names, strict=True)]
 
+    n_rows = sum(1 for r in rows[start:] if r)
+    if n_rows > limits.cap("table_rows"):
+        raise RheologyTableError(f"{src}: {n_rows:,} data rows " + limits.hint("table_rows"))
     data = np.full((len(rows) - start, ncol), np.nan)
     line_no = np.arange(start, len(rows)) + 1
     keep = np.zeros(len(rows) - start, dtype=bool)
@@ -289,6 +309,11 @@ def read_rheology(
                 f"{src}, line {line_no[bad][0]}: NaN or infinite value in column {names[j]!r}"
             )
         unit = override or units[j]
+        if unit is not None and unit.startswith("?"):
+            raise RheologyTableError(
+                f"{src}: column {names[j]!r}: unknown {what} unit {unit[1:]!r} (known: "
+                f"{', '.join(table)}); convert the column or give the unit "
+                f"(--{'modulus' if what == 'modulus' else what}-unit)")
         if unit is None and what == "modulus":
             notes.append(f"column {names[j]!r}: no unit given, assumed Pa")
             unit = "pa"
@@ -301,6 +326,12 @@ def read_rheology(
                 f"{src}, line {line_no[bad][0]}: {what} must be positive "
                 f"(column {names[role[key]]!r})"
             )
+
+    def spread(col: FloatArray, key: str, what: str) -> None:
+        if col.size >= 2 and np.unique(col).size < 2:  # one point: the fit says so
+            raise RheologyTableError(
+                f"{src}: every {what} in column {names[role[key]]!r} is {col[0]:g}: a fit "
+                "needs at least two distinct values")
 
     unit_pairs = tuple((names[j], units[j] or "") for j in range(ncol))
     if "storage" in role or "loss" in role:
@@ -318,6 +349,7 @@ def read_rheology(
         else:
             raise RheologyTableError(f"{src}: no frequency column among {names}")
         positive(w, fkey, "frequency")
+        spread(w, fkey, "frequency")
         gp = column("storage", "modulus", MODULUS_UNITS, modulus_unit)
         positive(gp, "storage", "storage modulus G'")
         gpp = column("loss", "modulus", MODULUS_UNITS, modulus_unit)
@@ -333,6 +365,7 @@ def read_rheology(
     if "time" in role and "relax" in role:
         t = column("time", "time", TIME_UNITS, time_unit or units[role["time"]] or "s")
         positive(t, "time", "time")
+        spread(t, "time", "time")
         g = column("relax", "modulus", MODULUS_UNITS, modulus_unit)
         positive(g, "relax", "relaxation modulus G(t)")
         o = np.argsort(t, kind="stable")

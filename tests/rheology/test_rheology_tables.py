@@ -88,15 +88,13 @@ def test_pyvisco_time_domain_layout(tmp_path):
         ("omega_rad_s,Gp_Pa,Gpp_Pa\n1,2,1\n2,3,1\n3,nan,1\n4,5,1\n", "line 4: NaN"),
         ("omega_rad_s,Gp_Pa,Gpp_Pa\n1,2,1\n2,3,1\n3,x,1\n", "line 4: non-numeric"),
         ("omega_rad_s,Gp_Pa,Gpp_Pa\n1,2,1\n2,3,1\n3,4\n", "line 4: 2 columns"),
-        ("omega_rad_s,Gp_furlong,Gpp_furlong\n1,2,1\n2,3,1\n3,4,1\n", None),
+        ("omega_rad_s,Gp_furlong,Gpp_furlong\n1,2,1\n2,3,1\n3,4,1\n",
+         "column 'Gp_furlong': unknown modulus unit 'furlong'"),  # never read as Pa
         ("just some words\nand more\n", "no block of numeric rows"),
     ],
 )
 def test_bad_tables_name_file_and_row(tmp_path, text, needle):
     p = write(tmp_path, "bad.csv", text)
-    if needle is None:  # unknown unit word: read as unitless -> Pa with a note, not an error
-        assert read_rheology(p).notes
-        return
     with pytest.raises(RheologyTableError) as info:
         read_rheology(p)
     assert str(p) in str(info.value)
