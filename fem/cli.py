@@ -79,6 +79,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt as exc:  # nothing of the interrupted run is written
+        print(f"fem: {exc or 'interrupted'}", file=sys.stderr)
+        return 130
     except (OSError, ValueError) as exc:
         print(f"fem: error: {exc}", file=sys.stderr)
         return 2

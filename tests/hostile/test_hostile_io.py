@@ -294,3 +294,18 @@ def test_own_stacks_and_tables_read_back():
         assert st.n_frames >= 1 and st.pixel_size_x_m > 0
     data = read_rheology(SAMPLE / "rheology_sylgard60.tsv")
     assert len(data.omega) > 5 if hasattr(data, "omega") else data is not None
+
+
+def test_readme_states_the_caps():
+    from afmconfocal.io import limits
+
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    assert "| inflated size of one JPK zip member | 1 GiB | `AFMCONFOCAL_MAX_MEMBER_BYTES` |" in text
+    assert "| one array: a stack (TIFF, HDF5), a raster channel | 4 GiB | " \
+           "`AFMCONFOCAL_MAX_ARRAY_BYTES` |" in text
+    assert "| data rows of a rheology table | 100 000 | `AFMCONFOCAL_MAX_TABLE_ROWS` |" in text
+    assert limits.DEFAULTS == {"member_bytes": 2**30, "array_bytes": 4 * 2**30,
+                               "table_rows": 100_000}
+    assert set(limits.ENV.values()) == {"AFMCONFOCAL_MAX_MEMBER_BYTES",
+                                        "AFMCONFOCAL_MAX_ARRAY_BYTES",
+                                        "AFMCONFOCAL_MAX_TABLE_ROWS"}
