@@ -317,6 +317,9 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
                     ("spring_constant", spring_constant), ("sensitivity", sensitivity)):
         if v is not None and not (np.isfinite(v) and v > 0):
             raise ValueError(f"{name} must be a positive number (SI units), not {v!r}")
+    if radius is not None and radius > 1e-3:  # µm typed where metres are meant
+        raise ValueError(f"radius {radius:g} is in metres ({radius:g} m is implausible for a "
+                         f"probe); for {radius:g} µm write {radius:g}e-6")
     with output_lock(out):
         return _run_batch(root, out, calibration, radius, lateral_speed, jobs, plots,
                           progress, spring_constant, sensitivity)

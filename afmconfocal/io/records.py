@@ -276,20 +276,23 @@ class Segment:
     def time(self) -> np.ndarray:
         """Segment time at bin centres, ``t_i = (i + 0.5)·duration/num_points``, s.
 
-        One value per point of the channels. A header count of 0 beside channel data
-        (a damaged header) gives the points of the channels over the duration.
+        One value per point of the first readable channel (the header's count sets
+        the spacing; a count of 0 beside channel data, a damaged header, gives the
+        points of the channel over the duration). No readable channel: no time axis
+        (a damaged header's count alone is never allocated).
         """
         n = self.settings.num_points
         d = self.settings.duration
         if d is None or not np.isfinite(d):
             return np.zeros(0)
         names = self.channel_names
-        m = n
-        if names:
+        m = 0
+        for name in names:
             try:
-                m = len(self.channel(names[0]))
-            except LoaderError:  # damaged or truncated data: fall back to the header count
-                m = n
+                m = len(self.channel(name))
+                break
+            except LoaderError:  # damaged or truncated: the next channel
+                continue
         if not m:
             return np.zeros(0)
         return (np.arange(m) + 0.5) * (d / (n or m))

@@ -300,7 +300,8 @@ def test_readme_states_the_caps():
     from afmconfocal.io import limits
 
     text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
-    assert "| inflated size of one JPK zip member | 1 GiB | `AFMCONFOCAL_MAX_MEMBER_BYTES` |" in text
+    assert "| inflated size of one JPK zip member | 1 GiB | " \
+           "`AFMCONFOCAL_MAX_MEMBER_BYTES` |" in text
     assert "| one array: a stack (TIFF, HDF5), a raster channel | 4 GiB | " \
            "`AFMCONFOCAL_MAX_ARRAY_BYTES` |" in text
     assert "| data rows of a rheology table | 100 000 | `AFMCONFOCAL_MAX_TABLE_ROWS` |" in text
@@ -309,3 +310,24 @@ def test_readme_states_the_caps():
     assert set(limits.ENV.values()) == {"AFMCONFOCAL_MAX_MEMBER_BYTES",
                                         "AFMCONFOCAL_MAX_ARRAY_BYTES",
                                         "AFMCONFOCAL_MAX_TABLE_ROWS"}
+
+
+def test_time_axis_never_allocates_a_damaged_header_count(tmp_path):
+    """num-points 2^31 with every channel unreadable: no time axis, not 16 GB (found by
+    the property-based test; before, Segment.time fell back to the header count)."""
+    p = write_jpk_force(tmp_path / "x.jpk-force", _curve())
+    seg = "segments/0/segment-header.properties"
+    p = _edit(p, seg, f"force-segment-header.num-points={N}",
+              "force-segment-header.num-points=2147483648")
+    for c in ("vDeflection", "height", "measuredHeight"):
+        p = _edit(p, seg, f"channel.{c}.data.num-points={N}", f"channel.{c}.data.num-points=NaN")
+    (curve,) = afmconfocal.load(p)
+    tracemalloc.start()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            t = curve.segments[0].time
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 5_000_000 and len(t) in (0, N)
