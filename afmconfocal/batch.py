@@ -25,7 +25,6 @@ import time
 import warnings
 from collections import Counter
 from collections.abc import Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -43,6 +42,7 @@ from afmconfocal.calibrate import (
 from afmconfocal.io import LoaderError, load
 from afmconfocal.io.records import Curve
 from afmconfocal.lateral import analyse_lateral, is_lateral_curve
+from afmconfocal.procpool import process_pool
 
 __all__ = ["BatchSummary", "COLUMNS", "find_files", "classify", "run_batch", "probe_radius"]
 
@@ -346,7 +346,7 @@ def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, 
     rows: list[dict] = []
     bar = _progress(len(tasks), progress)
     if jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with process_pool(jobs) as pool:  # Ctrl-C: stop now, not after the queue
             for result in pool.map(_process, tasks, chunksize=max(1, len(tasks) // (8 * jobs))):
                 rows.extend(result)
                 bar.update(1)

@@ -10,10 +10,11 @@ import json
 import shutil
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from afmconfocal.procpool import process_pool
 from afmconfocal.simulate.store import SceneStore, scene_hash
 
 __all__ = ["simulate", "run_scenes", "SweepReport", "fem_scene"]
@@ -171,7 +172,7 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
             for fut in futures:
                 take(*fut.result())
     elif jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with process_pool(jobs) as pool:  # Ctrl-C: stop now, not after the queue
             futs = [pool.submit(_simulate_task, t) for t in tasks]
             for fut in as_completed(futs):
                 take(*fut.result())

@@ -90,3 +90,28 @@ def test_ctrl_c_then_sigkill_then_rerun(tmp_path):
     for s in _finished(store):
         assert json.loads(s.read_text())["success"] is True
     assert (out / "report" / "index.html").is_file()
+
+
+def test_ctrl_c_with_worker_processes_stops_at_once(tmp_path):
+    """jobs = 2 and SIGINT to the main process only: the run ends within seconds (before:
+    the pool ran every queued scene first); the rerun finishes each scene once and
+    removes the terminated workers' temporary folders."""
+    pipe = tmp_path / "p.toml"
+    pipe.write_text(PIPELINE.replace("jobs = 1", "jobs = 2")
+                    .replace("[0.2, 0.3, 0.4]", "[0.15, 0.2, 0.25, 0.3, 0.35, 0.4]"))
+    out = tmp_path / "out"
+    store = out / "store"
+    proc = _start(pipe, out)
+    _wait_for(lambda: len(_finished(store)) >= 1, proc)
+    t0 = time.perf_counter()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and time.perf_counter() - t0 < 15, err
+    n = len(_finished(store))
+    assert n < 6
+    proc = _start(pipe, out)
+    so, err = proc.communicate(timeout=400)
+    assert proc.returncode == 0, err
+    m = re.search(r"scenes: (\d+) simulated, (\d+) reused, 0 failed", so)
+    assert m and int(m.group(2)) == n and int(m.group(1)) == 6 - n, so
+    assert not list(store.glob(".tmp-*"))
