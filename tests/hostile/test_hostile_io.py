@@ -331,3 +331,12 @@ def test_time_axis_never_allocates_a_damaged_header_count(tmp_path):
     finally:
         tracemalloc.stop()
     assert peak < 5_000_000 and len(t) in (0, N)
+
+
+def test_stray_index_folder_in_a_map_is_not_a_curve(tmp_path):
+    src = SAMPLE / "map_4x4_tilted.jpk-force-map"
+    p = _rewrite(tmp_path / "m.jpk-force-map", _members(src) + [("index/99/readme.txt", b"hi")])
+    with pytest.warns(HeaderMismatchWarning, match="index/99"):
+        cl = afmconfocal.load(p)
+    with cl:
+        assert len(cl) == 16 and all(c.kinds == ("extend", "retract") for c in cl)

@@ -10,12 +10,18 @@ parsed when a curve is built.
 from __future__ import annotations
 
 import struct
+import warnings
 import zipfile
 import zlib
 from pathlib import Path
 
 from afmconfocal.io import limits
-from afmconfocal.io.errors import CorruptFileError, SizeLimitError, UnknownFormatError
+from afmconfocal.io.errors import (
+    CorruptFileError,
+    HeaderMismatchWarning,
+    SizeLimitError,
+    UnknownFormatError,
+)
 from afmconfocal.io.jpk.zipdir import FastZip
 from afmconfocal.io.properties import parse_properties
 
@@ -100,6 +106,14 @@ class JPKArchive:
         self.layout = "indexed" if indexed else "single"
         if indexed:
             tree.pop(None, None)
+            stray = sorted(i for i, segs in tree.items()
+                           if not segs and f"index/{i}/header.properties" not in self._names)
+            if stray and len(stray) < len(tree):  # members of no curve: not a curve each
+                warnings.warn(f"{self.path}: index/{stray[0]}/ holds neither a curve header "
+                              f"nor segments; ignored ({len(stray)} such folder(s))",
+                              HeaderMismatchWarning, stacklevel=2)
+                for i in stray:
+                    del tree[i]
         self._tree = tree
         #: Sorted curve folders (``[None]`` for the single layout).
         self.index_folders: list[int | None] = (
