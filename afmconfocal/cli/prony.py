@@ -143,9 +143,12 @@ def run_show(args: argparse.Namespace) -> int:
     """Run ``prony show``."""
     import numpy as np
 
+    from afmconfocal.atomic import check_out_file
     from afmconfocal.rheology.export import load_material, read_fit_json
 
     try:
+        if args.plot is not None:
+            check_out_file(args.plot, "--plot", inputs=[args.file])
         obj = read_fit_json(args.file)
         series = load_material(args.file)
     except ValueError as exc:

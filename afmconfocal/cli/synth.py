@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from afmconfocal.synth import GENERATOR_MODULES, run_generators
@@ -27,6 +28,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from afmconfocal.atomic import check_out_dir
+
+    try:
+        check_out_dir(args.out)
+    except ValueError as exc:
+        print(f"afmconfocal synth: error: {exc}", file=sys.stderr)
+        return 2
     for path in run_generators(args.out, args.only, args.seed):
         print(path)
     return 0

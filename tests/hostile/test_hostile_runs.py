@@ -235,3 +235,14 @@ def test_batch_negative_radius_exits_2(tmp_path, capsys):
 
 def test_scene_hash_is_stable_for_the_lock_names():
     assert len(scene_hash(_scene())) == 16
+
+
+def test_synth_and_prony_show_check_their_outputs_first(tmp_path, capsys):
+    taken = tmp_path / "taken"
+    taken.write_text("x")
+    assert cli_main(["synth", "--out", str(taken), "--only", "rheology"]) == 2
+    assert "--out" in capsys.readouterr().err and taken.read_text() == "x"
+    fit = tmp_path / "fit.json"
+    fit.write_text(json.dumps({"G_inf_Pa": 1.0, "modes": []}))
+    assert cli_main(["prony", "show", str(fit), "--plot", str(fit)]) == 2
+    assert "input" in capsys.readouterr().err
