@@ -340,3 +340,44 @@ def test_stray_index_folder_in_a_map_is_not_a_curve(tmp_path):
         cl = afmconfocal.load(p)
     with cl:
         assert len(cl) == 16 and all(c.kinds == ("extend", "retract") for c in cl)
+
+
+def _read_back(path: Path) -> int:
+    """Read every curve of ``path`` with the time channel; returns the points read."""
+    total = 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with afmconfocal.load(path) as cl:
+            for curve in cl:
+                for seg in curve.segments:
+                    t = seg.time
+                    assert len(t) == seg.num_points and np.all(np.diff(t) > 0)
+                    for c in seg.channel_names:
+                        v = seg.channel(c)
+                        assert len(v) == len(t) and np.all(np.isfinite(v)), c
+                    total += len(t)
+    return total
+
+
+def test_every_file_the_generators_write_reads_back(tmp_path, capsys):
+    """A fresh virtual lab (another seed than sample_data) and text exports of its JPK
+    files: read back by the project's loaders, time channel included, and by info."""
+    from afmconfocal.io import load_stack
+    from afmconfocal.io.jpk import write_jpk_text
+    from afmconfocal.rheology import read_rheology
+    from afmconfocal.synth import run_generators
+
+    written = run_generators(tmp_path / "lab", None, seed=7)
+    jpk = [p for p in written if p.name.endswith((".jpk-force", ".jpk-force-map"))]
+    assert len(jpk) >= 10
+    for p in jpk:
+        n = _read_back(p)
+        with afmconfocal.load(p) as cl:
+            txt = write_jpk_text(tmp_path / "exports" / (p.name + ".txt"), list(cl))
+        assert _read_back(txt) == n
+        assert cli_main(["info", str(p), str(txt)]) == 0, capsys.readouterr().err
+    for p in written:
+        if p.suffix in (".tif", ".tiff", ".h5"):
+            assert load_stack(p).n_frames >= 1
+        elif p.suffix in (".tsv", ".csv"):
+            assert read_rheology(p).n > 5
