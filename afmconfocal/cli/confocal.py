@@ -106,8 +106,14 @@ def run(args: argparse.Namespace) -> int:
         return tqdm(it, total=stack.n_frames, desc=args.stack.name, unit="frame",
                     disable=args.quiet, file=sys.stderr)
 
-    res = analyse_record(stack, radius=args.radius, axial_scale=args.axial_scale,
-                         mode=args.mode, progress=progress, track=args.track)
+    try:
+        res = analyse_record(stack, radius=args.radius, axial_scale=args.axial_scale,
+                             mode=args.mode, progress=progress, track=args.track)
+    except (ValueError, IndexError, ArithmeticError, MemoryError) as exc:
+        # what the checks above did not foresee: still one line naming the file
+        print(f"afmconfocal confocal: error: {args.stack}: analysis failed "
+              f"({type(exc).__name__}: {exc})", file=sys.stderr)
+        return 2
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     table = res.table

@@ -246,3 +246,16 @@ def test_synth_and_prony_show_check_their_outputs_first(tmp_path, capsys):
     fit.write_text(json.dumps({"G_inf_Pa": 1.0, "modes": []}))
     assert cli_main(["prony", "show", str(fit), "--plot", str(fit)]) == 2
     assert "input" in capsys.readouterr().err
+
+
+def test_confocal_analysis_failure_is_one_line(tmp_path, capsys, monkeypatch):
+    import afmconfocal.confocal.pipeline as cp
+
+    def broken(*a, **k):
+        raise IndexError("index 300 is out of bounds for axis 1 with size 256")
+
+    monkeypatch.setattr(cp, "analyse_record", broken)
+    sample = Path(__file__).resolve().parents[2] / "sample_data" / "confocal_folding.tif"
+    assert cli_main(["confocal", str(sample), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert str(sample) in err and "IndexError" in err and "Traceback" not in err
