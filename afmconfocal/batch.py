@@ -26,19 +26,20 @@ gets its error in its row and the batch goes on.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
 import warnings
+from collections import Counter
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import write_text
+from afmconfocal.atomic import output_lock, write_text
 from afmconfocal.cache import AnalysisCache
 from afmconfocal.calibrate import (
     LateralCalibration,
@@ -51,6 +52,7 @@ from afmconfocal.io import LoaderError, load
 from afmconfocal.io.records import Curve
 from afmconfocal.io.registry import find_instrument_files
 from afmconfocal.lateral import is_lateral_curve, lateral_record
+from afmconfocal.procpool import process_pool
 
 __all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "find_files", "classify",
            "run_batch", "probe_radius"]
@@ -155,13 +157,35 @@ def _row(path: Path, curve: int | None, kind: str, **values) -> dict:
     return row
 
 
-def _plot_name(plots: Path, path: Path, root: Path, curve: int) -> Path:
-    try:
-        rel = path.relative_to(root if root.is_dir() else root.parent)
-    except ValueError:
-        rel = Path(path.name)
-    stem = "__".join(rel.parts)
-    return plots / f"{stem}.curve{curve}.png"
+def _plot_stems(files: Sequence[Path], root: Path) -> dict[Path, str]:
+    """A unique file-name stem per file for its plots: its path below ``root`` joined by
+    ``__``, with a short hash of the path when two paths give one stem (``a/x`` and
+    ``a__x``)."""
+    base = root if root.is_dir() else root.parent
+    stems = {}
+    for f in files:
+        try:
+            rel = f.relative_to(base)
+        except ValueError:
+            rel = Path(f.name)
+        stems[f] = "__".join(rel.parts)
+    count = Counter(stems.values())
+    return {f: (st if count[st] == 1 else
+                f"{st}.{hashlib.sha1(str(f).encode()).hexdigest()[:8]}")
+            for f, st in stems.items()}
+
+
+def _plot_name(plots: Path, curve: int) -> Path:
+    """The PNG of one curve; ``plots`` is the file's plot stem (``OUT/plots/<stem>``)."""
+    return plots.with_name(f"{plots.name}.curve{curve}.png")
+
+
+def _error(exc: BaseException) -> str:
+    """A row's error text: the message, with the exception's kind when it is not one of
+    the loaders' (which name the file and the problem)."""
+    if isinstance(exc, LoaderError | ValueError) and str(exc):
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
 
 
 @dataclass
@@ -233,9 +257,9 @@ def _scan(task: tuple) -> FileScan:
         if kind == "stack":
             return _scan_stack(path, radius)
         return _scan_curves(path, root, mu, radius, speed, plots, make_plots, load_opts, indent)
-    except Exception as exc:  # noqa: BLE001 - a batch goes on whatever one file raises
+    except Exception as exc:  # one bad file never ends the batch (MemoryError included)
         return FileScan(path, [_row(path, None, "confocal" if kind == "stack" else "unknown",
-                                    error=f"{type(exc).__name__}: {exc}")])
+                                    error=f"{path}: {_error(exc)}")])
 
 
 def _scan_curves(path: Path, root: Path, mu: float, radius: float | None,
@@ -256,9 +280,9 @@ def _scan_curves(path: Path, root: Path, mu: float, radius: float | None,
             try:
                 scan.rows.append(_scan_curve(scan, curves[i], i, path, root, mu, radius,
                                              speed, plots, make_plots, indent))
-            except (LoaderError, ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+            except Exception as exc:  # the next curve may be fine
                 scan.lateral.pop(i, None)
-                scan.rows.append(_row(path, i, "unknown", error=str(exc)))
+                scan.rows.append(_row(path, i, "unknown", error=_error(exc)))
     return scan
 
 
@@ -321,7 +345,7 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
         mm = modulus_map([c.metadata for c, _ in good], [r for _, r in good])
     except ValueError:
         return rows  # no grid (a QI series, an extracted set): rows only
-    stem = _plot_name(plots.parent / "maps", path, root, 0).name.removesuffix(".curve0.png")
+    stem = plots.name
     table = pd.DataFrame([{"curve": i, "grid_x": c.metadata.grid_index[0],
                            "grid_y": c.metadata.grid_index[1],
                            "x_m": mm.x_m[c.metadata.grid_index[0]],
@@ -331,7 +355,7 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
                                                           "flags")}}
                           for (i, c, _), r in zip(picked, fits, strict=True)
                           if not isinstance(r, IndentationError)])
-    maps = plots.parent / "maps"
+    maps = plots.parent.parent / "maps"
     maps.mkdir(parents=True, exist_ok=True)
     write_text(maps / f"{stem}.modulus.csv", table.to_csv(index=False))
     if make_plots:
@@ -347,7 +371,7 @@ def _scan_curve(scan: FileScan, curve: Curve, i: int, path: Path, root: Path, mu
     from afmconfocal import plots as plotting
 
     kind, extra = _classify(curve, indent.get("kind"))
-    png = _plot_name(plots, path, root, i)
+    png = _plot_name(plots, i)
     title = f"{path.name} [{i}]"
     if kind == "calibration":
         L, W = loops_from_curve(curve)
@@ -409,7 +433,7 @@ def _stack_row(path: Path, frames: pd.DataFrame) -> dict:
     return _row(path, None, "confocal", d_over_R=dR, flags=f"frames={len(frames)}")
 
 
-def _finish(scan: FileScan, calibration: LateralCalibration | None, root: Path, plots: Path,
+def _finish(scan: FileScan, calibration: LateralCalibration | None, plots: Path,
             make_plots: bool, radius: float | None, lateral: dict,
             plotted: dict[str, str]) -> list[dict]:
     """The file's rows with its lateral tests analysed by ``calibration`` and plotted (unless
@@ -433,7 +457,7 @@ def _finish(scan: FileScan, calibration: LateralCalibration | None, root: Path, 
             rows.append(_row(path, i, "unknown", error=str(exc)))
             continue
         lateral[(str(path), i)] = r
-        png = _plot_name(plots, path, root, i)
+        png = _plot_name(plots, i)
         key = f"{scan.key}:{calibration.alpha_N_per_V!r}" if scan.key else None
         if make_plots and (key is None or plotted.get(png.name) != key or not png.is_file()):
             plotting.plot_lateral(r, png, title=f"{path.name} [{i}]")
@@ -500,7 +524,7 @@ def _cache_options(task: tuple) -> dict:
     path, kind, root, mu, radius, speed, plots, make_plots, load_opts, indent = task
     return {"kind": kind, "mu": mu, "radius_m": radius, "speed_m_per_s": speed,
             "load": load_opts, "indentation": indent,
-            "plots": str(_plot_name(plots, path, root, 0)) if make_plots else None}
+            "plots": str(plots) if make_plots else None}
 
 
 def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progress: bool
@@ -527,7 +551,7 @@ def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progre
     bar = _progress(len(tasks), progress)
     bar.update(len(tasks) - len(todo))
     if jobs > 1 and len(todo) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with process_pool(jobs) as pool:  # Ctrl-C: stop now, not after the queue
             done = pool.map(_scan, [tasks[n] for n in todo],
                             chunksize=max(1, len(todo) // (8 * jobs)))
             for n, scan in zip(todo, done, strict=True):
@@ -583,22 +607,36 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
         Folder of an :class:`~afmconfocal.cache.AnalysisCache`: files whose content and options
         were analysed before are read from it, not analysed again.
     """
-    t0 = time.perf_counter()
+    root, out = Path(root), Path(out)
+    for name, v in (("radius", radius), ("lateral_speed", lateral_speed),
+                    ("spring_constant", spring_constant), ("sensitivity", sensitivity)):
+        if v is not None and not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a positive number (SI units), not {v!r}")
+    if radius is not None and radius > 1e-3:  # µm typed where metres are meant
+        raise ValueError(f"radius {radius:g} is in metres ({radius:g} m is implausible for a "
+                         f"probe); for {radius:g} µm write {radius:g}e-6")
     if kind not in (None, "indentation", "adhesion"):
         raise ValueError(f"kind must be 'indentation' or 'adhesion', got {kind!r}")
     indent = {"kind": kind, "options": dict(indentation or {})}
     _indentation_options(1.0, indent)  # bad options fail here, once, not per curve
-    root, out = Path(root), Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with output_lock(out):
+        return _run_batch(root, out, calibration, radius, lateral_speed, jobs, plots, progress,
+                          spring_constant, sensitivity, indent, cache)
+
+
+def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, plots,
+               progress, spring_constant, sensitivity, indent, cache) -> BatchSummary:
+    t0 = time.perf_counter()
     plot_dir = out / "plots"
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
                                    ("sensitivity", sensitivity)) if v is not None}
     found = find_instrument_files(root, exclude=out)
+    stems = _plot_stems([f for f, _ in found], root)
     summary = BatchSummary(files=len(found))
     given = load_calibration(calibration) if calibration is not None else None
     mu = given.mu_ref if given is not None else 0.4
-    tasks = [(f, file_kind, root, mu, probe_radius(f, root, radius), lateral_speed, plot_dir,
-              plots, load_opts, indent) for f, file_kind in found]
+    tasks = [(f, file_kind, root, mu, probe_radius(f, root, radius), lateral_speed,
+              plot_dir / stems[f], plots, load_opts, indent) for f, file_kind in found]
     scans = _scan_all(tasks, None if cache is None else AnalysisCache(cache), jobs, progress)
     if given is not None:
         cal = given
@@ -614,8 +652,8 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
         plotted = json.loads(index.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         plotted = {}
-    for scan in scans:
-        rows += _finish(scan, cal, root, plot_dir, plots, scan.radius_m, result.lateral, plotted)
+    for scan, task in zip(scans, tasks, strict=True):
+        rows += _finish(scan, cal, task[6], plots, scan.radius_m, result.lateral, plotted)
         if scan.frames is not None:
             result.stacks[str(scan.path)] = scan
     table = pd.DataFrame(rows, columns=COLUMNS)

@@ -91,9 +91,16 @@ def _table(obj: dict) -> str:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Run ``prony fit``."""
+    from afmconfocal.atomic import check_out_file
     from afmconfocal.rheology import PronyFitError, RheologyTableError
     from afmconfocal.rheology.workflow import fit_file, write_fit
 
+    try:  # every output before any work; none may be the input table
+        for flag in ("out", "csv", "abaqus", "plot"):
+            if getattr(args, flag) is not None:
+                check_out_file(getattr(args, flag), f"--{flag}", inputs=[args.file])
+    except ValueError as exc:
+        return _fail(str(exc))
     try:
         fit, obj = fit_file(args.file, modulus_unit=args.modulus_unit,
                             frequency_unit=args.frequency_unit, time_unit=args.time_unit,
@@ -121,9 +128,12 @@ def run_show(args: argparse.Namespace) -> int:
     """Run ``prony show``."""
     import numpy as np
 
+    from afmconfocal.atomic import check_out_file
     from afmconfocal.rheology.export import load_material, read_fit_json
 
     try:
+        if args.plot is not None:
+            check_out_file(args.plot, "--plot", inputs=[args.file])
         obj = read_fit_json(args.file)
         series = load_material(args.file)
     except ValueError as exc:

@@ -10,7 +10,8 @@ folder, used by the batch and the pipeline. No other module keeps a list of suff
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable
+import os
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -188,6 +189,19 @@ def detect_format(path: str | Path, kind: str | None = "curves", *,
     raise UnknownFormatError(f"unrecognised file format (known: {known})", path=path)
 
 
+def _walk(root: Path) -> Iterator[Path]:
+    """Files under ``root``, not descending into output folders of a run (a batch's or a
+    pipeline's ``--out`` inside the data folder) nor following folder symlinks."""
+    from afmconfocal.atomic import is_output_dir
+
+    for folder, dirs, names in os.walk(root):
+        dirs[:] = [d for d in dirs if not is_output_dir(Path(folder) / d)]
+        for n in names:
+            p = Path(folder) / n
+            if p.is_file():
+                yield p
+
+
 def find_instrument_files(root: str | Path, exclude: str | Path | None = None
                           ) -> list[tuple[Path, str]]:
     """Every instrument file under ``root`` (recursive, sorted) with its kind.
@@ -197,8 +211,8 @@ def find_instrument_files(root: str | Path, exclude: str | Path | None = None
     ``.jpk-force`` is kept, so that the caller can report it); a ``.txt`` counts only when it is
     a JPK text export. Other files (truth JSON, plots, tables) are not picked up. ``root`` may
     be a single file, which is always kept (as ``"curves"`` unless it is a stack, so that the
-    loader says what is wrong with it). Files under ``exclude`` (e.g. an output folder inside
-    the data folder) are left out.
+    loader says what is wrong with it). Files under ``exclude`` and output folders of runs
+    (an ``--out`` inside the data folder) are left out, and folder symlinks are not followed.
 
     Returns
     -------
@@ -207,7 +221,7 @@ def find_instrument_files(root: str | Path, exclude: str | Path | None = None
     """
     root = Path(root)
     single = root.is_file()
-    paths = [root] if single else sorted(p for p in root.rglob("*") if p.is_file())
+    paths = [root] if single else sorted(_walk(root))
     skip = None if exclude is None else Path(exclude).resolve()
     found = []
     for p in paths:

@@ -10,11 +10,18 @@ parsed when a curve is built.
 from __future__ import annotations
 
 import struct
+import warnings
 import zipfile
 import zlib
 from pathlib import Path
 
-from afmconfocal.io.errors import CorruptFileError, UnknownFormatError
+from afmconfocal.io import limits
+from afmconfocal.io.errors import (
+    CorruptFileError,
+    HeaderMismatchWarning,
+    SizeLimitError,
+    UnknownFormatError,
+)
 from afmconfocal.io.jpk.zipdir import FastZip
 from afmconfocal.io.properties import parse_properties
 
@@ -24,6 +31,7 @@ __all__ = ["JPKArchive", "FORMAT_BY_TYPE", "ZIP_ERRORS"]
 ZIP_ERRORS = (zipfile.BadZipFile, zlib.error, EOFError, OSError, NotImplementedError,
               ValueError, RuntimeError, IndexError, KeyError, UnicodeDecodeError, struct.error,
               OverflowError, MemoryError)
+
 
 #: Registry format name for each top-level ``type`` of a JPK header.
 FORMAT_BY_TYPE = {
@@ -98,6 +106,14 @@ class JPKArchive:
         self.layout = "indexed" if indexed else "single"
         if indexed:
             tree.pop(None, None)
+            stray = sorted(i for i, segs in tree.items()
+                           if not segs and f"index/{i}/header.properties" not in self._names)
+            if stray and len(stray) < len(tree):  # members of no curve: not a curve each
+                warnings.warn(f"{self.path}: index/{stray[0]}/ holds neither a curve header "
+                              f"nor segments; ignored ({len(stray)} such folder(s))",
+                              HeaderMismatchWarning, stacklevel=2)
+                for i in stray:
+                    del tree[i]
         self._tree = tree
         #: Sorted curve folders (``[None]`` for the single layout).
         self.index_folders: list[int | None] = (
@@ -113,8 +129,33 @@ class JPKArchive:
         """True when the archive holds entry ``name``."""
         return name in self._names
 
+    def _sizes(self, name: str) -> tuple[int, int, int]:
+        if isinstance(self._zip, FastZip):
+            return self._zip.sizes(name)
+        info = self._zip.getinfo(name)
+        return info.compress_size, info.file_size, info.compress_type
+
     def read(self, name: str, *, channel: str | None = None, segment: int | None = None) -> bytes:
-        """Bytes of entry ``name``; :class:`CorruptFileError` on damage."""
+        """Bytes of entry ``name``; :class:`CorruptFileError` on damage.
+
+        The inflated size is checked before inflating: against the member's declared
+        size (never inflated beyond it), against what deflate can give from the
+        compressed bytes, and against the ``member_bytes`` cap
+        (:mod:`afmconfocal.io.limits`); :class:`SizeLimitError` when it is too large.
+        """
+        try:
+            csize, usize, method = self._sizes(name)
+        except ZIP_ERRORS as exc:
+            raise CorruptFileError(f"cannot read {name!r} ({type(exc).__name__}: {exc})",
+                                   path=self.path, channel=channel, segment=segment) from None
+        if usize > limits.cap("member_bytes"):
+            raise SizeLimitError(f"{name!r} declares {usize:,} bytes inflated "
+                                 + limits.hint("member_bytes"), path=self.path,
+                                 channel=channel, segment=segment)
+        if method == zipfile.ZIP_DEFLATED and usize > limits.MAX_RATIO * csize + 1024:
+            raise SizeLimitError(f"{name!r} declares {usize:,} bytes from {csize:,} compressed: "
+                                 "more than deflate can give", path=self.path, channel=channel,
+                                 segment=segment)
         try:
             return self._zip.read(name)
         except ZIP_ERRORS as exc:
