@@ -1,4 +1,5 @@
-"""Sparse direct solvers: banded Cholesky/LU (LAPACK), SuperLU (scipy), optional PARDISO.
+"""Sparse direct solvers: banded Cholesky/LU (LAPACK), SuperLU (scipy); the factory that
+also gives the optional PARDISO (:mod:`fem.pardiso`).
 
 The structured substrate mesh numbered column by column has a narrow band (about
 2 (n_y + 1) DOFs), so LAPACK's banded Cholesky (``dpbtrf``) factors the tangent several
@@ -38,6 +39,7 @@ import ctypes
 import importlib.util
 import re
 import time
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,7 +57,8 @@ from scipy.linalg.lapack import (
 )
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["LinearSolver", "available_solvers", "single_threaded_blas"]
+__all__ = ["BACKENDS", "LinearSolver", "available_solvers", "single_threaded_blas",
+           "solver_factory"]
 
 
 _CONTROLS: list | None = None
@@ -108,14 +111,58 @@ def available_solvers() -> list[str]:
     return names
 
 
-class LinearSolver:
-    """Factor-and-solve wrapper with timing.
+BACKENDS = ("auto", "banded", "superlu", "pardiso")
+
+
+def solver_factory(name: str = "auto", threads: int = 1) -> Callable[..., object]:
+    """The factory of a linear solver for a fixed CSR pattern.
 
     Parameters
     ----------
     name : {"auto", "banded", "superlu", "pardiso"}
-        ``auto`` picks PARDISO when installed, else the banded solver when the ordered
-        band is narrow (set in :meth:`setup`), else SuperLU.
+        ``pardiso``: :class:`fem.pardiso.PardisoSolver` (symmetric indefinite, analysed
+        once per pattern, the banded solver as its fallback); ``banded`` or ``superlu``:
+        :class:`LinearSolver`; ``auto``: PARDISO when pypardiso is installed, else the
+        banded solver when the ordered band is narrow, else SuperLU.
+    threads : int
+        MKL threads for PARDISO (the banded solver and SuperLU run single-threaded).
+
+    Returns
+    -------
+    callable
+        ``factory(indptr, indices, ordering=None)`` -> a set-up solver with ``solve``,
+        ``resolve``, ``capacitance``, ``capacitance_pays``, ``factor_time``,
+        ``solve_time`` and ``name``; ``factory.name`` is ``name``.
+    """
+    if name not in BACKENDS:
+        raise ValueError(f"unknown linear solver {name!r} (one of {', '.join(BACKENDS)})")
+    have_pardiso = "pardiso" in available_solvers()
+    if name == "pardiso" and not have_pardiso:
+        raise ImportError("pypardiso is not installed (pip install 'afmconfocal[pardiso]')")
+    use_pardiso = name == "pardiso" or (name == "auto" and have_pardiso)
+
+    def factory(indptr: np.ndarray, indices: np.ndarray,
+                ordering: np.ndarray | None = None):
+        if use_pardiso:
+            from .pardiso import PardisoSolver
+
+            return PardisoSolver(indptr, indices, ordering, threads=threads)
+        solver = LinearSolver(name)
+        solver.setup(indptr, indices, ordering)
+        return solver
+
+    factory.name = name
+    return factory
+
+
+class LinearSolver:
+    """Banded or SuperLU factor-and-solve with timing (PARDISO: :func:`solver_factory`).
+
+    Parameters
+    ----------
+    name : {"auto", "banded", "superlu"}
+        ``auto`` picks the banded solver when the ordered band is narrow (set in
+        :meth:`setup`), else SuperLU.
 
     Notes
     -----
@@ -131,12 +178,9 @@ class LinearSolver:
     block_capacitance = 16  # fewest columns for a capacitance with the block L D L^T
 
     def __init__(self, name: str = "auto"):
-        if name not in ("auto", "banded", "superlu", "pardiso"):
-            raise ValueError(f"unknown linear solver {name!r}")
-        if name == "pardiso" and "pardiso" not in available_solvers():
-            raise ImportError("pypardiso is not installed (pip install 'afmconfocal[pardiso]')")
-        if name == "auto" and "pardiso" in available_solvers():
-            name = "pardiso"
+        if name not in ("auto", "banded", "superlu"):
+            raise ValueError(f"unknown linear solver {name!r} for LinearSolver (PARDISO: "
+                             "solver_factory('pardiso'))")
         self.name = name
         self.factor_time = 0.0
         self.solve_time = 0.0
@@ -144,7 +188,6 @@ class LinearSolver:
         self.pinned = 0  # banded Cholesky factorisations completed by pinning
         self.lu = 0  # banded LU factorisations (``indefinite_method`` "lu", or fallbacks)
         self._was_indefinite = False
-        self._pardiso = None
         self._band = None
         self._last = None  # (solve, capacitance) of the last banded factorisation
 
@@ -197,8 +240,6 @@ class LinearSolver:
         """
         if self.name == "auto":
             self.name = "superlu"
-        if self.name == "pardiso":
-            return self._solve_pardiso(K, b)
         if self.name == "banded":
             return self._solve_banded(K, b, require)
         t0 = time.perf_counter()
@@ -459,16 +500,3 @@ class LinearSolver:
 
         self._last = (solve, None)
         return x
-
-    def _solve_pardiso(self, K: sp.csr_matrix, b: np.ndarray) -> np.ndarray:
-        import pypardiso
-
-        if self._pardiso is None:
-            self._pardiso = pypardiso.PyPardisoSolver(mtype=11)
-        t0 = time.perf_counter()
-        self._pardiso.factorize(K)
-        t1 = time.perf_counter()
-        x = self._pardiso.solve(K, b)
-        self.factor_time += t1 - t0
-        self.solve_time += time.perf_counter() - t1
-        return np.asarray(x)

@@ -19,7 +19,7 @@ import numpy as np
 
 from .assembly import SparsePattern
 from .items import Item
-from .linsolve import LinearSolver, single_threaded_blas
+from .linsolve import single_threaded_blas, solver_factory
 from .path import ProbePath
 
 __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run",
@@ -150,22 +150,24 @@ class Model:
         Number of DOFs.
     fixed : ndarray of int
         Constrained DOF indices (zero displacement).
-    linear_solver : str
-        Back end for :class:`~fem.linsolve.LinearSolver`.
+    linear_solver : str or callable
+        A back end's name for :func:`~fem.linsolve.solver_factory`, or a factory
+        ``f(indptr, indices, ordering)`` returning a set-up solver.
     ordering : ndarray, optional
         Band-reducing permutation of the free DOFs (new -> old) for the banded solver.
     """
 
     def __init__(self, items: Sequence[Item], n_dofs: int, fixed: np.ndarray,
-                 linear_solver: str = "auto", ordering: np.ndarray | None = None):
+                 linear_solver: str | Callable = "auto",
+                 ordering: np.ndarray | None = None):
         self.items = list(items)
         self.n_dofs = n_dofs
         free = np.ones(n_dofs, dtype=bool)
         free[np.asarray(fixed, dtype=np.int64)] = False
         self.free = free
         self.pattern = SparsePattern(n_dofs, free, [it.pattern() for it in self.items])
-        self.linear = LinearSolver(linear_solver)
-        self.linear.setup(self.pattern.indptr, self.pattern.indices, ordering)
+        factory = linear_solver if callable(linear_solver) else solver_factory(linear_solver)
+        self.linear = factory(self.pattern.indptr, self.pattern.indices, ordering)
         self.timings = Timings()
         self.length_scale = 1.0
         self.reaction = 0.0
