@@ -234,6 +234,7 @@ def summary(built, result, recorder: Recorder) -> dict:
         relaxed_increments=int(getattr(result, "relaxed", 0)),
         final_time_s=float(result.time),
         wall_time_s=float(result.wall_time), linear_solver=built.model.linear.name,
+        linear_solver_threads=int(getattr(built.model.linear, "threads", 1)),
         timings_s={k: float(v) for k, v in vars(built.model.timings).items()},
     )
     return out

@@ -18,6 +18,7 @@ A scene lists the tables below; missing optional keys take the defaults shown::
     [contact]   penalty = 100 (eps_n in units of mu / h_min), curvature = "converged"
     [solver]    initial_increment, max_increment, min_increment (s), rtol,
                 max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso",
+                linear_threads = 1 (MKL threads of PARDISO),
                 relax_below = 0 (fraction of max_increment below which an increment
                 Newton fails is solved again by relaxation; 0 never), indefinite =
                 "lu" | "shift" (Levenberg steps on indefinite tangents), and the
@@ -56,6 +57,7 @@ from .contact import RigidCircleContact
 from .damping import ViscousDamping
 from .folds import FoldTracker
 from .layer import StiffLayer
+from .linsolve import solver_factory
 from .lowrank import CoupledModel
 from .mesh import Mesh, substrate_mesh
 from .path import Phase, ProbePath, indent_hold_slide
@@ -271,7 +273,8 @@ def build(scene: Scene) -> Built:
     opts = solver_options(scene)
     fixed = fixed_dofs(mesh, scene.boundary)
     cls = CoupledModel if "selfcontact" in extras else Model
-    model = cls(items, mesh.n_dofs, fixed, linear_solver=opts.linear_solver,
+    model = cls(items, mesh.n_dofs, fixed,
+                linear_solver=solver_factory(opts.linear_solver, opts.linear_threads),
                 ordering=column_ordering(mesh, fixed))
     model.length_scale = mesh.h_min
     folds = None

@@ -75,6 +75,10 @@ class SolverOptions:
     with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it does not
     save time (docs/benchmarks.md), so it is off in the paper scenes.
 
+    ``linear_solver`` names the back end (:func:`fem.linsolve.solver_factory`);
+    ``linear_threads`` is the MKL thread count of PARDISO (the banded solver and SuperLU
+    run single-threaded).
+
     ``indefinite`` is ``"lu"`` (a tangent that is not positive definite is solved
     exactly: pinned Cholesky, else banded LU) or ``"shift"`` (away from convergence,
     beyond ``relax_newton`` times the tolerance, a tangent that the pinned Cholesky does
@@ -103,6 +107,7 @@ class SolverOptions:
     max_backtracks: int = 10
     predictor: str = "tangent"
     linear_solver: str = "auto"
+    linear_threads: int = 1
     max_corrections: int = 4
     freeze_after: int = 6
     diverge_factor: float = float("inf")
@@ -124,6 +129,9 @@ class SolverOptions:
     indefinite: str = "lu"
 
     def __post_init__(self):
+        if int(self.linear_threads) < 1:
+            raise ValueError(f"[solver] linear_threads must be >= 1, not "
+                             f"{self.linear_threads!r}")
         if self.indefinite not in ("lu", "shift"):
             raise ValueError(f"[solver] indefinite must be 'lu' or 'shift', not "
                              f"{self.indefinite!r}")
