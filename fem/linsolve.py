@@ -111,7 +111,7 @@ def available_solvers() -> list[str]:
     return names
 
 
-BACKENDS = ("auto", "banded", "superlu", "pardiso")
+BACKENDS = ("auto", "banded", "superlu", "pardiso", "banded+pardiso")
 
 
 def solver_factory(name: str = "auto", threads: int = 1) -> Callable[..., object]:
@@ -119,11 +119,14 @@ def solver_factory(name: str = "auto", threads: int = 1) -> Callable[..., object
 
     Parameters
     ----------
-    name : {"auto", "banded", "superlu", "pardiso"}
+    name : {"auto", "banded", "superlu", "pardiso", "banded+pardiso"}
         ``pardiso``: :class:`fem.pardiso.PardisoSolver` (symmetric indefinite, analysed
-        once per pattern, the banded solver as its fallback); ``banded`` or ``superlu``:
-        :class:`LinearSolver`; ``auto``: PARDISO when pypardiso is installed, else the
-        banded solver when the ordered band is narrow, else SuperLU.
+        once per pattern, the banded solver as its fallback) for every tangent;
+        ``banded+pardiso``: the banded Cholesky for definite tangents and PARDISO for
+        the others (``cholesky_first``); ``banded`` or ``superlu``: :class:`LinearSolver`;
+        ``auto``: where pypardiso is installed ``banded+pardiso`` when the ordered band
+        is narrow, else ``pardiso``; without it the banded solver when the band is
+        narrow, else SuperLU.
     threads : int
         MKL threads for PARDISO (the banded solver and SuperLU run single-threaded).
 
@@ -137,19 +140,27 @@ def solver_factory(name: str = "auto", threads: int = 1) -> Callable[..., object
     if name not in BACKENDS:
         raise ValueError(f"unknown linear solver {name!r} (one of {', '.join(BACKENDS)})")
     have_pardiso = "pardiso" in available_solvers()
-    if name == "pardiso" and not have_pardiso:
+    if "pardiso" in name and not have_pardiso:
         raise ImportError("pypardiso is not installed (pip install 'afmconfocal[pardiso]')")
-    use_pardiso = name == "pardiso" or (name == "auto" and have_pardiso)
 
     def factory(indptr: np.ndarray, indices: np.ndarray,
                 ordering: np.ndarray | None = None):
-        if use_pardiso:
-            from .pardiso import PardisoSolver
+        base = LinearSolver("banded" if name in ("pardiso", "banded+pardiso") else name)
+        if name in ("banded", "superlu") or (name == "auto" and not have_pardiso):
+            base.setup(indptr, indices, ordering)
+            return base
+        from .pardiso import PardisoSolver
 
-            return PardisoSolver(indptr, indices, ordering, threads=threads)
-        solver = LinearSolver(name)
-        solver.setup(indptr, indices, ordering)
-        return solver
+        first = name == "banded+pardiso"
+        if name == "auto":  # is the band narrow?
+            base.setup(indptr, indices, ordering)
+            first = base.name == "banded"
+        par = PardisoSolver(indptr, indices, ordering, threads=threads, cholesky_first=first)
+        if first:
+            if base._band is None:
+                base.setup(indptr, indices, ordering)
+            par._fallback = base  # the banded solver: Cholesky first, and the fallback
+        return par
 
     factory.name = name
     return factory

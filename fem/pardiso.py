@@ -18,6 +18,13 @@ most ``residual_tol``); where it fails, and where PARDISO reports an error, the 
 goes to the banded solver (:class:`fem.linsolve.LinearSolver`) set up on the same
 pattern, which is the fallback in any case.
 
+``cholesky_first`` (the back end ``"banded+pardiso"``, the default where pypardiso is
+installed) keeps the banded Cholesky for the definite tangents, where on the structured
+mesh's narrow band it is faster than PARDISO, and hands PARDISO only the tangents that
+the Cholesky cannot factor, and the next ones until one is definite again (a fold's
+creep stays indefinite for many iterations). The Cholesky's factor also gives the
+self-contact capacitance by forward substitutions (:mod:`fem.lowrank`).
+
 MKL runs with ``threads`` OpenMP threads during the PARDISO calls only (default 1: on a
 shared 2-core machine the second thread rarely pays; the count is reported as
 ``threads``).
@@ -72,15 +79,25 @@ class PardisoSolver:
         Band ordering (new -> old) for the banded fallback.
     threads : int
         MKL threads for the PARDISO calls.
+    cholesky_first : bool
+        Try the banded Cholesky (``dpbtrf``) first and use PARDISO only for the
+        tangents it cannot factor (and for the next ones, until one is definite
+        again): on the structured mesh's narrow band a Cholesky is faster than
+        PARDISO's ``L D L^T``, which is faster than the banded solvers' indefinite
+        paths (``benchmarks/bench_sparse_direct.py``). ``name`` is then
+        ``"banded+pardiso"``.
     """
 
-    name = "pardiso"
     max_pins = 1  # "pinned": at most this many negative eigenvalues
     residual_tol = 1e-8  # largest relative residual of an indefinite/perturbed solve
 
     def __init__(self, indptr: np.ndarray, indices: np.ndarray,
-                 ordering: np.ndarray | None = None, threads: int = 1):
+                 ordering: np.ndarray | None = None, threads: int = 1,
+                 cholesky_first: bool = False):
         self._lib = load_mkl()
+        self.cholesky_first = bool(cholesky_first)
+        self.name = "banded+pardiso" if cholesky_first else "pardiso"
+        self._was_indefinite = False
         n = len(indptr) - 1
         rows = np.repeat(np.arange(n), np.diff(indptr))
         cols = np.asarray(indices)
@@ -123,6 +140,7 @@ class PardisoSolver:
         self.indefinite = 0  # factorisations with a negative eigenvalue
         self.perturbed = 0  # factorisations with perturbed pivots
         self.fallbacks = 0  # solves handed to the banded solver
+        self.cholesky = 0  # solves by the banded Cholesky (``cholesky_first``)
         self.negative = 0  # negative eigenvalues of the last factorisation
         self.pinned = self.lu = 0  # banded counters, for summaries
 
@@ -204,49 +222,73 @@ class PardisoSolver:
               ordering: np.ndarray | None = None) -> None:
         """Nothing to do: the pattern is given at construction."""
 
+    def _banded(self):
+        """The banded solver on the same pattern (Cholesky first, and the fallback)."""
+        if self._fallback is None:
+            from .linsolve import LinearSolver
+
+            self._fallback = LinearSolver("banded")
+            self._fallback.setup(self._indptr, self._indices, self._ordering)
+        return self._fallback
+
+    def _timed(self, f, *args):
+        """``f(*args)`` on the banded solver, its times added to this solver's."""
+        band = self._banded()
+        f0, s0 = band.factor_time, band.solve_time
+        try:
+            return f(*args)
+        finally:
+            self.factor_time += band.factor_time - f0
+            self.solve_time += band.solve_time - s0
+
+    @property
+    def _cholesky_next(self) -> bool:
+        """Whether the next solve tries the banded Cholesky first."""
+        return self.cholesky_first and not self._was_indefinite
+
     def solve(self, K: sp.csr_matrix, b: np.ndarray,
               require: str = "any") -> np.ndarray | None:
         """Solve ``K x = b``; ``require`` as :meth:`fem.linsolve.LinearSolver.solve`,
         answered from the inertia: ``"definite"`` None unless every pivot is positive
         and none perturbed, ``"pinned"`` None with more than ``max_pins`` negative
-        eigenvalues."""
+        eigenvalues. With ``cholesky_first`` the banded Cholesky is tried first (unless
+        the last tangent was indefinite; always for ``"definite"``)."""
+        if self.cholesky_first and (require == "definite" or not self._was_indefinite):
+            x = self._timed(self._banded().solve, K, b, "definite")
+            if x is not None:
+                self._factored, self._was_indefinite = "banded", False
+                self.cholesky += 1
+                return x
+            if require == "definite":
+                self._factored = False
+                return None
         if not self.factor(K):
             return self._fall_back(K, b, require)
-        iparm = self._iparm
-        exact = int(iparm[13]) == 0
-        if require == "definite" and (self.negative or not exact):
+        exact = int(self._iparm[13]) == 0
+        self._was_indefinite = self.negative > 0 or not exact
+        if require == "definite" and self._was_indefinite:
             return None
         if require == "pinned" and self.negative > self.max_pins:
             return None
         t0 = time.perf_counter()
-        x = self._call(33, self._a, b)
-        x = np.ascontiguousarray(x)
+        x = np.ascontiguousarray(self._call(33, self._a, b))
         self.solve_time += time.perf_counter() - t0
-        if self.negative or not exact:  # check what pivoting in supernodes gave
+        if self._was_indefinite:  # check what pivoting in supernodes gave
             r = np.linalg.norm(K @ x - b)
             if not np.isfinite(r) or r > self.residual_tol * max(np.linalg.norm(b), 1e-300):
                 return self._fall_back(K, b, require)
         return x
 
     def _fall_back(self, K, b, require):
-        from .linsolve import LinearSolver
-
         self.fallbacks += 1
-        self._factored = False
-        if self._fallback is None:
-            self._fallback = LinearSolver("banded")
-            self._fallback.setup(self._indptr, self._indices, self._ordering)
-        f0, s0 = self._fallback.factor_time, self._fallback.solve_time
-        x = self._fallback.solve(K, b, require)
-        self.factor_time += self._fallback.factor_time - f0
-        self.solve_time += self._fallback.solve_time - s0
-        self._factored = "fallback"
+        x = self._timed(self._banded().solve, K, b, require)
+        self._factored = "banded"
         return x
 
     def resolve(self, b: np.ndarray) -> np.ndarray | None:
         """``A^-1 b`` with the last factorisation (None if there is none)."""
-        if self._factored == "fallback":
-            return self._fallback.resolve(b)
+        if self._factored == "banded":
+            return self._timed(self._fallback.resolve, b)
         if not self._factored:
             return None
         t0 = time.perf_counter()
@@ -255,10 +297,16 @@ class PardisoSolver:
         return x
 
     def capacitance_pays(self, p: int) -> bool:
-        """Never: one solve with ``1 + p`` right-hand sides is PARDISO's cheapest way to
-        the Woodbury terms (its forward substitution alone is not exposed here)."""
-        return False
+        """Whether the Woodbury terms should go by :meth:`capacitance`: where the next
+        solve tries the banded Cholesky (its factor gives the capacitance by forward
+        substitutions, :meth:`fem.linsolve.LinearSolver.capacitance`); with PARDISO one
+        solve with ``1 + p`` right-hand sides is cheapest (its forward substitution alone
+        is not used here)."""
+        return self._cholesky_next
 
-    def capacitance(self, V: np.ndarray) -> None:
-        """Not offered (see :meth:`capacitance_pays`)."""
-        return None
+    def capacitance(self, V: np.ndarray) -> np.ndarray | None:
+        """``V^T A^-1 V`` from the banded Cholesky factor, if the last factorisation was
+        one; else None (the caller solves for ``A^-1 V``)."""
+        if self._factored != "banded":
+            return None
+        return self._timed(self._fallback.capacitance, V)

@@ -32,8 +32,9 @@ def _column_major(nx, ny):
 
 
 @needs_pardiso
+@pytest.mark.parametrize("name", ["pardiso", "banded+pardiso"])
 @pytest.mark.parametrize("shift, soft", [(0.0, 0.0), (0.0, 10.0), (0.28, 0.0), (1.3, 0.0)])
-def test_fem_pardiso_matches_dense_and_banded(shift, soft):
+def test_fem_pardiso_matches_dense_and_banded(name, shift, soft):
     nx, ny = 30, 7
     A = _grid(nx, ny, shift, soft)
     dense = A.toarray()
@@ -41,11 +42,14 @@ def test_fem_pardiso_matches_dense_and_banded(shift, soft):
     assert n_negative == (0 if shift == soft == 0 else 1 if shift < 1 else 17)
     b = np.random.default_rng(0).standard_normal(nx * ny)
     reference = np.linalg.solve(dense, b)
-    solver = solver_factory("pardiso")(A.indptr, A.indices, _column_major(nx, ny))
-    assert solver.name == "pardiso"
+    solver = solver_factory(name)(A.indptr, A.indices, _column_major(nx, ny))
+    assert solver.name == name
     x = solver.solve(A, b)
     np.testing.assert_allclose(x, reference, rtol=1e-9, atol=1e-12)
-    assert solver.negative == n_negative  # inertia from the L D L^T
+    if name == "pardiso" or n_negative:
+        assert solver.negative == n_negative  # inertia from the L D L^T
+    # banded+pardiso: a definite matrix by the banded Cholesky, else by PARDISO
+    assert solver.cholesky == (name != "pardiso" and n_negative == 0)
     assert solver.fallbacks == 0
     banded = LinearSolver("banded")
     banded.setup(A.indptr, A.indices, _column_major(nx, ny))
@@ -61,7 +65,8 @@ def test_fem_pardiso_matches_dense_and_banded(shift, soft):
     for v in (y, z):
         if v is not None:
             np.testing.assert_allclose(v, reference, rtol=1e-9, atol=1e-12)
-    assert solver.analysis_time > 0 and solver.factorisations == 4
+    if name == "pardiso":
+        assert solver.analysis_time > 0 and solver.factorisations == 4
 
 
 @needs_pardiso
@@ -109,8 +114,31 @@ def test_fem_pardiso_falls_back_to_the_banded_solver():
 
 
 @needs_pardiso
+def test_fem_banded_pardiso_switches_back_and_forth():
+    """``banded+pardiso``: the Cholesky for a definite matrix; an indefinite one goes to
+    PARDISO, and so does the next one (without a Cholesky attempt) until one is definite
+    again; every answer exact."""
+    nx, ny = 30, 7
+    A, B = _grid(nx, ny, 0.0), _grid(nx, ny, 1.3)
+    b = np.random.default_rng(2).standard_normal(nx * ny)
+    solver = solver_factory("banded+pardiso")(A.indptr, A.indices, _column_major(nx, ny))
+    band = solver._fallback
+    counts = []
+    for M in (A, B, B, A, A):
+        np.testing.assert_allclose(solver.solve(M, b), np.linalg.solve(M.toarray(), b),
+                                   rtol=1e-9, atol=1e-12)
+        counts.append((solver.cholesky, solver.factorisations))
+    # A: Cholesky; B: Cholesky fails, PARDISO; B: PARDISO only; A: PARDISO (finds it
+    # definite); A: Cholesky again
+    assert counts == [(1, 0), (1, 1), (1, 2), (1, 3), (2, 3)]
+    assert band.pinned == band.indefinite == band.lu == 0  # no banded indefinite path
+    assert solver.solve(B, b, require="definite") is None
+
+
+@needs_pardiso
+@pytest.mark.parametrize("name", ["pardiso", "banded+pardiso"])
 @pytest.mark.parametrize("shift", [0.0, 1.3])
-def test_fem_pardiso_woodbury_self_contact_solve(shift):
+def test_fem_pardiso_woodbury_self_contact_solve(name, shift):
     """The self-contact pairs' low-rank terms by the Woodbury identity on PARDISO's
     factorisation, against the assembled matrix."""
     from fem.lowrank import CoupledModel, CoupledTangent
@@ -127,10 +155,11 @@ def test_fem_pardiso_woodbury_self_contact_solve(shift):
     b = rng.standard_normal(nx * ny)
     reference = np.linalg.solve((A + V @ sp.diags(k) @ V.T).toarray(), b)
     model = CoupledModel.__new__(CoupledModel)  # only its linear algebra
-    model.linear = solver_factory("pardiso")(A.indptr, A.indices, _column_major(nx, ny))
+    model.linear = solver_factory(name)(A.indptr, A.indices, _column_major(nx, ny))
     model.timings = Timings()
-    x = model.solve(CoupledTangent(A, V, k), b)
-    np.testing.assert_allclose(x, reference, rtol=1e-9, atol=1e-11)
+    for _ in range(2):  # the second time the indefinite matrix goes straight to PARDISO
+        x = model.solve(CoupledTangent(A, V, k), b)
+        np.testing.assert_allclose(x, reference, rtol=1e-9, atol=1e-11)
 
 
 def test_fem_solver_factory_picks_and_rejects():
@@ -140,7 +169,7 @@ def test_fem_solver_factory_picks_and_rejects():
     assert isinstance(s, LinearSolver) and s.name == "banded" and s._band["w"] == ny
     assert solver_factory("superlu")(A.indptr, A.indices).name == "superlu"
     auto = solver_factory("auto")(A.indptr, A.indices, _column_major(nx, ny))
-    assert auto.name == ("pardiso" if "pardiso" in available_solvers() else "banded")
+    assert auto.name == ("banded+pardiso" if "pardiso" in available_solvers() else "banded")
     with pytest.raises(ValueError, match="unknown linear solver 'mumps'"):
         solver_factory("mumps")
     if "pardiso" not in available_solvers():
@@ -178,11 +207,75 @@ def test_fem_pardiso_scene_forces_match_the_banded_solver():
     from test_fem_folds import coarse
 
     runs = {}
-    for name in ("banded", "pardiso"):
+    for name in ("banded", "pardiso", "banded+pardiso"):
         b, s, h = coarse(8e3, 16e-6, 2e-6, solver={"linear_solver": name})
-        runs[name] = (b, h)
-    hb, hp = runs["banded"][1], runs["pardiso"][1]
-    assert runs["pardiso"][0].model.linear.name == "pardiso"
-    assert hb.shape == hp.shape
+        assert b.model.linear.name == name
+        runs[name] = h
+    hb = runs["banded"]
     scale = np.abs(hb[:, 3:5]).max()  # F_normal_N, F_lateral_N
-    np.testing.assert_allclose(hp[:, 3:5], hb[:, 3:5], rtol=0, atol=1e-8 * scale)
+    for name in ("pardiso", "banded+pardiso"):
+        assert runs[name].shape == hb.shape
+        np.testing.assert_allclose(runs[name][:, 3:5], hb[:, 3:5], rtol=0, atol=1e-8 * scale)
+
+
+@needs_pardiso
+def test_fem_pardiso_hard_cases_near_singular_and_cutback_storm():
+    """Hard cases with PARDISO: bulk/shear 1e4 (a near-singular tangent) and a first
+    increment far too large (a storm of cut-backs): no NaN, and the banded solver's
+    frictionless indentation force within 1e-6."""
+    from test_fem_robust import R, final_state, scene
+
+    from fem.scene import build
+    from fem.solver import run
+
+    for kwargs, extra in (({"bulk_ratio": 1e4}, {}),
+                          ({}, {"initial_increment": 3.4, "max_increment": 3.4,
+                                "max_iterations": 6})):
+        forces = {}
+        for name in ("banded", "pardiso", "banded+pardiso"):
+            built = build(scene(0.4 * R, 1.0e-6, linear_solver=name, **kwargs, **extra))
+            result = run(built.model, built.path, built.options)
+            final_state(built, result)  # success, finite, J > 0
+            assert built.model.linear.name == name
+            if extra:
+                assert result.cutbacks >= 1
+            forces[name] = built.probe.line_force(result.u)[1]
+        assert forces["pardiso"] == pytest.approx(forces["banded"], rel=1e-6)
+        assert forces["banded+pardiso"] == pytest.approx(forces["banded"], rel=1e-6)
+
+
+@needs_pardiso
+def test_fem_pardiso_stops_cleanly(tmp_path):
+    """A run that cannot go on stops with a clear status and the last converged state;
+    the summary names the back end and its thread count."""
+    from test_fem_robust import R, scene
+
+    from fem.output import Recorder, write_outputs
+    from fem.scene import build
+    from fem.solver import run
+
+    built = build(scene(0.4 * R, 1.0e-6, initial_increment=0.5, max_increment=0.5,
+                        min_increment=0.3, max_iterations=1, linear_solver="pardiso"))
+    rec = Recorder(built)
+    result = run(built.model, built.path, built.options, on_converged=rec)
+    assert not result.success and "minimum" in result.message
+    assert np.all(np.isfinite(result.u))
+    summary = write_outputs(tmp_path, built, result, rec)
+    assert summary["linear_solver"] == "pardiso" and summary["linear_solver_threads"] == 1
+
+
+@needs_pardiso
+@pytest.mark.parametrize("name", ["pardiso", "banded+pardiso"])
+def test_fem_pardiso_fold_snap_same_outcome(name):
+    """Through a fold snap (the coarse strong-interface scene): the banded solver's
+    outcome, a fold at the leading edge before the peak, with no NaN."""
+    from test_fem_folds import R as R_folds
+    from test_fem_folds import coarse
+
+    b, s, h = coarse(8e3, 16e-6, 11e-6, solver={"linear_solver": name})
+    assert b.model.linear.name == name and np.all(np.isfinite(h))
+    assert s["fold_detected"]
+    nuc = next(e for e in s["fold_events"] if e["event"] == "nucleation")
+    assert nuc["fold_x_m"] > nuc["x_m"] + 0.5 * R_folds
+    assert s["fold_before_peak"] and s["fold_size_at_peak_m"] > 0
+    assert b.model.linear.indefinite > 0  # it did factor indefinite tangents
