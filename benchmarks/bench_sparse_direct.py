@@ -33,9 +33,13 @@ factorisations + solves, single-threaded BLAS; ratio = banded time / solver time
 
 Optional back ends that are not installed are left out. A second table times the
 Woodbury self-contact solve (``fem.lowrank.CoupledModel.solve``) of captured tangents
-with self-contact pairs, banded against PARDISO. With ``--run S`` a third table runs the
-scene for ``S`` s of wall time with each of the banded solver and PARDISO (one after the
-other) and reports the time per Newton iteration.
+with self-contact pairs, banded against PARDISO. A third replays every kept tangent in
+run order through one solver object per back end (``banded``, ``pardiso`` and
+``banded+pardiso``, the banded Cholesky for definite tangents and PARDISO for the rest),
+so that the switching between paths counts as in a run. With ``--run S`` a fourth table
+runs the scene for ``S`` s of wall time with the banded solver and with
+``banded+pardiso``, both at the same time (each a process, so they share the load), and
+reports the time per Newton iteration.
 """
 
 from __future__ import annotations
@@ -109,15 +113,22 @@ def capture(h_um: float, budget: float) -> dict:
     out["n_dofs"] = built.mesh.n_dofs
     out["run"] = (f"{res.increments} increments, {res.newton_iterations} Newton iterations in "
                   f"{res.wall_time:.0f} s to x = {out['x_um'][-1]:.2f} um")
-    # the at-rest tangent and the surface DOFs, for the synthetic negative modes
+    return out
+
+
+def at_rest(h_um: float) -> dict:
+    """The tangent of the undeformed state (probe at its start) and the surface DOFs on
+    the probe axis and within 2 um of it, for the synthetic negative modes."""
+    built = _scene(h_um)
+    model = built.model
+    model.update(0.0)
     _, _, K = model.evaluate(np.zeros(model.n_dofs), matrix=True)
-    out["rest"] = getattr(K, "A", K).data.copy()
     free = model.pattern.free_dofs
     pts = built.mesh.points[free // 2]
     top = np.flatnonzero((pts[:, 1] == 0) & (free % 2 == 1))
-    out["axis"] = top[np.argmin(np.abs(pts[top, 0]))]
-    out["near"] = top[np.abs(pts[top, 0]) <= 2e-6]
-    return out
+    return {"rest": getattr(K, "A", K).data.copy(),
+            "axis": top[np.argmin(np.abs(pts[top, 0]))],
+            "near": top[np.abs(pts[top, 0]) <= 2e-6]}
 
 
 def inertia(A: sp.csr_matrix) -> int:
@@ -271,6 +282,44 @@ def woodbury(cap: dict, idx: list[int], repeat: int) -> list[tuple]:
     return out
 
 
+def replay(cap: dict, names: list[str]) -> list[tuple]:
+    """Every kept tangent in run order (with its self-contact pairs, by
+    ``CoupledModel.solve``) through each back end, one solver object per back end as in
+    a run: (name, ms per tangent, largest relative residual, paths)."""
+    from fem.linsolve import solver_factory
+    from fem.lowrank import CoupledModel, CoupledTangent
+    from fem.solver import Timings
+
+    ip, ix, perm = cap["indptr"], cap["indices"], cap["perm"]
+    n = len(ip) - 1
+    rng = np.random.default_rng(4)
+    bs = [rng.standard_normal(n) for _ in cap["data"]]
+    models = {}
+    for name in names:
+        m = CoupledModel.__new__(CoupledModel)
+        m.linear, m.timings = solver_factory(name)(ip, ix, perm), Timings()
+        models[name] = m
+    worst = dict.fromkeys(names, 0.0)
+    total = dict.fromkeys(names, 0.0)
+    for data, V, k, b in zip(cap["data"], cap["V"], cap["k"], bs, strict=True):
+        A = sp.csr_matrix((data, ix, ip), shape=(n, n))
+        K = CoupledTangent(A, V, k) if V is not None and V.shape[1] else A
+        full = A if K is A else A + V @ sp.diags(k) @ V.T
+        for name, m in models.items():  # round robin: the same load for each
+            t0 = time.perf_counter()
+            x = m.solve(K, b)
+            total[name] += time.perf_counter() - t0
+            worst[name] = max(worst[name], _res(full, x, b))
+    out = []
+    for name, m in models.items():
+        lin = m.linear
+        paths = ", ".join(f"{key} {getattr(lin, key)}" for key in
+                          ("cholesky", "factorisations", "pinned", "indefinite", "lu",
+                           "fallbacks") if getattr(lin, key, 0))
+        out.append((name, 1e3 * total[name] / len(bs), worst[name], paths))
+    return out
+
+
 def run_scene(h_um: float, budget: float, name: str) -> dict:
     """A ``budget``-s run of the scene with back end ``name``."""
     from fem.solver import run
@@ -295,12 +344,14 @@ def main(argv=None) -> int:
     p.add_argument("--run", type=float, default=0.0, help="s per solver (0: no runs)")
     p.add_argument("--threads", type=int, nargs="*", default=[1],
                    help="MKL threads of the PARDISO rows")
+    p.add_argument("--no-matrix-table", action="store_true",
+                   help="only the Woodbury, replay (and --run) tables")
     p.add_argument("--capture-only", action="store_true", help="fill --cache and stop")
     a = p.parse_args(argv)
     extra = [n for n in ("pypardiso", "sksparse", "qdldl") if importlib.util.find_spec(n)]
     print(machine_line("bench_sparse_direct", "optional: " + (", ".join(extra) or "none")))
     rng = np.random.default_rng(0)
-    main_rows, wood_rows, notes = [], [], []
+    main_rows, wood_rows, replay_rows, notes = [], [], [], []
     for h in a.h:
         cache = a.cache / f"tangents_h{h:g}_{a.capture:g}s.pkl" if a.cache else None
         if cache is not None and cache.exists():
@@ -315,6 +366,7 @@ def main(argv=None) -> int:
             continue
         ip, ix = cap["indptr"], cap["indices"]
         n = len(ip) - 1
+        cap.update(at_rest(h))
 
         def mat(data, ix=ix, ip=ip, n=n):
             return sp.csr_matrix((data, ix, ip), shape=(n, n))
@@ -337,6 +389,8 @@ def main(argv=None) -> int:
         many = softened(rest, cap["near"])
         cases += [("at rest, one negative mode", one, inertia(one)),
                   ("at rest, many negative modes", many, inertia(many))]
+        if a.no_matrix_table:
+            cases = []
         with single_threaded_blas():
             for label, A, n_neg in cases:
                 b = rng.standard_normal(n)
@@ -348,6 +402,10 @@ def main(argv=None) -> int:
                           and V.shape[1] > 0]
             wood_rows += [(h, n, *row) for row in woodbury(cap, pick(with_pairs, a.samples),
                                                            a.repeat)]
+            names = ["banded"] + (["pardiso", "banded+pardiso"]
+                                  if "pardiso" in available_solvers() else [])
+            replay_rows += [(h, n, len(cap["data"]), len(indefinite), *row)
+                            for row in replay(cap, names)]
     print(table_head("h (um)", "free DOFs", "tangent", "negative eigenvalues", "solver",
                      "path", "factor + solve (ms)", "banded / this", "rel. residual"))
     for h, n, label, n_neg, name, path, t, ratio, r in main_rows:
@@ -365,17 +423,32 @@ def main(argv=None) -> int:
             tail = (f"{row[6] * 1e3:.1f} | {row[7]:.1e} | {tb / row[6]:.2f}"
                     if len(row) > 6 else "- | - | -")
             print(f"| {h:g} | {n} | {x:.2f} | {p_} | {tb * 1e3:.1f} | {rb:.1e} | {tail} |")
+    if replay_rows:
+        print("\n" + table_head("h (um)", "free DOFs", "tangents", "indefinite", "solver",
+                                "ms per tangent", "banded / this", "largest rel. residual",
+                                "paths"))
+        ref = {}
+        for h, n, m, m_ind, name, ms, worst, paths in replay_rows:
+            ref.setdefault(h, ms)
+            print(f"| {h:g} | {n} | {m} | {m_ind} | {name} | {ms:.1f} | {ref[h] / ms:.2f} | "
+                  f"{worst:.1e} | {paths} |")
     if a.run > 0:
-        names = ["banded"] + (["pardiso"] if "pardiso" in available_solvers() else [])
+        from concurrent.futures import ProcessPoolExecutor
+
+        names = ["banded"] + (["banded+pardiso"] if "pardiso" in available_solvers() else [])
         print("\n" + table_head("h (um)", "solver", "wall (s)", "x reached (um)",
                                 "increments", "Newton iterations", "ms / iteration",
-                                "factor + solve ms / iteration", "assembly ms / iteration"))
-        for h in a.h:
-            for name in names:
-                r = run_scene(h, a.run, name)
+                                "factor + solve ms / iteration", "assembly ms / iteration",
+                                "banded / this (ms / iteration)"))
+        for h in a.h:  # the back ends side by side, at the same time (same load)
+            with ProcessPoolExecutor(len(names)) as pool:
+                runs = list(pool.map(run_scene, [h] * len(names), [a.run] * len(names),
+                                     names))
+            for name, r in zip(names, runs, strict=True):
                 print(f"| {h:g} | {name} | {r['wall']:.0f} | {r['x']:.2f} | {r['inc']} | "
                       f"{r['it']} | {r['ms_it']:.0f} | {r['fac_it'] + r['solve_it']:.0f} | "
-                      f"{r['asm_it']:.0f} |", flush=True)
+                      f"{r['asm_it']:.0f} | {runs[0]['ms_it'] / r['ms_it']:.2f} |",
+                      flush=True)
     return 0
 
 

@@ -8,7 +8,8 @@ Modules (one noun each): :mod:`fem.mesh` (graded structured quads),
 neo-Hooke laws), :mod:`fem.items` (the item interface), :mod:`fem.solid` (Q1/P0
 substrate item), :mod:`fem.contact` (rigid circular probe item), :mod:`fem.path`
 (approach/hold/slide), :mod:`fem.assembly` (precomputed sparse pattern),
-:mod:`fem.linsolve` (banded/SuperLU/PARDISO), :mod:`fem.solver` (Newton and
+:mod:`fem.linsolve` (banded/SuperLU, the solver factory), :mod:`fem.pardiso` (MKL
+PARDISO, optional), :mod:`fem.solver` (Newton and
 incrementation), :mod:`fem.scene` (TOML scenes), :mod:`fem.output` (files),
 :mod:`fem.plot` (figures, matplotlib imported lazily), :mod:`fem.crosscheck` (FElupe),
 :mod:`fem.cli`.

@@ -59,7 +59,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                    "(the last converged state is still written).")
     p.add_argument("scene", help="scene file (.toml)")
     p.add_argument("--out", required=True, metavar="DIR", help="output directory")
-    p.add_argument("--linear-solver", choices=["auto", "banded", "superlu", "pardiso"],
+    p.add_argument("--linear-solver",
+                   choices=["auto", "banded", "superlu", "pardiso", "banded+pardiso"],
                    help="override [solver] linear_solver")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)

@@ -17,7 +17,8 @@ A scene lists the tables below; missing optional keys take the defaults shown::
     [boundary]  bottom = "fixed" | "roller" ; sides = "roller" | "fixed" | "free"
     [contact]   penalty = 100 (eps_n in units of mu / h_min), curvature = "converged"
     [solver]    initial_increment, max_increment, min_increment (s), rtol,
-                max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso",
+                max_iterations, linear_solver = "auto" | "banded" | "superlu" | "pardiso"
+                | "banded+pardiso" (fem.linsolve.solver_factory),
                 linear_threads = 1 (MKL threads of PARDISO),
                 relax_below = 0 (fraction of max_increment below which an increment
                 Newton fails is solved again by relaxation; 0 never), indefinite =
