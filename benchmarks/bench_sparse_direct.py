@@ -33,7 +33,9 @@ factorisations + solves, single-threaded BLAS; ratio = banded time / solver time
 
 Optional back ends that are not installed are left out. A second table times the
 Woodbury self-contact solve (``fem.lowrank.CoupledModel.solve``) of captured tangents
-with self-contact pairs, banded against PARDISO. A third replays every kept tangent in
+with self-contact pairs, and of the at-rest tangent (definite, and with many negative
+modes) with ``--pairs`` random pairs on the surface ahead of the probe, banded against
+``banded+pardiso``. A third replays every kept tangent in
 run order through one solver object per back end (``banded``, ``pardiso`` and
 ``banded+pardiso``, the banded Cholesky for definite tangents and PARDISO for the rest),
 so that the switching between paths counts as in a run. With ``--run S`` a fourth table
@@ -127,6 +129,7 @@ def at_rest(h_um: float) -> dict:
     pts = built.mesh.points[free // 2]
     top = np.flatnonzero((pts[:, 1] == 0) & (free % 2 == 1))
     return {"rest": getattr(K, "A", K).data.copy(),
+            "fold": top[(pts[top, 0] > 10e-6) & (pts[top, 0] < 16e-6)],
             "axis": top[np.argmin(np.abs(pts[top, 0]))],
             "near": top[np.abs(pts[top, 0]) <= 2e-6]}
 
@@ -168,8 +171,8 @@ def _res(A, x, b) -> float:
 
 def time_all(A: sp.csr_matrix, b: np.ndarray, perm, n_neg: int, repeat: int,
              shared: dict) -> list[tuple[str, str, float, float]]:
-    """(solver, path, median s, relative residual) of each back end on ``A``."""
-    rows = []
+    """(solver, path, median s, relative residual) of each back end on ``A``; the back
+    ends take turns in each of the ``repeat`` rounds (the same load for each)."""
     band = LinearSolver("banded")
     band.setup(A.indptr, A.indices, perm)
 
@@ -177,33 +180,19 @@ def time_all(A: sp.csr_matrix, b: np.ndarray, perm, n_neg: int, repeat: int,
         band._was_indefinite = n_neg > 0  # an indefinite tangent goes as in the creep
         return band.solve(A, b)
 
-    t, x = _median(banded, repeat)
-    path = ("LU" if band.lu else "block LDL^T" if band.indefinite else "pinned Cholesky"
-            if band.pinned else "Cholesky")
-    rows.append(("banded", path, t, _res(A, x, b)))
+    runs = {"banded": banded}
     for key in [k for k in shared if k.startswith("pardiso")]:
-        par = shared[key]
-        f0 = par.fallbacks
-        t, x = _median(lambda par=par: par.solve(A, b), repeat)
-        rows.append((key, "fallback" if par.fallbacks > f0 else
-                     f"L D L^T, {par.negative} negative", t, _res(A, x, b)))
+        runs[key] = lambda par=shared[key]: par.solve(A, b)
     if "cholmod" in shared and n_neg == 0:
-        from sksparse.cholmod import CholmodNotPositiveDefiniteError
-
         F, Ac = shared["cholmod"], A.tocsc()
 
         def chol():
             F.cholesky_inplace(Ac)
             return F(b)
 
-        try:
-            t, x = _median(chol, repeat)
-            rows.append(("cholmod", "supernodal L L^T", t, _res(A, x, b)))
-        except CholmodNotPositiveDefiniteError:
-            rows.append(("cholmod", "not definite", float("nan"), float("nan")))
+        runs["cholmod"] = chol
     slu = LinearSolver("superlu")
-    t, x = _median(lambda: slu.solve(A, b), max(1, repeat // 2))
-    rows.append(("superlu", "MMD, SymmetricMode", t, _res(A, x, b)))
+    runs["superlu"] = lambda: slu.solve(A, b)
     if "qdldl" in shared:
         q, U = shared["qdldl"], sp.triu(A, format="csc")
 
@@ -211,10 +200,29 @@ def time_all(A: sp.csr_matrix, b: np.ndarray, perm, n_neg: int, repeat: int,
             q.update(U, upper=True)
             return q.solve(b)
 
-        t, x = _median(ldl, repeat)
-        r = _res(A, x, b)
-        rows.append(("qdldl", "AMD L D L^T, no pivoting", t, r))
-    return rows
+        runs["qdldl"] = ldl
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    answers: dict[str, np.ndarray] = {}
+    fallbacks = {k: shared[k].fallbacks for k in runs if k.startswith("pardiso")}
+    for _ in range(repeat):
+        for key, f in list(runs.items()):
+            t0 = time.perf_counter()
+            try:
+                answers[key] = f()
+            except Exception:  # CHOLMOD on an indefinite matrix
+                runs.pop(key)
+                continue
+            times[key].append(time.perf_counter() - t0)
+    paths = {"banded": ("LU" if band.lu else "block LDL^T" if band.indefinite else
+                        "pinned Cholesky" if band.pinned else "Cholesky"),
+             "cholmod": "supernodal L L^T", "superlu": "MMD, SymmetricMode",
+             "qdldl": "AMD L D L^T, no pivoting"}
+    for key in fallbacks:
+        par = shared[key]
+        paths[key] = ("fallback" if par.fallbacks > fallbacks[key] else
+                      f"L D L^T, {par.negative} negative")
+    return [(key, paths[key], float(np.median(times[key])), _res(A, answers[key], b))
+            for key in runs if times[key]]
 
 
 def backends(A: sp.csr_matrix, threads: list[int]) -> dict:
@@ -252,34 +260,53 @@ def pick(labels: list[int], want: int) -> list[int]:
     return [labels[i] for i in np.linspace(0, len(labels) - 1, want).round().astype(int)]
 
 
-def woodbury(cap: dict, idx: list[int], repeat: int) -> list[tuple]:
-    """Coupled (self-contact) solves: banded against PARDISO."""
+def woodbury(cap: dict, cases: list[tuple[str, sp.csr_matrix, sp.csc_matrix, np.ndarray, int]],
+             repeat: int) -> list[tuple]:
+    """Coupled (self-contact) solves ``(A + V diag(k) V^T) x = b`` by
+    ``CoupledModel.solve``, banded against ``banded+pardiso`` (round robin); ``cases``
+    are (label, A, V, k, negative eigenvalues of A). An indefinite ``A`` goes as in a
+    fold's creep (the previous tangent was indefinite)."""
     from fem.linsolve import solver_factory
     from fem.lowrank import CoupledModel, CoupledTangent
     from fem.solver import Timings
 
-    out = []
     ip, ix, perm = cap["indptr"], cap["indices"], cap["perm"]
     n = len(ip) - 1
+    names = ["banded"] + (["banded+pardiso"] if "pardiso" in available_solvers() else [])
     models = {}
-    for name in ("banded", "pardiso"):
-        if name == "pardiso" and "pardiso" not in available_solvers():
-            continue
+    for name in names:
         m = CoupledModel.__new__(CoupledModel)
         m.linear, m.timings = solver_factory(name)(ip, ix, perm), Timings()
         models[name] = m
     b = np.random.default_rng(3).standard_normal(n)
-    for i in idx:
-        A = sp.csr_matrix((cap["data"][i], ix, ip), shape=(n, n))
-        K = CoupledTangent(A, cap["V"][i], cap["k"][i])
-        full = A + K.V @ sp.diags(K.k) @ K.V.T
-        row = [cap["x_um"][i], K.V.shape[1]]
-        for m in models.values():
-            m.linear._was_indefinite = False
-            t, x = _median(lambda m=m, K=K: m.solve(K, b), repeat)
-            row += [t, _res(full, x, b)]
+    out = []
+    for label, A, V, k, n_neg in cases:
+        K = CoupledTangent(A, V, k)
+        full = A + V @ sp.diags(k) @ V.T
+        times = {name: [] for name in names}
+        answers = {}
+        for _ in range(repeat):
+            for name, m in models.items():
+                m.linear._was_indefinite = n_neg > 0
+                t0 = time.perf_counter()
+                answers[name] = m.solve(K, b)
+                times[name].append(time.perf_counter() - t0)
+        row = [label, n_neg, V.shape[1]]
+        for name in names:
+            row += [float(np.median(times[name])), _res(full, answers[name], b)]
         out.append(tuple(row))
     return out
+
+
+def pairs(cap: dict, A: sp.csr_matrix, p: int, rng: np.random.Generator):
+    """``p`` random self-contact pair vectors (6 entries each) on the surface DOFs at
+    x = 10-16 um, where a fold stands ahead of the probe (as ``bench_linsolve.py``),
+    and stiffnesses of 1-10 times the mean diagonal."""
+    fold = cap["fold"]
+    rows = rng.choice(fold, size=(p, 6))
+    V = sp.csc_matrix((rng.standard_normal(6 * p), (rows.ravel(), np.repeat(np.arange(p), 6))),
+                      shape=(A.shape[0], p))
+    return V, rng.uniform(1.0, 10.0, p) * A.diagonal().mean()
 
 
 def replay(cap: dict, names: list[str]) -> list[tuple]:
@@ -342,6 +369,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--cache", type=Path, default=None)
     p.add_argument("--run", type=float, default=0.0, help="s per solver (0: no runs)")
+    p.add_argument("--pairs", type=int, nargs="*", default=[10, 40],
+                   help="random self-contact pairs of the Woodbury table")
     p.add_argument("--threads", type=int, nargs="*", default=[1],
                    help="MKL threads of the PARDISO rows")
     p.add_argument("--no-matrix-table", action="store_true",
@@ -400,8 +429,13 @@ def main(argv=None) -> int:
                     main_rows.append((h, n, label, n_neg, name, path, t, t_ref / t, r))
             with_pairs = [i for i, V in enumerate(cap["V"]) if V is not None
                           and V.shape[1] > 0]
-            wood_rows += [(h, n, *row) for row in woodbury(cap, pick(with_pairs, a.samples),
-                                                           a.repeat)]
+            wcases = [(f"run x = {cap['x_um'][i]:.2f} um", mat(cap["data"][i]), cap["V"][i],
+                       cap["k"][i], neg[i]) for i in pick(with_pairs, a.samples)]
+            for q in a.pairs:
+                for label, A in (("at rest", rest), ("at rest, many negative modes", many)):
+                    V, k = pairs(cap, A, q, rng)
+                    wcases.append((f"{label}, random pairs", A, V, k, inertia(A)))
+            wood_rows += [(h, n, *row) for row in woodbury(cap, wcases, a.repeat)]
             names = ["banded"] + (["pardiso", "banded+pardiso"]
                                   if "pardiso" in available_solvers() else [])
             replay_rows += [(h, n, len(cap["data"]), len(indefinite), *row)
@@ -415,14 +449,16 @@ def main(argv=None) -> int:
     for line in notes:
         print(f"- {line}")
     if wood_rows:
-        print("\n" + table_head("h (um)", "free DOFs", "x (um)", "pairs", "banded (ms)",
-                                "banded rel. residual", "pardiso (ms)",
-                                "pardiso rel. residual", "banded / pardiso"))
+        print("\n" + table_head("h (um)", "free DOFs", "tangent", "negative eigenvalues",
+                                "pairs", "banded (ms)", "banded rel. residual",
+                                "banded+pardiso (ms)", "banded+pardiso rel. residual",
+                                "banded / banded+pardiso"))
         for row in wood_rows:
-            h, n, x, p_, tb, rb = row[:6]
-            tail = (f"{row[6] * 1e3:.1f} | {row[7]:.1e} | {tb / row[6]:.2f}"
-                    if len(row) > 6 else "- | - | -")
-            print(f"| {h:g} | {n} | {x:.2f} | {p_} | {tb * 1e3:.1f} | {rb:.1e} | {tail} |")
+            h, n, label, n_neg, q, tb, rb = row[:7]
+            tail = (f"{row[7] * 1e3:.1f} | {row[8]:.1e} | {tb / row[7]:.2f}"
+                    if len(row) > 7 else "- | - | -")
+            print(f"| {h:g} | {n} | {label} | {n_neg} | {q} | {tb * 1e3:.1f} | {rb:.1e} | "
+                  f"{tail} |")
     if replay_rows:
         print("\n" + table_head("h (um)", "free DOFs", "tangents", "indefinite", "solver",
                                 "ms per tangent", "banded / this", "largest rel. residual",
