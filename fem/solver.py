@@ -19,7 +19,7 @@ import numpy as np
 
 from .assembly import SparsePattern
 from .items import Item
-from .linsolve import single_threaded_blas, solver_factory
+from .linsolve import BACKENDS, single_threaded_blas, solver_factory
 from .path import ProbePath
 
 __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run",
@@ -129,6 +129,9 @@ class SolverOptions:
     indefinite: str = "lu"
 
     def __post_init__(self):
+        if self.linear_solver not in BACKENDS:
+            raise ValueError(f"[solver] linear_solver must be one of {', '.join(BACKENDS)}, "
+                             f"not {self.linear_solver!r}")
         if int(self.linear_threads) < 1:
             raise ValueError(f"[solver] linear_threads must be >= 1, not "
                              f"{self.linear_threads!r}")

@@ -177,6 +177,15 @@ def test_fem_solver_factory_picks_and_rejects():
             solver_factory("pardiso")
 
 
+def test_fem_solver_options_name_the_bad_key():
+    from fem.solver import SolverOptions
+
+    with pytest.raises(ValueError, match=r"\[solver\] linear_solver must be one of"):
+        SolverOptions(linear_solver="mumps")
+    with pytest.raises(ValueError, match=r"\[solver\] linear_threads must be >= 1"):
+        SolverOptions(linear_threads=0)
+
+
 def test_fem_model_takes_a_factory():
     """A callable is the factory as it is: the model solves with what it returns (Newton
     on the relaxation tests' double well converges to its saddle at 0)."""
