@@ -5,7 +5,8 @@ paper scene's own tangents (issue 23, lever 1).
 Usage::
 
     python benchmarks/bench_sparse_direct.py [--h 0.4 0.2] [--capture 120] [--samples 4]
-                                             [--repeat 5] [--cache DIR] [--run 0]
+        [--repeat 5] [--pairs 10 40] [--threads 1] [--cache DIR] [--capture-only]
+        [--no-matrix-table] [--run 0]
 
 The tangents come from ``fem/scenes/paper_fig5_sigma5p5.toml`` at surface element
 ``--h`` um: the scene is run for ``--capture`` s of wall time with the banded solver and
@@ -18,7 +19,9 @@ modes made by lowering surface diagonals (as ``bench_linsolve.py``), for indefin
 tangents at sizes where a short run does not reach the fold.
 
 Solvers, each on the same matrix and right-hand side (median of ``--repeat``
-factorisations + solves, single-threaded BLAS; ratio = banded time / solver time):
+factorisations + solves, the back ends taking turns in each repeat so that a shared
+machine's load falls on all of them alike; single-threaded BLAS; ratio = banded time /
+solver time):
 
 * ``banded``: the current code (``fem.linsolve.LinearSolver("banded")``): Cholesky for a
   definite tangent; an indefinite one goes as in a fold's creep, straight to the block
