@@ -22,8 +22,8 @@ from .items import Item
 from .linsolve import BACKENDS, single_threaded_blas, solver_factory
 from .path import ProbePath
 
-__all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run",
-           "tangent_predictor"]
+__all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "extrapolated_predictor",
+           "newton", "run", "tangent_predictor"]
 
 
 @dataclass
@@ -64,7 +64,9 @@ class SolverOptions:
     ``max_corrections`` bounds the re-solves of an increment whose converged state an
     item corrects (the implex cohesive law's damage). ``predictor`` is ``"tangent"``
     (solve with the converged tangent for the load change, as a code with the probe as
-    a prescribed DOF linearises its motion) or ``"none"``.
+    a prescribed DOF linearises its motion), ``"extrapolate"`` (linear extrapolation
+    from the last two converged states of the same path phase, no factorisation; the
+    tangent predictor where there are none) or ``"none"``.
 
     ``relax_below`` (a fraction of ``max_increment``; 0 never): an increment shorter than
     that which Newton fails is solved again, from the same trial state, by
@@ -135,6 +137,9 @@ class SolverOptions:
         if int(self.linear_threads) < 1:
             raise ValueError(f"[solver] linear_threads must be >= 1, not "
                              f"{self.linear_threads!r}")
+        if self.predictor not in ("tangent", "extrapolate", "none"):
+            raise ValueError(f"[solver] predictor must be 'tangent', 'extrapolate' or "
+                             f"'none', not {self.predictor!r}")
         if self.indefinite not in ("lu", "shift"):
             raise ValueError(f"[solver] indefinite must be 'lu' or 'shift', not "
                              f"{self.indefinite!r}")
@@ -504,6 +509,28 @@ def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
     return u
 
 
+def extrapolated_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
+                           previous: tuple[float, np.ndarray]) -> np.ndarray:
+    """``u + (t_new - t) / (t - t_prev) (u - u_prev)`` from the previous converged state
+    ``previous = (t_prev, u_prev)``, halved (at most twice) until admissible and closer to
+    equilibrium than ``u``; else ``u``. No factorisation."""
+    t_prev, u_prev = previous
+    du = (t_new - t) / (t - t_prev) * (u - u_prev)
+    _, r_u, _ = model.evaluate(u, matrix=False)
+    norm_u = np.linalg.norm(r_u[model.free])
+    for _ in range(3):
+        cand = u + du
+        if model.admissible(cand):
+            try:
+                _, r_c, _ = model.evaluate(cand, matrix=False)
+            except FloatingPointError:
+                r_c = None
+            if r_c is not None and np.linalg.norm(r_c[model.free]) < norm_u:
+                return cand
+        du *= 0.5
+    return u
+
+
 @dataclass
 class RunResult:
     """Outcome of a whole run along the probe path."""
@@ -564,6 +591,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
     failures: dict[str, int] = {}
     relaxations = [0, 0]  # failed, converged
     last = None
+    previous = None  # (t, u) of the converged state before the last
     success, message = True, "completed"
     try:
         while t < path.t_end - 1e-12 * path.t_end:
@@ -578,7 +606,10 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
             t_new = t + step
             model.update(t_new)
             trial = u
-            if opts.predictor == "tangent":
+            if (opts.predictor == "extrapolate" and previous is not None
+                    and path.phase_at(0.5 * (previous[0] + t)) is phase):
+                trial = extrapolated_predictor(model, u, t, t_new, previous)
+            elif opts.predictor != "none":
                 trial = tangent_predictor(model, u, t, t_new, K=last)
             small = step <= 4 * opts.min_increment
             solve = newton
@@ -617,6 +648,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                                f"minimum {opts.min_increment:.3g} s ({res.message})")
                     break
                 continue
+            previous = (t, u)
             u, t = res.u, t_new
             model.commit(u)
             last = res.tangent
