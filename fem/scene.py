@@ -30,6 +30,7 @@ from .contact import RigidCircleContact
 from .damping import ViscousDamping
 from .folds import FoldTracker
 from .layer import StiffLayer
+from .linsolve import solver_factory
 from .lowrank import CoupledModel
 from .mesh import Mesh, substrate_mesh
 from .path import Phase, ProbePath, indent_hold_slide
@@ -181,7 +182,8 @@ def build(scene: Scene) -> Built:
     opts = solver_options(scene)
     fixed = fixed_dofs(mesh, scene.boundary)
     cls = CoupledModel if "selfcontact" in extras else Model
-    model = cls(items, mesh.n_dofs, fixed, linear_solver=opts.linear_solver,
+    model = cls(items, mesh.n_dofs, fixed,
+                linear_solver=solver_factory(opts.linear_solver, opts.linear_threads),
                 ordering=column_ordering(mesh, fixed))
     model.length_scale = mesh.h_min
     folds = None

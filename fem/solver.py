@@ -19,11 +19,11 @@ import numpy as np
 
 from .assembly import SparsePattern
 from .items import Item
-from .linsolve import LinearSolver, single_threaded_blas
+from .linsolve import BACKENDS, single_threaded_blas, solver_factory
 from .path import ProbePath
 
-__all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "newton", "run",
-           "tangent_predictor"]
+__all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "extrapolated_predictor",
+           "newton", "run", "tangent_predictor"]
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,9 @@ class SolverOptions:
     ``max_corrections`` bounds the re-solves of an increment whose converged state an
     item corrects (the implex cohesive law's damage). ``predictor`` is ``"tangent"``
     (solve with the converged tangent for the load change, as a code with the probe as
-    a prescribed DOF linearises its motion) or ``"none"``.
+    a prescribed DOF linearises its motion), ``"extrapolate"`` (linear extrapolation
+    from the last two converged states of the same path phase, no factorisation; the
+    tangent predictor where there are none) or ``"none"``.
 
     ``relax_below`` (a fraction of ``max_increment``; 0 never): an increment shorter than
     that which Newton fails is solved again, from the same trial state, by
@@ -75,6 +77,10 @@ class SolverOptions:
     snaps that the adaptive damping alone does not (the re-bonding fold under the probe
     with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it does not
     save time (docs/benchmarks.md), so it is off in the paper scenes.
+
+    ``linear_solver`` names the back end (:func:`fem.linsolve.solver_factory`);
+    ``linear_threads`` is the MKL thread count of PARDISO (the banded solver and SuperLU
+    run single-threaded).
 
     ``indefinite`` is ``"lu"`` (a tangent that is not positive definite is solved
     exactly: pinned Cholesky, else banded LU) or ``"shift"`` (away from convergence,
@@ -104,6 +110,7 @@ class SolverOptions:
     max_backtracks: int = 10
     predictor: str = "tangent"
     linear_solver: str = "auto"
+    linear_threads: int = 1
     max_corrections: int = 4
     freeze_after: int = 6
     diverge_factor: float = float("inf")
@@ -125,6 +132,15 @@ class SolverOptions:
     indefinite: str = "lu"
 
     def __post_init__(self):
+        if self.linear_solver not in BACKENDS:
+            raise ValueError(f"[solver] linear_solver must be one of {', '.join(BACKENDS)}, "
+                             f"not {self.linear_solver!r}")
+        if int(self.linear_threads) < 1:
+            raise ValueError(f"[solver] linear_threads must be >= 1, not "
+                             f"{self.linear_threads!r}")
+        if self.predictor not in ("tangent", "extrapolate", "none"):
+            raise ValueError(f"[solver] predictor must be 'tangent', 'extrapolate' or "
+                             f"'none', not {self.predictor!r}")
         if self.indefinite not in ("lu", "shift"):
             raise ValueError(f"[solver] indefinite must be 'lu' or 'shift', not "
                              f"{self.indefinite!r}")
@@ -151,22 +167,24 @@ class Model:
         Number of DOFs.
     fixed : ndarray of int
         Constrained DOF indices (zero displacement).
-    linear_solver : str
-        Back end for :class:`~fem.linsolve.LinearSolver`.
+    linear_solver : str or callable
+        A back end's name for :func:`~fem.linsolve.solver_factory`, or a factory
+        ``f(indptr, indices, ordering)`` returning a set-up solver.
     ordering : ndarray, optional
         Band-reducing permutation of the free DOFs (new -> old) for the banded solver.
     """
 
     def __init__(self, items: Sequence[Item], n_dofs: int, fixed: np.ndarray,
-                 linear_solver: str = "auto", ordering: np.ndarray | None = None):
+                 linear_solver: str | Callable = "auto",
+                 ordering: np.ndarray | None = None):
         self.items = list(items)
         self.n_dofs = n_dofs
         free = np.ones(n_dofs, dtype=bool)
         free[np.asarray(fixed, dtype=np.int64)] = False
         self.free = free
         self.pattern = SparsePattern(n_dofs, free, [it.pattern() for it in self.items])
-        self.linear = LinearSolver(linear_solver)
-        self.linear.setup(self.pattern.indptr, self.pattern.indices, ordering)
+        factory = linear_solver if callable(linear_solver) else solver_factory(linear_solver)
+        self.linear = factory(self.pattern.indptr, self.pattern.indices, ordering)
         self.timings = Timings()
         self.length_scale = 1.0
         self.reaction = 0.0
@@ -492,6 +510,28 @@ def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
     return u
 
 
+def extrapolated_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
+                           previous: tuple[float, np.ndarray]) -> np.ndarray:
+    """``u + (t_new - t) / (t - t_prev) (u - u_prev)`` from the previous converged state
+    ``previous = (t_prev, u_prev)``, halved (at most twice) until admissible and closer to
+    equilibrium than ``u``; else ``u``. No factorisation."""
+    t_prev, u_prev = previous
+    du = (t_new - t) / (t - t_prev) * (u - u_prev)
+    _, r_u, _ = model.evaluate(u, matrix=False)
+    norm_u = np.linalg.norm(r_u[model.free])
+    for _ in range(3):
+        cand = u + du
+        if model.admissible(cand):
+            try:
+                _, r_c, _ = model.evaluate(cand, matrix=False)
+            except FloatingPointError:
+                r_c = None
+            if r_c is not None and np.linalg.norm(r_c[model.free]) < norm_u:
+                return cand
+        du *= 0.5
+    return u
+
+
 @dataclass
 class RunResult:
     """Outcome of a whole run along the probe path."""
@@ -552,6 +592,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
     failures: dict[str, int] = {}
     relaxations = [0, 0]  # failed, converged
     last = None
+    previous = None  # (t, u) of the converged state before the last
     success, message = True, "completed"
     try:
         while t < path.t_end - 1e-12 * path.t_end:
@@ -566,7 +607,10 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
             t_new = t + step
             model.update(t_new)
             trial = u
-            if opts.predictor == "tangent":
+            if (opts.predictor == "extrapolate" and previous is not None
+                    and path.phase_at(0.5 * (previous[0] + t)) is phase):
+                trial = extrapolated_predictor(model, u, t, t_new, previous)
+            elif opts.predictor != "none":
                 trial = tangent_predictor(model, u, t, t_new, K=last)
             small = step <= 4 * opts.min_increment
             solve = newton
@@ -605,6 +649,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                                f"minimum {opts.min_increment:.3g} s ({res.message})")
                     break
                 continue
+            previous = (t, u)
             u, t = res.u, t_new
             model.commit(u)
             last = res.tangent

@@ -52,6 +52,7 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
+from .linsolve import BACKENDS
 from .solver import SolverOptions
 
 __all__ = ["BoundarySpec", "ContactSpec", "DampingSpec", "FoldsSpec", "GeometrySpec",
@@ -310,7 +311,7 @@ _SOLVER_RULES: dict[str, Rule] = {
     "line_search": Rule("bool"), "full_step_growth": Rule("float", gt=0, inf=True),
     "max_backtracks": Rule("int", ge=0),
     "predictor": Rule("str", choices=("tangent", "none")),
-    "linear_solver": Rule("str", choices=("auto", "banded", "superlu", "pardiso")),
+    "linear_solver": Rule("str", choices=BACKENDS), "linear_threads": Rule("int", ge=1),
     "max_corrections": Rule("int", ge=0), "freeze_after": Rule("int", ge=0),
     "diverge_factor": Rule("float", gt=0, inf=True), "stall_after": Rule("int", ge=0),
     "stall_factor": Rule("float", gt=0), "stall_window": Rule("int", ge=1),
