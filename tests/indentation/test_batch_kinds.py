@@ -122,7 +122,7 @@ def test_real_files_kinds(jpk_dir, tmp_path):
         assert len(rows) >= 1 and (rows.kind == kind).all(), (name, list(rows.kind))
     ind = table[table.kind == "indentation"]
     fitted = ind[np.isfinite(ind.E_Pa)]
-    # the cell / tissue curves give moduli in the soft-matter range (0.1–100 kPa)
-    assert len(fitted) >= 12
-    assert ((fitted.E_Pa > 100) & (fitted.E_Pa < 1e5) | (fitted.model != "hertz")).sum() >= 10
+    # every curve is fitted; the cell curves give moduli in the soft-matter range (0.1–100 kPa)
+    assert len(fitted) == 18
+    assert ((fitted.E_Pa > 100) & (fitted.E_Pa < 1e5)).sum() >= 12
     assert s.kinds.get("adhesion", 0) == 0
