@@ -230,7 +230,8 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
     Writes ``maps/<file>.modulus.csv`` (and ``.png`` with plots) beside ``plots/`` when
     the curves carry a grid. Curves of other kinds are left to :func:`_process_curve`.
     """
-    from afmconfocal.indentation import IndentationError, fit_curves, modulus_map
+    from afmconfocal.indentation import IndentationError, fit_curves
+    from afmconfocal.indentation.maps import write_map
 
     picked = []
     for i in range(len(curves)):
@@ -251,29 +252,11 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
     for (i, _, extra), r in zip(picked, fits, strict=True):
         rows[i] = (_row(path, i, "indentation", error=str(r))
                    if isinstance(r, IndentationError) else _indentation_row(path, i, r, extra))
-    good = [(c, r) for (_, c, _), r in zip(picked, fits, strict=True)
-            if not isinstance(r, IndentationError)]
-    try:
-        mm = modulus_map([c.metadata for c, _ in good], [r for _, r in good])
-    except ValueError:
-        return rows  # no grid (a QI series, an extracted set): rows only
     stem = _plot_name(plots.parent / "maps", path, root, 0).name.removesuffix(".curve0.png")
-    table = pd.DataFrame([{"curve": i, "grid_x": c.metadata.grid_index[0],
-                           "grid_y": c.metadata.grid_index[1],
-                           "x_m": mm.x_m[c.metadata.grid_index[0]],
-                           "y_m": mm.y_m[c.metadata.grid_index[1]],
-                           **{k: r.as_row()[k] for k in ("E_Pa", "E_err_Pa", "contact_point_m",
-                                                          "indentation_max_m", "fit_rms_N",
-                                                          "flags")}}
-                          for (i, c, _), r in zip(picked, fits, strict=True)
-                          if not isinstance(r, IndentationError)])
-    maps = plots.parent / "maps"
-    maps.mkdir(parents=True, exist_ok=True)
-    write_text(maps / f"{stem}.modulus.csv", table.to_csv(index=False))
-    if make_plots:
-        from afmconfocal.indentation.plot import plot_modulus_map
-
-        plot_modulus_map(mm, maps / f"{stem}.modulus.png", title=path.name)
+    ok = [(i, c, r) for (i, c, _), r in zip(picked, fits, strict=True)
+          if not isinstance(r, IndentationError)]
+    write_map([c.metadata for _, c, _ in ok], [r for _, _, r in ok], [i for i, _, _ in ok],
+              plots.parent / "maps" / stem, title=path.name, plot=make_plots)
     return rows
 
 

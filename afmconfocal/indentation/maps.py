@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
+from afmconfocal.atomic import write_text
 from afmconfocal.indentation.fit import IndentationFit
 from afmconfocal.io.records import CurveMetadata
 
-__all__ = ["ModulusMap", "modulus_map"]
+__all__ = ["ModulusMap", "modulus_map", "write_map"]
 
 
 @dataclass(frozen=True)
@@ -95,3 +98,52 @@ def modulus_map(metadata: Sequence[CurveMetadata], fits: Sequence[IndentationFit
     pw, ph = (size[0] / cols, size[1] / rows) if size else (1.0, 1.0)
     return ModulusMap(E, Ee, cp, (np.arange(cols) + 0.5) * pw, (np.arange(rows) + 0.5) * ph,
                       (float(pw), float(ph)), model)
+
+
+def write_map(metadata: Sequence[CurveMetadata], fits: Sequence[IndentationFit],
+              curves: Sequence[int], stem: Path, *, title: str = "", plot: bool = True
+              ) -> list[Path]:
+    """Write ``<stem>.modulus.csv`` (one row per fitted curve) and ``<stem>.modulus.png``.
+
+    Nothing is written when the curves carry no grid (a QI series, loose curves).
+
+    Parameters
+    ----------
+    metadata, fits : sequence
+        The fitted curves' metadata and fits.
+    curves : sequence of int
+        The curves' indices in their file.
+    stem : Path
+        Output path without the ``.modulus.*`` suffix.
+    title : str
+        Figure title.
+    plot : bool
+        Also draw the PNG.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    try:
+        mm = modulus_map(metadata, fits)
+    except ValueError:
+        return []
+    rows = []
+    for i, m, r in zip(curves, metadata, fits, strict=True):
+        gx, gy = m.grid_index  # type: ignore[misc]
+        row = r.as_row()
+        rows.append({"curve": i, "grid_x": gx, "grid_y": gy, "x_m": mm.x_m[gx],
+                     "y_m": mm.y_m[gy],
+                     **{k: row[k] for k in ("E_Pa", "E_err_Pa", "contact_point_m",
+                                            "indentation_max_m", "fit_rms_N", "flags")}})
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = [write_text(stem.with_name(stem.name + ".modulus.csv"),
+                      pd.DataFrame(rows).to_csv(index=False))]
+    if plot:
+        from afmconfocal.indentation.plot import plot_modulus_map
+
+        out.append(plot_modulus_map(mm, stem.with_name(stem.name + ".modulus.png"),
+                                    title=title))
+    return out
