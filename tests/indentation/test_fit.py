@@ -339,3 +339,36 @@ def test_standard_errors_are_calibrated(model, kw):
     assert abs(z.mean()) < 0.4
     # and at 0.5 % noise the modulus is within 1 % for at least 95 % of the curves
     assert np.mean(np.abs(np.array([r.E_Pa for r in fits]) / E - 1) < 0.01) >= 0.95
+
+
+def test_jkr_approach_fit_on_the_sample_adhesion_curves():
+    """E* and W of the six JKR sample curves (lever in series, jump-in, tilt, 1 % noise)
+    from their approach alone."""
+    from afmconfocal.indentation import approach_arrays, fit_jkr_approach
+
+    misses = []
+    for path in sorted(SAMPLE.glob("adhesion_*.jpk-force")):
+        t = json.loads(Path(str(path) + ".truth.json").read_text())
+        with afmconfocal.load(path) as curves:
+            h, f, k, _ = approach_arrays(curves[0])
+        r = fit_jkr_approach(h, f, spring_constant=k, radius_m=t["radius_m"])
+        assert r.flags == ()
+        dE = r.E_Pa / 0.75 / t["E_star_Pa"] - 1
+        dW = r.W_J_m2 / t["W_J_m2"] - 1
+        assert abs(dE) < 0.03 and abs(dW) < 0.04, path.name
+        assert abs(dE) < 5 * r.E_err_Pa / r.E_Pa and abs(dW) < 5 * r.W_err_J_m2 / r.W_J_m2
+        assert r.contact_point_m == pytest.approx(t["surface_height_m"], abs=50e-9)
+        misses.append(max(abs(dE), abs(dW)))
+    assert len(misses) == 6 and sorted(misses)[4] < 0.005  # five of six within 0.5 %
+
+
+def test_jkr_approach_without_contact():
+    from afmconfocal.indentation import fit_jkr_approach
+
+    rng = np.random.default_rng(1)
+    h = np.linspace(25e-6, 20e-6, 500)
+    r = fit_jkr_approach(h, 1e-11 * rng.standard_normal(500), spring_constant=0.5,
+                         radius_m=5e-6)
+    assert r.flags == ("no_contact",) and np.isnan(r.E_Pa)
+    with pytest.raises(IndentationError, match="must be positive"):
+        fit_jkr_approach(h, h, spring_constant=0.0, radius_m=5e-6)
