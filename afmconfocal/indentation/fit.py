@@ -529,19 +529,19 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
         sgg = (G0 * G0 * mask).sum(1)
         es0 = (G0 * fc * mask).sum(1) / np.where(sgg > 0, sgg, 1)
         b0 = np.zeros(n)
-    fmax = np.nanmax(np.where(valid, np.abs(fc), np.nan), axis=1)
+    fmax = np.where(valid, np.abs(fc), 0.0).max(1)
     gmax = G0.max(1)
     fallback = fmax / np.where(gmax > 0, gmax, np.inf)
     es0 = np.where((es0 > 0) & np.isfinite(es0), es0, np.where(fallback > 0, fallback, 1e3))
     dmask = np.where(mask, cp0[:, None] - zs, 0.0).max(1)
     depth_scale = np.where(np.isfinite(dmask) & (dmask > 1e-9), dmask, 1e-6)
     fscale = np.where(fmax > 0, fmax, 1e-9)
-    hspan = np.nanmax(np.where(valid, h, np.nan), axis=1) - np.nanmin(np.where(valid, h, np.nan),
-                                                                       axis=1)
+    with np.errstate(invalid="ignore"):
+        hspan = np.where(valid, h, -np.inf).max(1) - np.where(valid, h, np.inf).min(1)
     hspan = np.where(np.isfinite(hspan) & (hspan > 0), hspan, 1e-6)
     scale = np.stack([es0, depth_scale, fscale, fscale / hspan], axis=1)
     p = np.stack([np.ones(n), cp0 / depth_scale, b0 / fscale, np.zeros(n)], axis=1)
-    hmean = np.nanmean(np.where(valid, h, np.nan), axis=1)
+    hmean = np.where(valid, h, 0.0).sum(1) / np.maximum(valid.sum(1), 1)
     hrel = np.where(valid, h - hmean[:, None], 0.0)
     p = np.where(found[:, None], p, 0.0)
     iters_total = np.zeros(n, int)
@@ -578,8 +578,8 @@ def fit_approaches(heights: Sequence[np.ndarray], forces: Sequence[np.ndarray],
     b = p[:, 2] * scale[:, 2]
     fac = 1 - nu**2
     out = []
-    zmin = np.nanmin(np.where(valid, z, np.nan), axis=1)
-    zmax = np.nanmax(np.where(valid, z, np.nan), axis=1)
+    zmin = np.where(valid, z, np.inf).min(1)
+    zmax = np.where(valid, z, -np.inf).max(1)
     for i in range(n):
         fl = list(flags[i])
         if short[i] and ic[i] >= 0:

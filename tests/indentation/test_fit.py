@@ -372,3 +372,19 @@ def test_jkr_approach_without_contact():
     assert r.flags == ("no_contact",) and np.isnan(r.E_Pa)
     with pytest.raises(IndentationError, match="must be positive"):
         fit_jkr_approach(h, h, spring_constant=0.0, radius_m=5e-6)
+
+
+def test_bad_curves_in_a_batch_do_not_spoil_the_good_one():
+    import warnings
+
+    rng = np.random.default_rng(0)
+    c = approach_curve(rng, E=10e3, radius=5e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no All-NaN / divide warnings either
+        good, empty, short = fit_approaches(
+            [c.height_m, np.full(100, np.nan), c.height_m[:5]],
+            [c.force_N, np.full(100, np.nan), c.force_N[:5]], 0.05,
+            IndentationOptions(radius_m=5e-6))
+    assert good.E_Pa == pytest.approx(10e3, rel=0.01) and good.ok
+    assert "no_contact" in empty.flags and "nan_removed" in empty.flags
+    assert not short.ok and np.isnan(short.E_Pa)
