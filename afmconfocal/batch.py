@@ -119,8 +119,11 @@ def classify(curve: Curve, kind: str | None = None) -> str:
     return _classify(curve, kind)[0]
 
 
-def _classify(curve: Curve, kind: str | None = None) -> tuple[str, list[str]]:
-    """The kind and, for an indentation, its extra flags (``retract_adhesion``)."""
+def _classify(curve: Curve, kind: str | None = None, check=None) -> tuple[str, list[str]]:
+    """The kind and, for an indentation, its extra flags (``retract_adhesion``).
+
+    ``check``: the curve's precomputed adhesion check (or the error it gave), if any.
+    """
     if is_calibration_curve(curve):
         return "calibration", []
     if is_lateral_curve(curve):
@@ -131,7 +134,9 @@ def _classify(curve: Curve, kind: str | None = None) -> tuple[str, list[str]]:
         from afmconfocal.indentation.classify import adhesion_check
 
         try:
-            check = adhesion_check(curve)
+            if isinstance(check, Exception):
+                raise check
+            check = check or adhesion_check(curve)
         except (IndentationError, LoaderError, ValueError):
             # not readable as an approach: the analysis of the kind says why
             return kind or "adhesion", []
@@ -231,17 +236,24 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
     the curves carry a grid. Curves of other kinds are left to :func:`_process_curve`.
     """
     from afmconfocal.indentation import IndentationError, fit_curves
+    from afmconfocal.indentation.classify import adhesion_checks
     from afmconfocal.indentation.maps import write_map
 
-    picked = []
+    loaded = []
     for i in range(len(curves)):
         try:
-            c = curves[i]
-            kind, extra = _classify(c, indent.get("kind"))
-            if kind == "indentation":
-                picked.append((i, c, extra))
+            loaded.append((i, curves[i]))
         except (LoaderError, ValueError):
             continue  # _process_curve reports it
+    checks = adhesion_checks([c for _, c in loaded])  # the baselines of all curves at once
+    picked = []
+    for (i, c), check in zip(loaded, checks, strict=True):
+        try:
+            kind, extra = _classify(c, indent.get("kind"), check)
+        except (LoaderError, ValueError):
+            continue
+        if kind == "indentation":
+            picked.append((i, c, extra))
     if not picked:
         return {}
     if radius is None:

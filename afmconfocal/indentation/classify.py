@@ -14,6 +14,7 @@ the detached far tail as in :func:`afmconfocal.adhesion.retract.find_pull_off`) 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,7 +25,7 @@ from afmconfocal.indentation.fit import IndentationError, _baselines
 from afmconfocal.io.errors import LoaderError
 from afmconfocal.io.records import Curve
 
-__all__ = ["AdhesionCheck", "adhesion_check", "JUMP_RATIO", "JUMP_SIGMA"]
+__all__ = ["AdhesionCheck", "adhesion_check", "adhesion_checks", "JUMP_RATIO", "JUMP_SIGMA"]
 
 #: Approach attraction / largest approach load above which a curve is adhesive.
 JUMP_RATIO = 0.1
@@ -67,38 +68,78 @@ def adhesion_check(curve: Curve, *, ratio: float = JUMP_RATIO, sigma_jump: float
     Raises
     ------
     IndentationError
-        The approach cannot be read (no extend segment, spring constant or channel).
+        The approach cannot be read (no extend segment, spring constant or channel, fewer
+        than 10 finite points).
     """
-    h, f, _, hname = approach_arrays(curve)
-    ok = np.isfinite(h) & np.isfinite(f)
-    h, f = h[ok], f[ok]
-    valid = np.ones((1, h.size), bool)
-    if h.size < 10:
-        raise IndentationError(f"{curve!r}: fewer than 10 finite approach points")
-    slope, off, ref, noise, _, i_max, _ = _baselines(h[None], f[None], valid, sigma)
-    s, o, r, nz = float(slope[0]), float(off[0]), float(ref[0]), float(noise[0])
-    fc = f - o - s * (h - r)
-    fmax = float(fc.max())
-    attraction = max(-float(fc[: int(i_max[0]) + 1].min()), 0.0)
+    out = adhesion_checks([curve], ratio=ratio, sigma_jump=sigma_jump, sigma=sigma)[0]
+    if isinstance(out, IndentationError):
+        raise out
+    return out
+
+
+def adhesion_checks(curves: Sequence[Curve], *, ratio: float = JUMP_RATIO,
+                    sigma_jump: float = JUMP_SIGMA, sigma: float = 5.0
+                    ) -> list[AdhesionCheck | IndentationError]:
+    """:func:`adhesion_check` for many curves, the baselines fitted all at once.
+
+    Returns
+    -------
+    list
+        Per curve its :class:`AdhesionCheck`, or the :class:`IndentationError` why not.
+    """
+    out: list[AdhesionCheck | IndentationError] = []
+    good = []
+    for c in curves:
+        try:
+            h, f, _, hname = approach_arrays(c)
+        except IndentationError as exc:
+            out.append(exc)
+            continue
+        ok = np.isfinite(h) & np.isfinite(f)
+        if ok.sum() < 10:
+            out.append(IndentationError(f"{c!r}: fewer than 10 finite approach points"))
+            continue
+        out.append(None)  # type: ignore[arg-type]  # filled below
+        good.append((len(out) - 1, c, h[ok], f[ok], hname))
+    if not good:
+        return out
+    m = max(g[2].size for g in good)
+    H = np.zeros((len(good), m))
+    F = np.zeros((len(good), m))
+    valid = np.zeros((len(good), m), bool)
+    for j, (_, _, h, f, _) in enumerate(good):
+        H[j, : h.size], F[j, : f.size], valid[j, : h.size] = h, f, True
+    slope, off, ref, noise, _, i_max, _ = _baselines(H, F, valid, sigma)
+    for j, (k, c, h, f, hname) in enumerate(good):
+        s, o, r, nz = float(slope[j]), float(off[j]), float(ref[j]), float(noise[j])
+        fc = f - o - s * (h - r)
+        fmax = float(fc.max())
+        attraction = max(-float(fc[: int(i_max[j]) + 1].min()), 0.0)
+        po = _pull_off(c, hname, o, s, r, sigma * max(nz, 1e-15))
+        adhesive = attraction > max(sigma_jump * nz, ratio * fmax)
+        retract = po > max(sigma * nz, 0.1 * fmax)
+        out[k] = AdhesionCheck(attraction, po, fmax, nz, bool(adhesive), bool(retract))
+    return out
+
+
+def _pull_off(curve: Curve, hname: str, o: float, s: float, r: float, thr: float) -> float:
+    """Retract pull-off below the approach baseline line o + s(h − r), N (0: no retract)."""
     kinds = curve.kinds
     i = kinds.index("extend")
     ret = next((seg for seg in curve.segments[i + 1:] if seg.kind == "retract"), None)
-    po = 0.0
-    if ret is not None and "vDeflection" in ret.channel_names and hname in ret.channel_names:
-        try:
-            hr = np.asarray(ret.channels[hname], dtype=float)
-            fr = np.asarray(ret.channel("vDeflection", "force"), dtype=float)
-        except (LoaderError, ValueError):
-            hr = fr = np.empty(0)
-        good = np.isfinite(hr) & np.isfinite(fr)
-        hr, fr = hr[good], fr[good]
-        if fr.size >= 10:
-            frc = fr - o - s * (hr - r)
-            thr = sigma * max(nz, 1e-15)
-            p = find_pull_off(hr, frc, threshold_N=thr)
-            if p.detached and p.force_raw_N > thr and p.tail_offset_N != 0.0:
-                p = find_pull_off(hr, frc - p.tail_offset_N, threshold_N=thr)
-            po = max(p.force_raw_N, 0.0)
-    adhesive = attraction > max(sigma_jump * nz, ratio * fmax)
-    retract = po > max(sigma * nz, 0.1 * fmax)
-    return AdhesionCheck(attraction, po, fmax, nz, bool(adhesive), bool(retract))
+    if ret is None or "vDeflection" not in ret.channel_names or hname not in ret.channel_names:
+        return 0.0
+    try:
+        hr = np.asarray(ret.channels[hname], dtype=float)
+        fr = np.asarray(ret.channel("vDeflection", "force"), dtype=float)
+    except (LoaderError, ValueError):
+        return 0.0
+    ok = np.isfinite(hr) & np.isfinite(fr)
+    hr, fr = hr[ok], fr[ok]
+    if fr.size < 10:
+        return 0.0
+    frc = fr - o - s * (hr - r)
+    p = find_pull_off(hr, frc, threshold_N=thr)
+    if p.detached and p.force_raw_N > thr and p.tail_offset_N != 0.0:
+        p = find_pull_off(hr, frc - p.tail_offset_N, threshold_N=thr)
+    return max(p.force_raw_N, 0.0)
