@@ -388,3 +388,35 @@ def test_bad_curves_in_a_batch_do_not_spoil_the_good_one():
     assert good.E_Pa == pytest.approx(10e3, rel=0.01) and good.ok
     assert "no_contact" in empty.flags and "nan_removed" in empty.flags
     assert not short.ok and np.isnan(short.E_Pa)
+
+
+def test_non_square_serpentine_map_is_not_transposed(tmp_path):
+    from afmconfocal.io.jpk.writer import WriterCurve, WriterSegment, write_jpk_force_map
+
+    cols, rows, pitch = 5, 3, 2e-6
+    rng = np.random.default_rng(3)
+    curves, truth = [], {}
+    for idx in range(cols * rows):
+        row, kk = divmod(idx, cols)
+        col = cols - 1 - kk if row % 2 else kk
+        E = 4e3 + 2e3 * col + 500 * row
+        c = approach_curve(rng, E=E, radius=5e-6, points=300, noise_rel=0.002)
+        ext = {"vDeflection": c.force_N, "height": c.height_m}
+        ret = {"vDeflection": c.force_N[::-1].copy(), "height": c.height_m[::-1].copy()}
+        wc = WriterCurve([WriterSegment("extend", 1.0, ext), WriterSegment("retract", 1.0, ret)],
+                         spring_constant=0.05, sensitivity=6e-8)
+        wc.position, wc.position_index = ((col + 0.5) * pitch, (row + 0.5) * pitch), idx
+        curves.append(wc)
+        truth[(row, col)] = E
+    path = write_jpk_force_map(tmp_path / "m.jpk-force-map", curves, grid_shape=(cols, rows),
+                               grid_size=(cols * pitch, rows * pitch),
+                               grid_center=(cols * pitch / 2, rows * pitch / 2),
+                               back_and_forth=True)
+    with afmconfocal.load(path) as loaded:
+        cl = list(loaded)
+        mm = modulus_map([c.metadata for c in cl], fit_curves(cl, IndentationOptions(
+            radius_m=5e-6)))
+    assert mm.E_Pa.shape == (rows, cols)
+    for (row, col), E in truth.items():
+        assert mm.E_Pa[row, col] == pytest.approx(E, rel=0.01)
+    assert mm.extent_m == pytest.approx((0, cols * pitch, 0, rows * pitch))
