@@ -8,7 +8,8 @@ Kinds of force files (recognised from their segments):
 * ``lateral``: a lateral-translation segment (style ``lateral``, or an
   ``other`` segment after a pause); analysed with the calibration.
 * ``adhesion``: extend and retract (pauses allowed) of an adhesive contact (the approach
-  jumps in: :func:`afmconfocal.indentation.classify.adhesion_check`); normal adhesion (JKR).
+  jumps in: :func:`afmconfocal.indentation.classify.adhesion_check`); normal adhesion (JKR)
+  from the retract, and E from a JKR fit of the approach (``model`` = ``jkr``).
 * ``indentation``: an approach without adhesion while loading; Young's modulus and
   contact point from a Hertz / Sneddon fit (:mod:`afmconfocal.indentation`). Force maps
   and QI files are fitted in one vectorised fit and get ``OUT/maps/<file>.modulus.csv``
@@ -331,8 +332,26 @@ def _process_curve(curve: Curve, i: int, path: Path, root: Path,
         if isinstance(flags, list | tuple):
             flags = ";".join(flags)
         return _row(path, i, kind, W_ad_J_m2=row.get("W_ad_J_m2"),
-                    E_star_Pa=row.get("E_star_Pa"), flags=flags)
+                    E_star_Pa=row.get("E_star_Pa"), flags=flags,
+                    **_jkr_approach_columns(curve, radius, indent))
     return _row(path, i, kind, error="unrecognised segment pattern: " + "/".join(curve.kinds))
+
+
+def _jkr_approach_columns(curve: Curve, radius: float, indent: dict) -> dict:
+    """E, contact point, depth and RMS of the JKR fit of an adhesive approach
+    (``model`` = ``jkr``); empty when the approach cannot be fitted."""
+    from afmconfocal.indentation import IndentationError, approach_arrays, fit_jkr_approach
+
+    try:
+        h, f, k, _ = approach_arrays(curve)
+        r = fit_jkr_approach(h, f, spring_constant=k, radius_m=radius,
+                             poisson_ratio=indent.get("options", {}).get("poisson_ratio", 0.5))
+    except (IndentationError, LoaderError, ValueError):
+        return {}
+    if r.flags:
+        return {}
+    return {"E_Pa": r.E_Pa, "E_err_Pa": r.E_err_Pa, "contact_point_m": r.contact_point_m,
+            "indentation_max_m": r.indentation_max_m, "model": "jkr", "fit_rms_N": r.fit_rms_N}
 
 
 def _process_stack(path: Path, radius: float | None) -> list[dict]:

@@ -36,6 +36,8 @@ class JKRApproachFit:
         Work of adhesion and its standard error, J/m².
     contact_point_m : float
         Tip position of the undeformed surface, m.
+    indentation_max_m : float
+        Largest indentation of the approach, m.
     fit_rms_N : float
         RMS residual, N.
     n_points : int
@@ -49,6 +51,7 @@ class JKRApproachFit:
     W_J_m2: float
     W_err_J_m2: float
     contact_point_m: float
+    indentation_max_m: float
     fit_rms_N: float
     n_points: int
     flags: tuple[str, ...] = ()
@@ -88,11 +91,11 @@ def fit_jkr_approach(height_m: np.ndarray, force_N: np.ndarray, *, spring_consta
     h, f = h[ok], f[ok]
     nan = float("nan")
     if h.size < 10:
-        return JKRApproachFit(nan, nan, nan, nan, nan, nan, int(h.size), ("no_contact",))
+        return JKRApproachFit(nan, nan, nan, nan, nan, nan, nan, int(h.size), ("no_contact",))
     s, o, r, nz, ic, _, _ = _baselines(h[None], f[None], np.ones((1, h.size), bool),
                                        threshold_sigma)
     if ic[0] < 0:
-        return JKRApproachFit(nan, nan, nan, nan, nan, nan, 0, ("no_contact",))
+        return JKRApproachFit(nan, nan, nan, nan, nan, nan, nan, 0, ("no_contact",))
     fc = f - o[0] - s[0] * (h - r[0])
     z = h + fc / spring_constant
     i0 = max(int(ic[0]) - 1, 0)
@@ -129,7 +132,7 @@ def fit_jkr_approach(height_m: np.ndarray, force_N: np.ndarray, *, spring_consta
         if sol is None or trial.cost < sol.cost:
             sol = trial
     if sol is None:  # pragma: no cover - defensive
-        return JKRApproachFit(nan, nan, nan, nan, cp0, nan, int(h.size), ("fit_failed",))
+        return JKRApproachFit(nan, nan, nan, nan, cp0, nan, nan, int(h.size), ("fit_failed",))
     E, W = E0 * np.exp(sol.x[0]), W0 * np.exp(sol.x[1])
     J = sol.jac
     dof = max(h.size - 4, 1)
@@ -137,6 +140,7 @@ def fit_jkr_approach(height_m: np.ndarray, force_N: np.ndarray, *, spring_consta
         cov = np.linalg.pinv(J.T @ J) * (2 * sol.cost / dof)
     e_err, w_err = E * np.sqrt(max(cov[0, 0], 0.0)), W * np.sqrt(max(cov[1, 1], 0.0))
     flags = () if sol.success else ("fit_failed",)
-    return JKRApproachFit(float(E), float(e_err), float(W), float(w_err),
-                          float(cp0 + sol.x[2] * dmax),
+    cp = float(cp0 + sol.x[2] * dmax)
+    return JKRApproachFit(float(E), float(e_err), float(W), float(w_err), cp,
+                          max(cp - float(z.min()), 0.0),
                           float(np.sqrt(2 * sol.cost / h.size) * fs), int(h.size), flags)

@@ -65,9 +65,12 @@ def test_sample_indentation_values(sample_batch):
     np.testing.assert_allclose(ind.E_Pa, truth["youngs_modulus_Pa"], rtol=0.01)
     assert (ind.E_err_Pa < 0.01 * ind.E_Pa).all()
     assert (ind.indentation_max_m > 0.5e-6).all()
-    # adhesion rows keep their JKR analysis and get no indentation values
+    # adhesion rows keep their JKR analysis and get E from a JKR fit of the approach
     adh = table[table.kind == "adhesion"]
-    assert adh.E_Pa.isna().all() and np.isfinite(adh.W_ad_J_m2).all()
+    assert np.isfinite(adh.W_ad_J_m2).all() and (adh.model == "jkr").all()
+    for _, row in adh.iterrows():
+        t = json.loads(Path(row.file + ".truth.json").read_text())
+        assert row.E_Pa / 0.75 == pytest.approx(t["E_star_Pa"], rel=0.03), row.file
     maps = out / "maps"
     csv = pd.read_csv(maps / "map_4x4_tilted.jpk-force-map.modulus.csv")
     assert len(csv) == 16 and set(zip(csv.grid_x, csv.grid_y, strict=True)) == {
