@@ -8,7 +8,8 @@ Kinds of force files (recognised from their segments):
 * ``lateral``: a lateral-translation segment (style ``lateral``, or an
   ``other`` segment after a pause); analysed with the calibration.
 * ``adhesion``: extend and retract (pauses allowed) of an adhesive contact (the approach
-  jumps in: :func:`afmconfocal.indentation.classify.adhesion_check`); normal adhesion (JKR).
+  jumps in: :func:`afmconfocal.indentation.classify.adhesion_check`); normal adhesion (JKR)
+  from the retract, and E from a JKR fit of the approach (``model`` = ``jkr``).
 * ``indentation``: an approach without adhesion while loading; Young's modulus and
   contact point from a Hertz / Sneddon fit (:mod:`afmconfocal.indentation`). Force maps
   and QI files are fitted in one vectorised fit and get ``OUT/maps/<file>.modulus.csv``
@@ -106,8 +107,11 @@ def classify(curve: Curve, kind: str | None = None) -> str:
     return _classify(curve, kind)[0]
 
 
-def _classify(curve: Curve, kind: str | None = None) -> tuple[str, list[str]]:
-    """The kind and, for an indentation, its extra flags (``retract_adhesion``)."""
+def _classify(curve: Curve, kind: str | None = None, check=None) -> tuple[str, list[str]]:
+    """The kind and, for an indentation, its extra flags (``retract_adhesion``).
+
+    ``check``: the curve's precomputed adhesion check (or the error it gave), if any.
+    """
     if is_calibration_curve(curve):
         return "calibration", []
     if is_lateral_curve(curve):
@@ -118,7 +122,9 @@ def _classify(curve: Curve, kind: str | None = None) -> tuple[str, list[str]]:
         from afmconfocal.indentation.classify import adhesion_check
 
         try:
-            check = adhesion_check(curve)
+            if isinstance(check, Exception):
+                raise check
+            check = check or adhesion_check(curve)
         except (IndentationError, LoaderError, ValueError):
             # not readable as an approach: the analysis of the kind says why
             return kind or "adhesion", []
@@ -318,17 +324,25 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
     Writes ``maps/<file>.modulus.csv`` (and ``.png`` with plots) beside ``plots/`` when
     the curves carry a grid. Curves of other kinds are left to :func:`_scan_curve`.
     """
-    from afmconfocal.indentation import IndentationError, fit_curves, modulus_map
+    from afmconfocal.indentation import IndentationError, fit_curves
+    from afmconfocal.indentation.classify import adhesion_checks
+    from afmconfocal.indentation.maps import write_map
 
-    picked = []
+    loaded = []
     for i in range(len(curves)):
         try:
-            c = curves[i]
-            kind, extra = _classify(c, indent.get("kind"))
-            if kind == "indentation":
-                picked.append((i, c, extra))
+            loaded.append((i, curves[i]))
         except (LoaderError, ValueError):
             continue  # _scan_curve reports it
+    checks = adhesion_checks([c for _, c in loaded])  # the baselines of all curves at once
+    picked = []
+    for (i, c), check in zip(loaded, checks, strict=True):
+        try:
+            kind, extra = _classify(c, indent.get("kind"), check)
+        except (LoaderError, ValueError):
+            continue
+        if kind == "indentation":
+            picked.append((i, c, extra))
     if not picked:
         return {}
     if radius is None:
@@ -339,29 +353,10 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
     for (i, c, extra), r in zip(picked, fits, strict=True):
         rows[i] = (_row(path, i, "indentation", error=str(r)) if isinstance(r, IndentationError)
                    else _indentation_row(path, i, r, c, extra))
-    good = [(c, r) for (_, c, _), r in zip(picked, fits, strict=True)
-            if not isinstance(r, IndentationError)]
-    try:
-        mm = modulus_map([c.metadata for c, _ in good], [r for _, r in good])
-    except ValueError:
-        return rows  # no grid (a QI series, an extracted set): rows only
-    stem = plots.name
-    table = pd.DataFrame([{"curve": i, "grid_x": c.metadata.grid_index[0],
-                           "grid_y": c.metadata.grid_index[1],
-                           "x_m": mm.x_m[c.metadata.grid_index[0]],
-                           "y_m": mm.y_m[c.metadata.grid_index[1]],
-                           **{k: r.as_row()[k] for k in ("E_Pa", "E_err_Pa", "contact_point_m",
-                                                          "indentation_max_m", "fit_rms_N",
-                                                          "flags")}}
-                          for (i, c, _), r in zip(picked, fits, strict=True)
-                          if not isinstance(r, IndentationError)])
-    maps = plots.parent.parent / "maps"
-    maps.mkdir(parents=True, exist_ok=True)
-    write_text(maps / f"{stem}.modulus.csv", table.to_csv(index=False))
-    if make_plots:
-        from afmconfocal.indentation.plot import plot_modulus_map
-
-        plot_modulus_map(mm, maps / f"{stem}.modulus.png", title=path.name)
+    ok = [(i, c, r) for (i, c, _), r in zip(picked, fits, strict=True)
+          if not isinstance(r, IndentationError)]
+    write_map([c.metadata for _, c, _ in ok], [r for _, _, r in ok], [i for i, _, _ in ok],
+              plots.parent.parent / "maps" / plots.name, title=path.name, plot=make_plots)
     return rows
 
 
@@ -413,8 +408,26 @@ def _scan_curve(scan: FileScan, curve: Curve, i: int, path: Path, root: Path, mu
         if isinstance(flags, list | tuple):
             flags = ";".join(flags)
         return _row(path, i, kind, W_ad_J_m2=row.get("W_ad_J_m2"),
-                    E_star_Pa=row.get("E_star_Pa"), flags=flags)
+                    E_star_Pa=row.get("E_star_Pa"), flags=flags,
+                    **_jkr_approach_columns(curve, radius, indent))
     return _row(path, i, kind, error="unrecognised segment pattern: " + "/".join(curve.kinds))
+
+
+def _jkr_approach_columns(curve: Curve, radius: float, indent: dict) -> dict:
+    """E, contact point, depth and RMS of the JKR fit of an adhesive approach
+    (``model`` = ``jkr``); empty when the approach cannot be fitted."""
+    from afmconfocal.indentation import IndentationError, approach_arrays, fit_jkr_approach
+
+    try:
+        h, f, k, _ = approach_arrays(curve)
+        r = fit_jkr_approach(h, f, spring_constant=k, radius_m=radius,
+                             poisson_ratio=indent.get("options", {}).get("poisson_ratio", 0.5))
+    except (IndentationError, LoaderError, ValueError):
+        return {}
+    if r.flags:
+        return {}
+    return {"E_Pa": r.E_Pa, "E_err_Pa": r.E_err_Pa, "contact_point_m": r.contact_point_m,
+            "indentation_max_m": r.indentation_max_m, "model": "jkr", "fit_rms_N": r.fit_rms_N}
 
 
 def _scan_stack(path: Path, radius: float | None) -> FileScan:

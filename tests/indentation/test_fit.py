@@ -339,3 +339,84 @@ def test_standard_errors_are_calibrated(model, kw):
     assert abs(z.mean()) < 0.4
     # and at 0.5 % noise the modulus is within 1 % for at least 95 % of the curves
     assert np.mean(np.abs(np.array([r.E_Pa for r in fits]) / E - 1) < 0.01) >= 0.95
+
+
+def test_jkr_approach_fit_on_the_sample_adhesion_curves():
+    """E* and W of the six JKR sample curves (lever in series, jump-in, tilt, 1 % noise)
+    from their approach alone."""
+    from afmconfocal.indentation import approach_arrays, fit_jkr_approach
+
+    misses = []
+    for path in sorted(SAMPLE.glob("adhesion_*.jpk-force")):
+        t = json.loads(Path(str(path) + ".truth.json").read_text())
+        with afmconfocal.load(path) as curves:
+            h, f, k, _ = approach_arrays(curves[0])
+        r = fit_jkr_approach(h, f, spring_constant=k, radius_m=t["radius_m"])
+        assert r.flags == ()
+        dE = r.E_Pa / 0.75 / t["E_star_Pa"] - 1
+        dW = r.W_J_m2 / t["W_J_m2"] - 1
+        assert abs(dE) < 0.03 and abs(dW) < 0.04, path.name
+        assert abs(dE) < 5 * r.E_err_Pa / r.E_Pa and abs(dW) < 5 * r.W_err_J_m2 / r.W_J_m2
+        assert r.contact_point_m == pytest.approx(t["surface_height_m"], abs=50e-9)
+        misses.append(max(abs(dE), abs(dW)))
+    assert len(misses) == 6 and sorted(misses)[4] < 0.005  # five of six within 0.5 %
+
+
+def test_jkr_approach_without_contact():
+    from afmconfocal.indentation import fit_jkr_approach
+
+    rng = np.random.default_rng(1)
+    h = np.linspace(25e-6, 20e-6, 500)
+    r = fit_jkr_approach(h, 1e-11 * rng.standard_normal(500), spring_constant=0.5,
+                         radius_m=5e-6)
+    assert r.flags == ("no_contact",) and np.isnan(r.E_Pa)
+    with pytest.raises(IndentationError, match="must be positive"):
+        fit_jkr_approach(h, h, spring_constant=0.0, radius_m=5e-6)
+
+
+def test_bad_curves_in_a_batch_do_not_spoil_the_good_one():
+    import warnings
+
+    rng = np.random.default_rng(0)
+    c = approach_curve(rng, E=10e3, radius=5e-6)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no All-NaN / divide warnings either
+        good, empty, short = fit_approaches(
+            [c.height_m, np.full(100, np.nan), c.height_m[:5]],
+            [c.force_N, np.full(100, np.nan), c.force_N[:5]], 0.05,
+            IndentationOptions(radius_m=5e-6))
+    assert good.E_Pa == pytest.approx(10e3, rel=0.01) and good.ok
+    assert "no_contact" in empty.flags and "nan_removed" in empty.flags
+    assert not short.ok and np.isnan(short.E_Pa)
+
+
+def test_non_square_serpentine_map_is_not_transposed(tmp_path):
+    from afmconfocal.io.jpk.writer import WriterCurve, WriterSegment, write_jpk_force_map
+
+    cols, rows, pitch = 5, 3, 2e-6
+    rng = np.random.default_rng(3)
+    curves, truth = [], {}
+    for idx in range(cols * rows):
+        row, kk = divmod(idx, cols)
+        col = cols - 1 - kk if row % 2 else kk
+        E = 4e3 + 2e3 * col + 500 * row
+        c = approach_curve(rng, E=E, radius=5e-6, points=300, noise_rel=0.002)
+        ext = {"vDeflection": c.force_N, "height": c.height_m}
+        ret = {"vDeflection": c.force_N[::-1].copy(), "height": c.height_m[::-1].copy()}
+        wc = WriterCurve([WriterSegment("extend", 1.0, ext), WriterSegment("retract", 1.0, ret)],
+                         spring_constant=0.05, sensitivity=6e-8)
+        wc.position, wc.position_index = ((col + 0.5) * pitch, (row + 0.5) * pitch), idx
+        curves.append(wc)
+        truth[(row, col)] = E
+    path = write_jpk_force_map(tmp_path / "m.jpk-force-map", curves, grid_shape=(cols, rows),
+                               grid_size=(cols * pitch, rows * pitch),
+                               grid_center=(cols * pitch / 2, rows * pitch / 2),
+                               back_and_forth=True)
+    with afmconfocal.load(path) as loaded:
+        cl = list(loaded)
+        mm = modulus_map([c.metadata for c in cl], fit_curves(cl, IndentationOptions(
+            radius_m=5e-6)))
+    assert mm.E_Pa.shape == (rows, cols)
+    for (row, col), E in truth.items():
+        assert mm.E_Pa[row, col] == pytest.approx(E, rel=0.01)
+    assert mm.extent_m == pytest.approx((0, cols * pitch, 0, rows * pitch))
