@@ -16,7 +16,8 @@ from collections.abc import Sequence
 __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 #: Modules of :mod:`afmconfocal.cli` that each register one subcommand.
-SUBCOMMANDS: tuple[str, ...] = ("info", "synth", "prony", "batch", "run", "confocal")
+SUBCOMMANDS: tuple[str, ...] = ("info", "synth", "prony", "batch", "run", "confocal",
+                                 "virtual")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -53,7 +53,7 @@ class Lever:
     lateral_factor_N_per_V: float = 2.0e-6
     lateral_stiffness_N_per_m: float = 200.0
     temperature_K: float = TEMPERATURE_K
-    drift_V_per_s: float = 3e-5
+    drift_V_per_s: float = 1e-5
     offset_V: float = 0.05
     lateral_offset_V: float = 0.02
     height_noise_m: float = 0.2e-9
