@@ -21,7 +21,11 @@ What the microscope sees (:class:`~afmconfocal.virtual.Microscope`):
   uint16.
 
 Per-frame truth (fem's, in the image's coordinates: x from the first column centre, z
-actual and downward from the first row centre, m): probe centre, depth (fem's ``z_m``),
+actual and downward from the first row centre, m): probe centre, depth (fem's ``z_m``,
+below the undeformed surface ``far_field_z_m``) and ``depth_edges_m`` (below the mean
+height of the deformed surface in the outer ``EDGE_BAND_M`` of each side of the frame:
+a plane-strain incompressible substrate lifts its whole free surface by the volume the
+probe displaces, which a 3D contact does not, so no undeformed surface is in view),
 fold size (half the contour length of the surface stretch enclosed by self-contact, as
 :mod:`fem.folds`), the fold's mouth (midpoint of the stretch's two ends, where the
 surfaces part) and tip (the point half-way along the stretch), and whether the fold
@@ -40,6 +44,8 @@ from afmconfocal.virtual.result import FemResult, Snapshot
 __all__ = ["render_stack", "render_frame", "frame_snapshots", "fold_truth", "photons_for_snr"]
 
 _SHIFT = 4  # cv2 fixed-point bits: 1/16 of a supersampled pixel
+#: Width of the frame-edge bands whose mean surface height is the visible reference, m.
+EDGE_BAND_M = 5e-6
 
 
 def photons_for_snr(snr: float, background: float, read_noise: float) -> float:
@@ -201,8 +207,13 @@ def render_frame(result: FemResult, snap: Snapshot, lateral_force_N: float,
     counts = rng.poisson(p * img + m.background_photons).astype(np.float64)
     counts += m.read_noise_photons * rng.standard_normal(counts.shape) + m.offset_counts
     frame = np.clip(np.rint(counts), 0, 65535).astype(np.uint16)
+    surf = to_image(top)
+    cols = np.arange(m.nx) * m.dx_m
+    edge = (cols <= EDGE_BAND_M) | (cols >= cols[-1] - EDGE_BAND_M)
+    order = np.argsort(surf[:, 0])
+    z_edges = float(np.interp(cols[edge], surf[order, 0], surf[order, 1]).mean())
     return frame, {"to_image": to_image, "center": c_img, "photons": p,
-                   "far_field_z_m": z_surf, "object": obj}
+                   "far_field_z_m": z_surf, "edge_surface_z_m": z_edges, "object": obj}
 
 
 def render_stack(result: FemResult, rng: np.random.Generator,
@@ -235,7 +246,9 @@ def render_stack(result: FemResult, rng: np.random.Generator,
                "fem_label": sn.label,
                "center_x_m": float(geo["center"][0]), "center_z_m": float(geo["center"][1]),
                "radius_m": R, "depth_m": sn.z_m, "d_over_R": sn.z_m / R,
-               "far_field_z_m": geo["far_field_z_m"], "F_L_N": fl,
+               "far_field_z_m": geo["far_field_z_m"],
+               "depth_edges_m": float(geo["center"][1] + R - geo["edge_surface_z_m"]),
+               "edge_surface_z_m": geo["edge_surface_z_m"], "F_L_N": fl,
                "self_contact": big is not None,
                "fold_detected": bool(big is not None and big["size_m"] >= folds.threshold)
                if big is not None else False,
