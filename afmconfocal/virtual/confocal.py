@@ -2,8 +2,8 @@
 
 Each frame is one of fem's snapshots (end of the hold, then every snapshot interval of the
 slide), taken at the stage-synchronised frame time ``t_0 + i·Δt`` (Δt = snapshot interval /
-slide speed; the nearest snapshot, at most half a frame off, is the frame's state and its
-own time is in the truth). The image follows the probe (the stage carries the substrate
+slide speed; fem's snapshot at the first converged increment past that travel is the
+frame's state, and its own time and travel are in the truth; :func:`frame_snapshots`). The image follows the probe (the stage carries the substrate
 past it); the probe sits at ``probe_column`` less its lateral lag F_L / k_lat.
 
 What the microscope sees (:class:`~afmconfocal.virtual.Microscope`):
@@ -57,8 +57,11 @@ def photons_for_snr(snr: float, background: float, read_noise: float) -> float:
 def frame_snapshots(result: FemResult) -> tuple[list[Snapshot], float, float]:
     """The snapshots that make the stack, the frame interval Δt and fem's time of frame 0.
 
-    Frame 0 is the end of the hold (or the first slide snapshot); frame i is the snapshot
-    nearest ``t_0 + i·Δt`` (at most Δt/2 away); the stack ends at the first gap.
+    The stage triggers frame k when it has moved k snapshot intervals (the scene's
+    ``[output] snapshot_interval``, default 1 µm): frame 0 is the end of the hold, frame k
+    the snapshot fem took at the first converged increment past k intervals (or, where one
+    increment stepped over a multiple, the snapshot nearest in time); Δt = interval / slide
+    speed. The stack ends with the last slide snapshot.
     """
     snaps = result.snapshots()
     ph = result.phases()
@@ -68,19 +71,19 @@ def frame_snapshots(result: FemResult) -> tuple[list[Snapshot], float, float]:
     slide = [s for s in snaps if t_s0 + 1e-9 < s.time_s <= t_s1 + 1e-9]
     if len(slide) < 2:
         raise ValueError(f"{result.path}: fewer than 2 slide snapshots")
-    dt = float(np.median(np.diff([s.time_s for s in slide])))
+    interval = float((result.scene.get("output") or {}).get("snapshot_interval", 1e-6))
+    dt = interval / float(result.scene["loading"]["slide_speed"])
     start = [s for s in snaps if abs(s.time_s - t_s0) <= 1e-9 * max(1.0, t_s0)]
     pool = start + slide
     t0 = start[0].time_s if start else slide[0].time_s
-    out: list[Snapshot] = []
+    x0 = start[0].x_m if start else slide[0].x_m
+    step = np.floor((np.array([s.x_m for s in pool]) - x0) / interval + 1e-6).astype(int)
     times = np.array([s.time_s for s in pool])
-    i = 0
-    while True:
-        j = int(np.argmin(np.abs(times - (t0 + i * dt))))
-        if abs(times[j] - (t0 + i * dt)) > 0.5 * dt:
-            break
+    out: list[Snapshot] = []
+    for k in range(int(step.max()) + 1):
+        hit = np.flatnonzero(step == k)
+        j = int(hit[0]) if hit.size else int(np.argmin(np.abs(times - (t0 + k * dt))))
         out.append(pool[j])
-        i += 1
     return out, dt, t0
 
 

@@ -1,0 +1,99 @@
+"""What the confocal estimator achieves on stacks rendered from fem results (the virtual lab).
+
+    python benchmarks/bench_virtual_confocal.py RESULT_DIR [RESULT_DIR ...] [--snr 4 8 16]
+        [--seeds 2] [--mode fast]
+
+Each result is rendered (``afmconfocal.virtual.confocal``) at each SNR and noise seed and
+analysed by :func:`afmconfocal.confocal.analyse_stack` with only the probe radius given.
+Per SNR: fold recall (frames where fem has a counted fold of ≥ 1 µm, found by the
+estimator), false positives (frames without self-contact in fem, where the estimator reports
+a fold), the fold-size error on recalled frames (median |error| and share within 0.3 µm),
+and the depth error against fem's depth (below the undeformed surface) and against the
+depth below the frame-edge surface. Nothing is tuned: the renderer's settings are the
+defaults of :class:`afmconfocal.virtual.Microscope`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+from _common import machine_line
+
+from afmconfocal.confocal import analyse_record
+from afmconfocal.io.stack import Stack
+from afmconfocal.virtual import MICROSCOPE, load_result
+from afmconfocal.virtual.confocal import render_stack
+
+
+def measure(result, snr: float, seed: int, mode: str) -> pd.DataFrame:
+    m = replace(MICROSCOPE, snr=snr)
+    frames, truth, dt = render_stack(result, np.random.default_rng(seed), m)
+    st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
+               frame_times_s=np.arange(len(frames)) * dt)
+    est = analyse_record(st, radius=result.radius_m, mode=mode).table
+    tr = pd.DataFrame(truth)
+    return pd.DataFrame({
+        "result": result.name, "snr": snr, "seed": seed, "frame": tr["frame"],
+        "true_fold": tr["fold_detected"] & (tr["fold_size_m"] >= 1e-6),
+        "self_contact": tr["self_contact"], "true_size_m": tr["fold_size_m"],
+        "found": est["fold_detected"].to_numpy(bool),
+        "size_m": est["fold_size_m"].to_numpy(float),
+        "depth_err_m": est["depth_m"].to_numpy(float) - tr["depth_m"],
+        "depth_edges_err_m": est["depth_m"].to_numpy(float) - tr["depth_edges_m"],
+        "center_err_m": est["center_x_m"].to_numpy(float) - tr["center_x_m"],
+    })
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("results", nargs="+")
+    ap.add_argument("--snr", type=float, nargs="+", default=[4.0, 8.0, 16.0])
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--mode", default="fast", choices=("fast", "precise"))
+    a = ap.parse_args()
+    print(machine_line("bench_virtual_confocal", f"mode {a.mode}", f"seeds {a.seeds}"))
+    results = [load_result(p) for p in a.results]
+    t0 = time.perf_counter()
+    rows = pd.concat([measure(r, snr, seed, a.mode) for r in results for snr in a.snr
+                      for seed in range(a.seeds)], ignore_index=True)
+    wall = time.perf_counter() - t0
+    print("\n| result | frames | frames with fold ≥ 1 µm | fem fold size range (µm) |")
+    print("|---|---|---|---|")
+    for name, g in rows[rows.snr == a.snr[0]].groupby("result", sort=False):
+        g0 = g[g.seed == 0]
+        sizes = g0.true_size_m[g0.true_fold] * 1e6
+        span = f"{sizes.min():.2f}–{sizes.max():.2f}" if len(sizes) else "–"
+        print(f"| {name} | {len(g0)} | {int(g0.true_fold.sum())} | {span} |")
+    print("\n| SNR | fold recall (≥ 1 µm) | false positives (no self-contact) | "
+          "size error median (µm) | sizes within 0.3 µm | depth error vs fem median / p90 (µm) "
+          "| depth error vs frame edges median / p90 (µm) |")
+    print("|---|---|---|---|---|---|---|")
+    for snr, g in rows.groupby("snr"):
+        tf, free = g[g.true_fold], g[~g.self_contact]
+        rec = tf.found.mean() if len(tf) else np.nan
+        fp = free.found.mean() if len(free) else np.nan
+        hit = tf[tf.found]
+        err = np.abs(hit.size_m - hit.true_size_m) * 1e6
+        d1 = np.abs(g.depth_err_m.dropna()) * 1e6
+        d2 = np.abs(g.depth_edges_err_m.dropna()) * 1e6
+        print(f"| {snr:g} | {rec:.0%} of {len(tf)} | {fp:.0%} of {len(free)} | "
+              f"{np.median(err) if len(err) else np.nan:.2f} | "
+              f"{(err <= 0.3).mean() if len(err) else np.nan:.0%} | "
+              f"{np.median(d1):.3f} / {np.percentile(d1, 90):.3f} | "
+              f"{np.median(d2):.3f} / {np.percentile(d2, 90):.3f} |")
+    print("\n| result | SNR | depth error vs fem median (µm) | vs frame edges median (µm) | "
+          "centre x error median (µm) |")
+    print("|---|---|---|---|---|")
+    for (name, snr), g in rows.groupby(["result", "snr"], sort=False):
+        print(f"| {name} | {snr:g} | {np.nanmedian(g.depth_err_m) * 1e6:+.3f} | "
+              f"{np.nanmedian(g.depth_edges_err_m) * 1e6:+.3f} | "
+              f"{np.nanmedian(np.abs(g.center_err_m)) * 1e6:.3f} |")
+    print(f"\n{len(rows)} frames rendered and analysed in {wall:.0f} s (shared machine)")
+
+
+if __name__ == "__main__":
+    main()
