@@ -97,6 +97,7 @@ class _Folds:
         self.built = build(sc) if sc.selfcontact.get("enabled", bool(sc.interface)) else None
         if self.built is not None:
             self.sc = self.built.item("selfcontact")
+            self._u = np.zeros(self.built.mesh.n_dofs)
             f = sc.folds
             self.threshold = max(float(f.get("min_size", 0.5e-6)),
                                  float(f.get("min_elements", 2)) * self.built.mesh.h_min)
@@ -108,9 +109,17 @@ class _Folds:
         from fem.folds import fold_spans
 
         uu = u.ravel()
+        # fem keeps a pair history (a pair counts only if its slave came from outside):
+        # replay it from the last state given, in sub-steps of at most h/4 per node
+        # (call in time order; the first call starts from the undeformed mesh)
+        du = uu - self._u
+        n_sub = max(1, int(np.ceil(np.abs(du[self.sc.dofs]).max() / (0.25 * self.sc.h))))
+        for j in range(1, n_sub):
+            self.sc.commit(self._u + du * (j / n_sub))
         slaves, masters, *_ = self.sc.active_pairs(uu)
         x = self.sc.positions(uu)
-        self.sc.commit(uu)  # the pair history fem keeps (call in time order)
+        self.sc.commit(uu)
+        self._u = uu.copy()
         out = []
         for a, b, size in fold_spans(slaves, masters, x):
             seg = np.hypot(*np.diff(x[a:b + 1], axis=0).T)
