@@ -45,6 +45,11 @@ def measure(result, snr: float, seed: int, mode: str) -> pd.DataFrame:
         "depth_err_m": est["depth_m"].to_numpy(float) - tr["depth_m"],
         "depth_edges_err_m": est["depth_m"].to_numpy(float) - tr["depth_edges_m"],
         "center_err_m": est["center_x_m"].to_numpy(float) - tr["center_x_m"],
+        # the sphere's bottom against the dye boundary under it (one skin below the sphere)
+        "bottom_err_m": est["center_z_m"].to_numpy(float) - tr["center_z_m"] - m.skin_thickness_m,
+        # the far-field level against the frame-edge surface (one skin below it)
+        "far_field_err_m": est["far_field_z_m"].to_numpy(float) - tr["edge_surface_z_m"]
+        - m.skin_thickness_m,
     })
 
 
@@ -86,12 +91,15 @@ def main() -> None:
               f"{np.median(d1):.3f} / {np.percentile(d1, 90):.3f} | "
               f"{np.median(d2):.3f} / {np.percentile(d2, 90):.3f} |")
     print("\n| result | SNR | depth error vs fem median (µm) | vs frame edges median (µm) | "
-          "centre x error median (µm) |")
-    print("|---|---|---|---|---|")
+          "centre x error median (µm) | sphere bottom error median (µm) | far-field level "
+          "error median (µm, + = deeper) |")
+    print("|---|---|---|---|---|---|---|")
     for (name, snr), g in rows.groupby(["result", "snr"], sort=False):
         print(f"| {name} | {snr:g} | {np.nanmedian(g.depth_err_m) * 1e6:+.3f} | "
               f"{np.nanmedian(g.depth_edges_err_m) * 1e6:+.3f} | "
-              f"{np.nanmedian(np.abs(g.center_err_m)) * 1e6:.3f} |")
+              f"{np.nanmedian(np.abs(g.center_err_m)) * 1e6:.3f} | "
+              f"{np.nanmedian(g.bottom_err_m) * 1e6:+.3f} | "
+              f"{np.nanmedian(g.far_field_err_m) * 1e6:+.3f} |")
     print(f"\n{len(rows)} frames rendered and analysed in {wall:.0f} s (shared machine)")
 
 

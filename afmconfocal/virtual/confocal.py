@@ -3,8 +3,9 @@
 Each frame is one of fem's snapshots (end of the hold, then every snapshot interval of the
 slide), taken at the stage-synchronised frame time ``t_0 + i·Δt`` (Δt = snapshot interval /
 slide speed; fem's snapshot at the first converged increment past that travel is the
-frame's state, and its own time and travel are in the truth; :func:`frame_snapshots`). The image follows the probe (the stage carries the substrate
-past it); the probe sits at ``probe_column`` less its lateral lag F_L / k_lat.
+frame's state, and its own time and travel are in the truth; :func:`frame_snapshots`).
+The image follows the probe (the stage carries the substrate past it); the probe sits at
+``probe_column`` less its lateral lag F_L / k_lat.
 
 What the microscope sees (:class:`~afmconfocal.virtual.Microscope`):
 

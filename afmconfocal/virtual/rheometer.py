@@ -1,8 +1,8 @@
 """Virtual rheometer: a G′(ω), G″(ω) frequency sweep of the run's substrate.
 
 The substrate's Prony series (the scene's ``[material] prony`` file; an elastic substrate
-is G∞ = μ with no modes) gives G′ and G″ at 5 points per decade over 0.001–100 rad/s (low enough to see the plateau below the
-slowest of the paper's modes, τ = 222 s), with
+is G∞ = μ with no modes) gives G′ and G″ at 5 points per decade over 0.001–100 rad/s (low
+enough to see the plateau below the slowest of the paper's modes, τ = 222 s), with
 multiplicative Gaussian noise ``noise_rel`` on each, written as a rotational rheometer's
 tab-separated export (a preamble, a names row, a units row; the format
 :func:`afmconfocal.rheology.read_rheology` reads). An elastic substrate's loss modulus is

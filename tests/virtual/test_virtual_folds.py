@@ -90,6 +90,9 @@ def test_virtual_stack_snr_and_probe_position(result, stack):
     est = analyse_record(st, radius=result.radius_m).table
     assert np.median(est["snr"]) == pytest.approx(16, rel=0.2)
     assert np.median(np.abs(est["center_x_m"] - rows["center_x_m"])) < 0.1e-6
+    # the sphere's bottom sits on the dye boundary, one unlabelled skin below the sphere
+    bottom = est["center_z_m"] - rows["center_z_m"] - MICROSCOPE.skin_thickness_m
+    assert np.median(np.abs(bottom)) < 0.05e-6
 
 
 @pytest.mark.xfail(strict=True, reason="known: the estimator does not find fem's 1.0-1.3 um "
