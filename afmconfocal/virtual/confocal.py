@@ -11,9 +11,9 @@ What the microscope sees (:class:`~afmconfocal.virtual.Microscope`):
 
 * **dyed substrate**: the union of fem's deformed cells (beyond the mesh's side edges the
   free surface continues flat at the edge node's height);
-* **unlabelled skin**: a layer ``skin_thickness_m`` thick under the deformed surface (the
-  ribbon between each surface segment and its inward offset along the node normals) is
-  dark, so where the surface folds onto itself the two skins make a dark line twice as
+* **unlabelled skin**: every dyed point within ``skin_thickness_m`` of the deformed
+  surface polyline is dark (capsules around the surface segments, in actual distances), so
+  where the surface folds onto itself the two faces' skins make a dark line twice as
   thick;
 * **dark probe**: the sphere's x-z section through its centre (radius R);
 * depth attenuation, a Gaussian PSF (lateral σ and nominal axial σ from NA and the
@@ -21,8 +21,9 @@ What the microscope sees (:class:`~afmconfocal.virtual.Microscope`):
   integration, Poisson photon noise at the stated bulk SNR, Gaussian read noise, offset,
   uint16.
 
-Per-frame truth (fem's, in the image's coordinates: x from the first column centre, z
-actual and downward from the first row centre, m): probe centre, depth (fem's ``z_m``,
+Per-frame truth (fem's: the fold size from fem's history, the fold's geometry from fem's
+self-contact item replayed over the snapshots; in the image's coordinates: x from the
+first column centre, z actual and downward from the first row centre, m): probe centre, depth (fem's ``z_m``,
 below the undeformed surface ``far_field_z_m``) and ``depth_edges_m`` (below the mean
 height of the deformed surface in the outer ``EDGE_BAND_M`` of each side of the frame:
 a plane-strain incompressible substrate lifts its whole free surface by the volume the
@@ -252,7 +253,12 @@ def render_stack(result: FemResult, rng: np.random.Generator,
         frame, geo = render_frame(result, sn, fl, rng, microscope, lever)
         to_image = geo["to_image"]
         found = found_by[sn.index]
-        big = max(found, key=lambda d: d["size_m"]) if found else None
+        # the size is fem's own (history row of the snapshot's increment); the geometry is
+        # that of the replayed fold nearest in size (the replay of the pair history can
+        # differ from fem's through a snap between snapshots)
+        h = result.history
+        size = float(np.interp(sn.time_s, h["time_s"], h["fold_size_m"]))
+        big = min(found, key=lambda d: abs(d["size_m"] - size)) if found and size > 0 else None
         row = {"frame": i, "t_s": float(t_nom[i] + clock_offset_s),
                "stage_x_m": float(stage_x[i] + fl / lever.lateral_stiffness_N_per_m),
                "fem_time_s": sn.time_s, "fem_x_m": sn.x_m, "fem_snapshot": sn.index,
@@ -262,10 +268,10 @@ def render_stack(result: FemResult, rng: np.random.Generator,
                "far_field_z_m": geo["far_field_z_m"],
                "depth_edges_m": float(geo["center"][1] + R - geo["edge_surface_z_m"]),
                "edge_surface_z_m": geo["edge_surface_z_m"], "F_L_N": fl,
-               "self_contact": big is not None,
-               "fold_detected": bool(big is not None and big["size_m"] >= folds.threshold)
-               if big is not None else False,
-               "fold_size_m": big["size_m"] if big is not None else 0.0}
+               "self_contact": size > 0,
+               "fold_detected": bool(folds.built is not None and size >= folds.threshold),
+               "fold_size_m": size,
+               "fold_replay_size_m": big["size_m"] if big is not None else 0.0}
         if big is not None:
             mo, tp = to_image(big["mouth"]), to_image(big["tip"])
             row.update(fold_mouth_x_m=float(mo[0]), fold_mouth_z_m=float(mo[1]),

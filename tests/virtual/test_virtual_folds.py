@@ -33,7 +33,10 @@ def test_virtual_fold_truth_is_fems_fold_size(result, stack):
     h = result.history
     assert dt == pytest.approx(0.5)
     at = np.interp(rows["fem_time_s"], h["time_s"], h["fold_size_m"])
-    np.testing.assert_allclose(rows["fold_size_m"], at, atol=2e-9)
+    np.testing.assert_allclose(rows["fold_size_m"], at, atol=1e-12)
+    # the fold geometry comes from fem's self-contact item replayed over the snapshots:
+    # its fold is fem's (same size to float32 rounding of the stored displacements)
+    np.testing.assert_allclose(rows["fold_replay_size_m"], at, atol=2e-9)
     assert rows["self_contact"].any() and rows["fold_detected"].any()
     counted = rows[rows["fold_detected"]]
     assert (counted["fold_size_m"] >= counted["fold_threshold_m"] - 1e-12).all()
