@@ -24,8 +24,9 @@ What the microscope sees (:class:`~afmconfocal.virtual.Microscope`):
 Per-frame truth (fem's: the fold size from fem's history, the fold's geometry from fem's
 self-contact item replayed over the snapshots; in the image's coordinates: x from the
 first column centre, z actual and downward from the first row centre, m): probe centre,
-depth (fem's ``z_m``, below the undeformed surface ``far_field_z_m``) and ``depth_edges_m`` (below the mean
-height of the deformed surface in the outer ``EDGE_BAND_M`` of each side of the frame:
+depth (fem's ``z_m``, below the undeformed surface ``far_field_z_m``) and
+``depth_edges_m`` (below the mean height of the deformed surface in the outer
+``EDGE_BAND_M`` of each side of the frame:
 a plane-strain incompressible substrate lifts its whole free surface by the volume the
 probe displaces, which a 3D contact does not, so no undeformed surface is in view),
 fold size (half the contour length of the surface stretch enclosed by self-contact, as
