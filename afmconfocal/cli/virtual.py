@@ -31,13 +31,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afmconfocal.virtual import MICROSCOPE, ResultError, write_virtual_lab
+    from afmconfocal.virtual import INSTRUMENTS, MICROSCOPE, ResultError, write_virtual_lab
 
     microscope = MICROSCOPE if args.snr is None else replace(MICROSCOPE, snr=args.snr)
     try:
         written = write_virtual_lab(args.results, args.out, microscope=microscope,
-                                    seed=args.seed, instruments=args.only or None
-                                    or ("lateral", "normal", "confocal", "rheometer"))
+                                    seed=args.seed, instruments=args.only or INSTRUMENTS)
     except (ResultError, ValueError) as exc:
         print(f"afmconfocal virtual: error: {exc}", file=sys.stderr)
         return 2

@@ -179,3 +179,16 @@ def test_virtual_bad_result_folder_is_named(fem_results, tmp_path):
     with pytest.raises(ResultError, match="no scene.json"):
         load_result(bad)
     assert main(["virtual", str(bad), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_virtual_cli_writes_the_files(fem_results, tmp_path, capsys):
+    from afmconfocal.cli import main
+
+    out = tmp_path / "lab"
+    assert main(["virtual", str(fem_results["weak_dR0.2"]), "--out", str(out),
+                 "--only", "lateral", "--only", "rheometer"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"weak_dR0.2_lateral.jpk-force", "weak_dR0.2_rheometer.tsv",
+            "calibration_glass.jpk-force", "probe.json", "virtual.json"} <= names
+    assert not any("confocal" in n or "normal" in n for n in names)
+    assert "weak_dR0.2_lateral.jpk-force" in capsys.readouterr().out
