@@ -7,10 +7,12 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+#: The instruments (:data:`afmconfocal.virtual.INSTRUMENTS`; listed here so that building
+#: the parser does not import the virtual lab).
+INSTRUMENTS = ("lateral", "normal", "confocal", "rheometer")
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from afmconfocal.virtual import INSTRUMENTS
-
     p = sub.add_parser(
         "virtual", help="write the instrument files a lab would have recorded of fem runs",
         description="From finished fem runs (folders with summary.json, history.csv, "
@@ -31,7 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afmconfocal.virtual import INSTRUMENTS, MICROSCOPE, ResultError, write_virtual_lab
+    from afmconfocal.virtual import MICROSCOPE, ResultError, write_virtual_lab
 
     microscope = MICROSCOPE if args.snr is None else replace(MICROSCOPE, snr=args.snr)
     try:

@@ -183,6 +183,10 @@ def test_virtual_bad_result_folder_is_named(fem_results, tmp_path):
 
 def test_virtual_cli_writes_the_files(fem_results, tmp_path, capsys):
     from afmconfocal.cli import main
+    from afmconfocal.cli.virtual import INSTRUMENTS
+    from afmconfocal.virtual import INSTRUMENTS as LAB_INSTRUMENTS
+
+    assert INSTRUMENTS == LAB_INSTRUMENTS
 
     out = tmp_path / "lab"
     assert main(["virtual", str(fem_results["weak_dR0.2"]), "--out", str(out),
