@@ -92,14 +92,17 @@ def main() -> None:
               f"{np.median(d2):.3f} / {np.percentile(d2, 90):.3f} |")
     print("\n| result | SNR | depth error vs fem median (µm) | vs frame edges median (µm) | "
           "centre x error median (µm) | sphere bottom error median (µm) | far-field level "
-          "error median (µm, + = deeper) |")
-    print("|---|---|---|---|---|---|---|")
+          "error median (µm, + = deeper) | fold recall | false positives |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for (name, snr), g in rows.groupby(["result", "snr"], sort=False):
+        tf, free = g[g.true_fold], g[~g.self_contact]
+        rec = f"{tf.found.mean():.0%} of {len(tf)}" if len(tf) else "–"
+        fp = f"{free.found.mean():.0%} of {len(free)}" if len(free) else "–"
         print(f"| {name} | {snr:g} | {np.nanmedian(g.depth_err_m) * 1e6:+.3f} | "
               f"{np.nanmedian(g.depth_edges_err_m) * 1e6:+.3f} | "
               f"{np.nanmedian(np.abs(g.center_err_m)) * 1e6:.3f} | "
               f"{np.nanmedian(g.bottom_err_m) * 1e6:+.3f} | "
-              f"{np.nanmedian(g.far_field_err_m) * 1e6:+.3f} |")
+              f"{np.nanmedian(g.far_field_err_m) * 1e6:+.3f} | {rec} | {fp} |")
     print(f"\n{len(rows)} frames rendered and analysed in {wall:.0f} s (shared machine)")
 
 
