@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["FemResult", "Snapshot", "load_result", "line_to_total", "ResultError"]
+__all__ = ["FemResult", "Snapshot", "load_result", "line_to_total", "ResultError",
+           "write_trimmed_result"]
 
 _HISTORY_NEEDED = ("time_s", "x_m", "z_m", "F_normal_line_N_per_m", "F_lateral_line_N_per_m",
                    "fold_size_m")
@@ -261,3 +262,68 @@ def load_result(path: str | Path) -> FemResult:
         except KeyError as exc:
             raise ResultError(f"{path / 'result.h5'}: missing {exc}") from None
     return FemResult(path, scene, summary, history, radius, points, cells, top)
+
+
+def write_trimmed_result(result: FemResult, out_dir: str | Path, *, every: int = 1,
+                         from_x_m: float | None = None) -> Path:
+    """Write a small copy of ``result`` holding only what the virtual lab needs.
+
+    ``summary.json`` and ``history.csv`` as fem wrote them, ``scene.json``, and a
+    ``result.h5`` with the mesh and, of the snapshots, only the displacement (float32) of
+    every ``every``-th slide snapshot from ``from_x_m`` of travel on (with the end of the
+    hold when it is kept); the scene's ``[output] snapshot_interval`` is scaled by
+    ``every`` so that the stack keeps one frame per stored snapshot. About 20 KB per
+    snapshot of a 2000-element mesh (gzip), against ~85 KB in fem's file.
+
+    Returns
+    -------
+    Path
+        The folder written.
+    """
+    import copy
+    import shutil
+
+    import h5py
+
+    from afmconfocal.atomic import write_text, write_with
+
+    if every < 1:
+        raise ValueError(f"every must be >= 1, got {every}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    snaps = result.snapshots()
+    t_s0 = result.phases().get("slide", (0.0, 0.0))[0]
+    slide = [s for s in snaps if s.time_s > t_s0 + 1e-9
+             and (from_x_m is None or s.x_m >= from_x_m - 1e-12)]
+    if from_x_m is None:  # the end of the hold is frame 0: keep travels every·k intervals
+        keep = ([s for s in snaps if abs(s.time_s - t_s0) <= 1e-9 * max(1.0, t_s0)]
+                + slide[every - 1::every])
+    else:
+        keep = slide[::every]
+
+    def write(tmp: Path) -> None:
+        kw = {"compression": "gzip", "compression_opts": 9, "shuffle": True}
+        with h5py.File(tmp, "w") as f:
+            f.attrs["radius_m"] = result.radius_m
+            f.attrs["trimmed_from"] = result.name  # the source result folder's name
+            g = f.create_group("mesh")
+            for name, data in (("points", result.points), ("cells", result.cells),
+                               ("top", result.top)):
+                g.create_dataset(name, data=data, **kw)
+            sg = f.create_group("snapshots")
+            for i, sn in enumerate(keep):
+                gi = sg.create_group(f"{i:04d}")
+                gi.create_dataset("displacement", data=sn.displacement.astype(np.float32), **kw)
+                for key, v in (("time_s", sn.time_s), ("x_m", sn.x_m), ("z_m", sn.z_m),
+                               ("label", sn.label)):
+                    gi.attrs[key] = v
+
+    write_with(out / "result.h5", write)
+    for name in ("summary.json", "history.csv"):
+        if (result.path / name).resolve() != (out / name).resolve():
+            shutil.copyfile(result.path / name, out / name)
+    scene = copy.deepcopy(result.scene)
+    out_t = scene.setdefault("output", {})
+    out_t["snapshot_interval"] = float(out_t.get("snapshot_interval", 1e-6)) * every
+    write_text(out / "scene.json", json.dumps(scene, indent=1) + "\n")
+    return out

@@ -196,3 +196,29 @@ def test_virtual_cli_writes_the_files(fem_results, tmp_path, capsys):
             "calibration_glass.jpk-force", "probe.json", "virtual.json"} <= names
     assert not any("confocal" in n or "normal" in n for n in names)
     assert "weak_dR0.2_lateral.jpk-force" in capsys.readouterr().out
+
+
+def test_virtual_trimmed_result_records_the_same_experiment(fem_results, tmp_path):
+    """A trimmed copy (float32 displacements of every other snapshot) gives the same
+    lateral test bytes and the same per-frame truth at the frames it keeps."""
+    from afmconfocal.virtual.confocal import render_stack
+    from afmconfocal.virtual.lateral import lateral_test
+    from afmconfocal.virtual.result import write_trimmed_result
+
+    full = load_result(fem_results["weak_dR0.2"])
+    small = load_result(write_trimmed_result(full, tmp_path / "small", every=2))
+    assert (tmp_path / "small" / "result.h5").stat().st_size < 0.5 * (
+        full.path / "result.h5").stat().st_size
+    a = lateral_test(full, np.random.default_rng(1))[1]
+    b = lateral_test(small, np.random.default_rng(1))[1]
+    assert a["F_peak_N"] == b["F_peak_N"] and a["segments"] == b["segments"]
+    _, rows_full, dt_full = render_stack(full, np.random.default_rng(0))
+    _, rows_small, dt_small = render_stack(small, np.random.default_rng(0))
+    assert dt_small == pytest.approx(2 * dt_full)
+    kept = pd.DataFrame(rows_full).iloc[::2].reset_index(drop=True)
+    got = pd.DataFrame(rows_small)
+    n = min(len(kept), len(got))
+    assert n >= len(kept) - 1
+    for col in ("fem_time_s", "depth_m", "fold_size_m", "center_x_m"):
+        np.testing.assert_allclose(got[col][:n], kept[col][:n], atol=1e-12)
+    np.testing.assert_allclose(got["depth_edges_m"][:n], kept["depth_edges_m"][:n], atol=1e-9)
