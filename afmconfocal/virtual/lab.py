@@ -72,7 +72,7 @@ def _stack(out: Path, name: str, result: FemResult, rng: np.random.Generator,
                              microscope.dz_m, dt)
     csv = write_text(out / f"{name}_confocal.frames.csv",
                      pd.DataFrame(rows).to_csv(index=False, float_format="%.9g"))
-    settings = {k: v for k, v in asdict(microscope).items()}
+    settings = asdict(microscope)
     settings.update(axial_scale=microscope.axial_scale, psf_sigma_x_m=microscope.psf_sigma_x_m,
                     psf_sigma_z_nominal_m=microscope.psf_sigma_z_nominal_m)
     truth = {"kind": "virtual confocal stack", "result": result.name, "frames": len(rows),
@@ -124,16 +124,16 @@ def write_virtual_lab(results: Sequence[str | Path | FemResult], out_dir: str | 
     names = [r.name for r in loaded]
     if len(set(names)) != len(names):
         raise ValueError(f"results share a folder name: {names}")
+    radii = {r.radius_m for r in loaded}
+    if len(radii) > 1:
+        raise ValueError(f"results have different probe radii {sorted(radii)}: one lever, "
+                         "one probe per virtual lab")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     curve, truth = calibration_loops(np.random.default_rng(seed), lever)
     cal = write_jpk_force(out / "calibration_glass.jpk-force", curve)
     written += [cal, _truth(cal, truth)]
-    radii = {r.radius_m for r in loaded}
-    if len(radii) > 1:
-        raise ValueError(f"results have different probe radii {sorted(radii)}: one lever, "
-                         "one probe per virtual lab")
     if loaded:
         written.append(write_text(out / "probe.json", _json(
             {"radius_m": loaded[0].radius_m, "description": "virtual colloidal probe of the "
