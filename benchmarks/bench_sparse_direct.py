@@ -64,7 +64,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head
 
-from fem.linsolve import LinearSolver, available_solvers, single_threaded_blas  # noqa: E402
+from fem.backends import available_solvers  # noqa: E402
+from fem.linsolve import LinearSolver, single_threaded_blas  # noqa: E402
 from fem.scene import build, load_scene  # noqa: E402
 
 SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
@@ -269,7 +270,7 @@ def woodbury(cap: dict, cases: list[tuple[str, sp.csr_matrix, sp.csc_matrix, np.
     ``CoupledModel.solve``, banded against ``banded+pardiso`` (round robin); ``cases``
     are (label, A, V, k, negative eigenvalues of A). An indefinite ``A`` goes as in a
     fold's creep (the previous tangent was indefinite)."""
-    from fem.linsolve import solver_factory
+    from fem.backends import solver_factory
     from fem.lowrank import CoupledModel, CoupledTangent
     from fem.solver import Timings
 
@@ -316,7 +317,7 @@ def replay(cap: dict, names: list[str]) -> list[tuple]:
     """Every kept tangent in run order (with its self-contact pairs, by
     ``CoupledModel.solve``) through each back end, one solver object per back end as in
     a run: (name, ms per tangent, largest relative residual, paths)."""
-    from fem.linsolve import solver_factory
+    from fem.backends import solver_factory
     from fem.lowrank import CoupledModel, CoupledTangent
     from fem.solver import Timings
 

@@ -36,10 +36,8 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import importlib.util
 import re
 import time
-from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -57,8 +55,7 @@ from scipy.linalg.lapack import (
 )
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["BACKENDS", "LinearSolver", "available_solvers", "single_threaded_blas",
-           "solver_factory"]
+__all__ = ["LinearSolver", "single_threaded_blas"]
 
 
 _CONTROLS: list | None = None
@@ -103,71 +100,8 @@ def single_threaded_blas():
             set_(n)
 
 
-def available_solvers() -> list[str]:
-    """Names of the usable back ends (``pardiso`` needs the extra ``afmconfocal[pardiso]``)."""
-    names = ["banded", "superlu"]
-    if importlib.util.find_spec("pypardiso") is not None:
-        names.append("pardiso")
-    return names
-
-
-BACKENDS = ("auto", "banded", "superlu", "pardiso", "banded+pardiso")
-
-
-def solver_factory(name: str = "auto", threads: int = 1) -> Callable[..., object]:
-    """The factory of a linear solver for a fixed CSR pattern.
-
-    Parameters
-    ----------
-    name : {"auto", "banded", "superlu", "pardiso", "banded+pardiso"}
-        ``pardiso``: :class:`fem.pardiso.PardisoSolver` (symmetric indefinite, analysed
-        once per pattern, the banded solver as its fallback) for every tangent;
-        ``banded+pardiso``: the banded Cholesky for definite tangents and PARDISO for
-        the others (``cholesky_first``); ``banded`` or ``superlu``: :class:`LinearSolver`;
-        ``auto``: where pypardiso is installed ``banded+pardiso`` when the ordered band
-        is narrow, else ``pardiso``; without it the banded solver when the band is
-        narrow, else SuperLU.
-    threads : int
-        MKL threads for PARDISO (the banded solver and SuperLU run single-threaded).
-
-    Returns
-    -------
-    callable
-        ``factory(indptr, indices, ordering=None)`` -> a set-up solver with ``solve``,
-        ``resolve``, ``capacitance``, ``capacitance_pays``, ``factor_time``,
-        ``solve_time`` and ``name``; ``factory.name`` is ``name``.
-    """
-    if name not in BACKENDS:
-        raise ValueError(f"unknown linear solver {name!r} (one of {', '.join(BACKENDS)})")
-    have_pardiso = "pardiso" in available_solvers()
-    if "pardiso" in name and not have_pardiso:
-        raise ImportError("pypardiso is not installed (pip install 'afmconfocal[pardiso]')")
-
-    def factory(indptr: np.ndarray, indices: np.ndarray,
-                ordering: np.ndarray | None = None):
-        base = LinearSolver("banded" if name in ("pardiso", "banded+pardiso") else name)
-        if name in ("banded", "superlu") or (name == "auto" and not have_pardiso):
-            base.setup(indptr, indices, ordering)
-            return base
-        from .pardiso import PardisoSolver
-
-        first = name == "banded+pardiso"
-        if name == "auto":  # is the band narrow?
-            base.setup(indptr, indices, ordering)
-            first = base.name == "banded"
-        par = PardisoSolver(indptr, indices, ordering, threads=threads, cholesky_first=first)
-        if first:
-            if base._band is None:
-                base.setup(indptr, indices, ordering)
-            par._fallback = base  # the banded solver: Cholesky first, and the fallback
-        return par
-
-    factory.name = name
-    return factory
-
-
 class LinearSolver:
-    """Banded or SuperLU factor-and-solve with timing (PARDISO: :func:`solver_factory`).
+    """Banded or SuperLU factor-and-solve with timing (PARDISO: :mod:`fem.backends`).
 
     Parameters
     ----------

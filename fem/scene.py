@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .backends import solver_factory
 from .cohesive import CohesiveInterface
 from .contact import RigidCircleContact
 from .damping import ViscousDamping
 from .folds import FoldTracker
 from .layer import StiffLayer
-from .linsolve import solver_factory
 from .lowrank import CoupledModel
 from .mesh import Mesh, substrate_mesh
 from .path import Phase, ProbePath, indent_hold_slide

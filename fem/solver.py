@@ -18,8 +18,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .assembly import SparsePattern
+from .backends import BACKENDS, solver_factory
 from .items import Item
-from .linsolve import BACKENDS, single_threaded_blas, solver_factory
+from .linsolve import single_threaded_blas
 from .path import ProbePath
 
 __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "extrapolated_predictor",
@@ -78,7 +79,7 @@ class SolverOptions:
     with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it does not
     save time (docs/benchmarks.md), so it is off in the paper scenes.
 
-    ``linear_solver`` names the back end (:func:`fem.linsolve.solver_factory`);
+    ``linear_solver`` names the back end (:func:`fem.backends.solver_factory`);
     ``linear_threads`` is the MKL thread count of PARDISO (the banded solver and SuperLU
     run single-threaded).
 
@@ -168,7 +169,7 @@ class Model:
     fixed : ndarray of int
         Constrained DOF indices (zero displacement).
     linear_solver : str or callable
-        A back end's name for :func:`~fem.linsolve.solver_factory`, or a factory
+        A back end's name for :func:`~fem.backends.solver_factory`, or a factory
         ``f(indptr, indices, ordering)`` returning a set-up solver.
     ordering : ndarray, optional
         Band-reducing permutation of the free DOFs (new -> old) for the banded solver.

@@ -52,7 +52,7 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .linsolve import BACKENDS
+from .backends import BACKENDS
 from .solver import SolverOptions
 
 __all__ = ["BoundarySpec", "ContactSpec", "DampingSpec", "FoldsSpec", "GeometrySpec",

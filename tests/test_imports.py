@@ -1,7 +1,8 @@
 """The import graph: fem imports nothing from afmconfocal, and no module imports itself back.
 
 Every ``import`` and ``from … import`` is counted, at module level or inside functions (a lazy
-import still ties two modules together). ``from package import submodule`` is an edge to the
+import still ties two modules together), except those under ``if TYPE_CHECKING:`` (annotations
+only, never run). ``from package import submodule`` is an edge to the
 submodule only, and a module's own parent packages are not counted (importing a package runs its
 ``__init__``, which may import the module's siblings: that is the package, not a circle).
 """
@@ -24,10 +25,22 @@ def _modules() -> dict[str, Path]:
     return mods
 
 
+def _is_type_checking(node: ast.AST) -> bool:
+    """An ``if TYPE_CHECKING:`` block: imports for annotations only, not run."""
+    return isinstance(node, ast.If) and (
+        (isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING")
+        or (isinstance(node.test, ast.Attribute) and node.test.attr == "TYPE_CHECKING"))
+
+
 def _edges(name: str, path: Path, mods: dict[str, Path]) -> set[str]:
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    typing_only = {id(n) for block in ast.walk(tree) if _is_type_checking(block)
+                   for n in ast.walk(block)}
+    for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom):

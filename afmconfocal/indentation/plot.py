@@ -6,13 +6,16 @@ Axes in display units (µm, nN, kPa); the data stay in SI.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from afmconfocal.indentation.fit import IndentationFit, IndentationOptions, _baselines
-from afmconfocal.indentation.maps import ModulusMap
 from afmconfocal.indentation.models import shape_function
 from afmconfocal.plots import _pyplot, save_figure
+
+if TYPE_CHECKING:  # the record drawn; maps.write_map imports this module to draw it
+    from afmconfocal.indentation.maps import ModulusMap
 
 __all__ = ["plot_modulus_map", "plot_indentation_fit"]
 

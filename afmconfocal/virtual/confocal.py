@@ -97,13 +97,12 @@ class _Folds:
         from fem.scene import build
 
         sc = result.fem_scene()
-        self.built = build(sc) if sc.selfcontact.get("enabled", bool(sc.interface)) else None
+        self.built = build(sc) if sc.selfcontact.enabled else None
         if self.built is not None:
             self.sc = self.built.item("selfcontact")
             self._u = np.zeros(self.built.mesh.n_dofs)
             f = sc.folds
-            self.threshold = max(float(f.get("min_size", 0.5e-6)),
-                                 float(f.get("min_elements", 2)) * self.built.mesh.h_min)
+            self.threshold = max(f.min_size, f.min_elements * self.built.mesh.h_min)
 
     def __call__(self, u: np.ndarray) -> list[dict]:
         """Every fold of state ``u`` (mesh coordinates): size, mouth, tip, stretch."""

@@ -108,7 +108,7 @@ class FemResult:
         from fem.scene import make_path
 
         sc = self.fem_scene()
-        n_hold = int(sc.material.get("hold_increments", 12)) if sc.material.get("prony") else 1
+        n_hold = sc.material.hold_increments if sc.material.prony else 1
         out: dict[str, tuple[float, float]] = {}
         t_end = float(self.history["time_s"].iloc[-1])
         for ph in make_path(sc, n_hold).phases:

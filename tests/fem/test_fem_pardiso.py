@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from fem.linsolve import LinearSolver, available_solvers, solver_factory
+from fem.backends import available_solvers, solver_factory
+from fem.linsolve import LinearSolver
 
 needs_pardiso = pytest.mark.skipif("pardiso" not in available_solvers(),
                                    reason="pypardiso (extra afmconfocal[pardiso]) not installed")

@@ -36,7 +36,7 @@ def run_fem(out: Path, scene: dict) -> Path:
 
     sc = Scene.from_dict(scene)
     b = build(sc)
-    rec = Recorder(b, float(sc.output["snapshot_interval"]))
+    rec = Recorder(b, sc.output.snapshot_interval)
     res = run(b.model, b.path, b.options, on_converged=rec)
     assert res.success, res.message
     write_outputs(out, b, res, rec)
