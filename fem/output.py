@@ -256,7 +256,8 @@ def write_outputs(out_dir: str | Path, built, result, recorder: Recorder) -> dic
     s = summary(built, result, recorder)
     # one commit step: all three are written into a temporary folder, then moved in,
     # summary.json last (it marks a finished run); a failure leaves the old ones intact
-    tmp = Path(tempfile.mkdtemp(prefix=".fem-outputs-", dir=out))
+    _clean_stale(out)
+    tmp = Path(tempfile.mkdtemp(prefix=f".fem-outputs-{os.getpid()}-", dir=out))
     try:
         _write_all(tmp, built, s, recorder)
         for name in ("result.h5", "history.csv", "summary.json"):
@@ -265,6 +266,18 @@ def write_outputs(out_dir: str | Path, built, result, recorder: Recorder) -> dic
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return s
+
+
+def _clean_stale(out: Path) -> None:
+    """Remove the temporary output folders of killed runs (their process is gone)."""
+    for p in out.glob(".fem-outputs-*-*"):
+        try:
+            pid = int(p.name.split("-")[2])
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except (ValueError, IndexError, PermissionError):
+            continue
 
 
 def _write_all(out: Path, built, s: dict, recorder: Recorder) -> None:

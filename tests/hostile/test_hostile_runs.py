@@ -137,10 +137,12 @@ def test_fem_wall_time_stop_exits_1_and_a_failed_write_keeps_old_outputs(
     three outputs as they were (one commit step) and no temporary folder."""
     scene = _quick_scene(tmp_path, "\n[solver]\nmax_wall_time = 0\n")
     out = tmp_path / "out"
+    (out / ".fem-outputs-999999999-abc").mkdir(parents=True)  # a killed run's leftover
     assert fem_main(["run", str(scene), "--out", str(out), "--quiet"]) == 1
     s = json.loads((out / "summary.json").read_text())
     assert s["success"] is False and "wall-time budget" in s["message"]
     assert s["increments"] == 1
+    assert not (out / ".fem-outputs-999999999-abc").exists()
     assert (out / "result.h5").stat().st_mode & 0o777 == 0o644
     before = {n: (out / n).read_bytes() for n in ("summary.json", "history.csv", "result.h5")}
 
