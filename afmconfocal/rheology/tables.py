@@ -261,8 +261,11 @@ def read_rheology(
     units: list[str | None] = [None] * ncol
     if head:
         last = rows[head[-1]][:ncol]
-        if all(_unit_of(c) is not None for c in last) and len(head) >= 2:
-            units = [_unit_of(c) or None for c in last] + [None] * (ncol - len(last))
+        known = [_unit_of(c) is not None for c in last]
+        if len(head) >= 2 and (all(known) or (any(known) and not _roles(last))):
+            # a units row; a unit it does not know is kept as "?unit" (refused if used)
+            units = [_unit_of(c) or (f"?{c}" if c else None) for c in last] \
+                + [None] * (ncol - len(last))
             names = rows[head[-2]][:ncol]
         else:
             names = last

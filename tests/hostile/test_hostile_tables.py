@@ -32,6 +32,7 @@ RELAX = "1,2000\n10,1500\n100,1200\n"
      "column 'omega_furlongs': unknown frequency unit 'furlongs'"),
     ("omega [rad/s],G' [bar],G'' [bar]", SWEEP, "unknown modulus unit 'bar'"),
     ("t_fortnight,G_Pa", RELAX, "column 't_fortnight': unknown time unit 'fortnight'"),
+    ("omega,Gp,Gpp\nrad/s,psi,psi", SWEEP, "column 'Gp': unknown modulus unit 'psi'"),
 ])
 def test_unknown_units_are_refused_naming_the_column(tmp_path, header, body, needle):
     p = _w(tmp_path, header + "\n" + body)
