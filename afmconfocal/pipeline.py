@@ -296,8 +296,8 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
         t = time.perf_counter()
         prony_json, prony_png = out / "prony" / "fit.json", out / "prony" / "fit.png"
         prony_json.parent.mkdir(parents=True, exist_ok=True)
-        rc = cli_main(["prony", "fit", str(pl.rheology), "--out", str(prony_json), "--plot",
-                       str(prony_png)])
+        rc = _step(cli_main, ["prony", "fit", str(pl.rheology), "--out", str(prony_json),
+                              "--plot", str(prony_png)])
         if rc != 0:
             summary.failures += 1
             prony_json = prony_png = None
@@ -381,6 +381,14 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
     return summary
 
 
+def _step(cli_main, argv: list[str]) -> int:
+    """Run a command as a pipeline step; its Ctrl-C (exit 130) stops the pipeline."""
+    rc = cli_main(argv)
+    if rc == 130:
+        raise KeyboardInterrupt(f"interrupted in {argv[0]}")
+    return rc
+
+
 def _folded_before_peak(summary: dict) -> bool:
     """The paper's classification: a fold at or before F_peak (``fold_detected`` for a
     summary without it)."""
@@ -457,7 +465,7 @@ def _confocal_frames(table, out: Path, cli_main, per_stack: int = 2) -> list[Pat
     for _, row in table[(table.kind == "confocal") & table.error.isna()].iterrows():
         dest = out / Path(row.file).stem
         if not (dest / "frames.csv").is_file():
-            if cli_main(["confocal", str(row.file), "--out", str(dest), "--quiet"]) != 0:
+            if _step(cli_main, ["confocal", str(row.file), "--out", str(dest), "--quiet"]) != 0:
                 continue
         pngs = sorted(dest.glob("overlay_*.png"))
         if pngs:

@@ -261,3 +261,21 @@ def test_confocal_analysis_failure_is_one_line(tmp_path, capsys, monkeypatch):
     assert cli_main(["confocal", str(sample), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert str(sample) in err and "IndexError" in err and "Traceback" not in err
+
+
+def test_ctrl_c_in_a_pipeline_step_stops_the_pipeline(tmp_path, monkeypatch):
+    """A command the pipeline runs (prony, confocal) passes Ctrl-C up instead of returning
+    130 as a failed step after which the pipeline goes on."""
+    import afmconfocal.cli.prony as prony_cli
+    from afmconfocal.pipeline import run_pipeline
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(prony_cli, "run_fit", interrupted)
+    sample = Path(__file__).resolve().parents[2] / "sample_data" / "rheology_sylgard60.tsv"
+    pipe = tmp_path / "p.toml"
+    pipe.write_text(f'[pipeline]\nname = "x"\nrheology = "{sample}"\n')
+    with pytest.raises(KeyboardInterrupt):
+        run_pipeline(pipe, tmp_path / "out", progress=False)
+    assert cli_main(["run", str(pipe), "--out", str(tmp_path / "out"), "--quiet"]) == 130
