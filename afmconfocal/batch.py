@@ -65,18 +65,22 @@ class BatchSummary:
     calibration: str | None = None
     wall_time_s: float = 0.0
     table: Path | None = None
+    #: output folders of runs found under the data folder and not searched
+    skipped_outputs: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"files": self.files, "curves": self.curves, "failed": self.failed,
                 "kinds": self.kinds, "calibration": self.calibration,
-                "wall_time_s": self.wall_time_s, "table": str(self.table)}
+                "wall_time_s": self.wall_time_s, "table": str(self.table),
+                "skipped_outputs": self.skipped_outputs}
 
 
-def find_files(root: str | Path) -> list[Path]:
+def find_files(root: str | Path, skipped: list[Path] | None = None) -> list[Path]:
     """Force files and confocal stacks under ``root`` (recursive, sorted).
 
     ``.txt`` files count only when they are JPK text exports; other files (truth
-    JSON, plots, tables) are not picked up.
+    JSON, plots, tables) are not picked up, nor anything inside the output folder
+    of a run (appended to ``skipped`` when given).
     """
     from afmconfocal.io.registry import detect_format
 
@@ -84,7 +88,7 @@ def find_files(root: str | Path) -> list[Path]:
     if root.is_file():
         return [root]
     out = []
-    for p in sorted(_walk(root)):
+    for p in sorted(_walk(root, skipped)):
         name = p.name.lower()
         if name.endswith(FORCE_SUFFIXES):
             if name.endswith(".txt"):
@@ -98,11 +102,14 @@ def find_files(root: str | Path) -> list[Path]:
     return out
 
 
-def _walk(root: Path) -> Iterator[Path]:
+def _walk(root: Path, skipped: list[Path] | None = None) -> Iterator[Path]:
     """Files under ``root``, not descending into output folders of a run (a batch's or a
     pipeline's ``--out`` inside the data folder) nor following folder symlinks."""
     for folder, dirs, names in os.walk(root):
-        dirs[:] = [d for d in dirs if not is_output_dir(Path(folder) / d)]
+        out = [d for d in dirs if is_output_dir(Path(folder) / d)]
+        if skipped is not None:
+            skipped.extend(Path(folder) / d for d in out)
+        dirs[:] = [d for d in dirs if d not in out]
         for n in names:
             p = Path(folder) / n
             if p.is_file():
@@ -331,9 +338,10 @@ def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, 
     plot_dir = out / "plots"
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
                                    ("sensitivity", sensitivity)) if v is not None}
-    files = [f for f in find_files(root) if out.resolve() not in f.resolve().parents]
+    skipped: list[Path] = []
+    files = [f for f in find_files(root, skipped) if out.resolve() not in f.resolve().parents]
     stems = _plot_stems(files, root)
-    summary = BatchSummary(files=len(files))
+    summary = BatchSummary(files=len(files), skipped_outputs=[str(p) for p in skipped])
     if calibration is not None:
         cal = load_calibration(calibration)
         summary.calibration = str(calibration)

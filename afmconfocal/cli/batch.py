@@ -56,4 +56,6 @@ def run(args: argparse.Namespace) -> int:
           f"{s.wall_time_s:.1f} s → {s.table}")
     for f in s.failed:
         print(f"  failed: {f}", file=sys.stderr)
+    for d in s.skipped_outputs:
+        print(f"  note: {d} is the output folder of a run; not searched", file=sys.stderr)
     return 1 if s.failed else 0

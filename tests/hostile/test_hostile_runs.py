@@ -192,7 +192,9 @@ def test_out_inside_the_data_folder_is_not_analysed(tmp_path):
     with output_lock(data / "results"):
         (data / "results" / "store" / "abc").mkdir(parents=True)
         (data / "results" / "store" / "abc" / "result.h5").write_bytes(b"\x89HDF\r\n")
-    assert find_files(data) == [data / "x.jpk-force"]
+    skipped = []
+    assert find_files(data, skipped) == [data / "x.jpk-force"]
+    assert skipped == [data / "results"]
 
 
 def test_batch_plot_names_are_unique(tmp_path):
