@@ -25,6 +25,7 @@ import time
 import warnings
 from collections import Counter
 from collections.abc import Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -187,6 +188,16 @@ def _process(task: tuple) -> list[dict]:
         return _process_file(*task)
     except Exception as exc:  # one bad file never ends the batch (MemoryError included)
         return [_row(path, None, "unknown", error=f"{path}: {_error(exc)}")]
+
+
+def _isolated(task: tuple) -> list[dict]:
+    """:func:`_process` in a worker of its own: a file that kills its worker gets the row."""
+    try:
+        with process_pool(1) as pool:
+            return pool.submit(_process, task).result()
+    except BrokenProcessPool:
+        return [_row(task[0], None, "unknown", error=f"{task[0]}: the worker process died on "
+                     "this file (killed, or out of memory)")]
 
 
 def _process_file(path: Path, root: Path, calibration, radius, speed, plots: Path,
@@ -354,9 +365,17 @@ def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, 
     rows: list[dict] = []
     bar = _progress(len(tasks), progress)
     if jobs > 1 and len(tasks) > 1:
-        with process_pool(jobs) as pool:  # Ctrl-C: stop now, not after the queue
-            for result in pool.map(_process, tasks, chunksize=max(1, len(tasks) // (8 * jobs))):
-                rows.extend(result)
+        done = 0
+        try:
+            with process_pool(jobs) as pool:  # Ctrl-C: stop now, not after the queue
+                for result in pool.map(_process, tasks,
+                                       chunksize=max(1, len(tasks) // (8 * jobs))):
+                    rows.extend(result)
+                    done += 1
+                    bar.update(1)
+        except BrokenProcessPool:  # a worker was killed (out of memory?): find the file
+            for task in tasks[done:]:
+                rows.extend(_isolated(task))
                 bar.update(1)
     else:
         for task in tasks:

@@ -381,3 +381,33 @@ def test_every_file_the_generators_write_reads_back(tmp_path, capsys):
             assert load_stack(p).n_frames >= 1
         elif p.suffix in (".tsv", ".csv"):
             assert read_rheology(p).n > 5
+
+
+def test_batch_goes_on_when_a_file_kills_its_worker(tmp_path, monkeypatch):
+    """A file whose analysis kills the worker process (the OOM killer, say): that file's
+    row says so, the others are analysed (before: BrokenProcessPool ended the batch)."""
+    import os
+
+    import pandas as pd
+
+    from afmconfocal import batch
+
+    lab = tmp_path / "lab"
+    lab.mkdir()
+    for name in ("a.jpk-force", "b.jpk-force", "c.jpk-force", "d.jpk-force"):
+        write_jpk_force(lab / name, _curve())
+    real = batch._process_file
+
+    def killer(path, *a):
+        if path.name == "b.jpk-force":
+            os._exit(9)  # the worker dies without a word
+        return real(path, *a)
+
+    monkeypatch.setattr(batch, "_process_file", killer)  # inherited by forked workers
+    s = batch.run_batch(lab, tmp_path / "out", radius=8.5e-6, progress=False, plots=False,
+                        jobs=2)
+    t = pd.read_csv(s.table, keep_default_na=False).set_index("file")
+    assert "worker process died" in t.loc[str(lab / "b.jpk-force"), "error"]
+    for ok in ("a", "c", "d"):
+        assert t.loc[str(lab / f"{ok}.jpk-force"), "error"] == ""
+    assert s.failed == [str(lab / "b.jpk-force")]
