@@ -34,6 +34,7 @@ import time
 import warnings
 from collections import Counter
 from collections.abc import Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -67,7 +68,6 @@ INDENTATION_COLUMNS = ("E_Pa", "E_err_Pa", "contact_point_m", "indentation_max_m
                        "fit_rms_N")
 
 
-
 @dataclass
 class BatchSummary:
     """What a batch did."""
@@ -79,23 +79,27 @@ class BatchSummary:
     calibration: str | None = None
     wall_time_s: float = 0.0
     table: Path | None = None
+    #: output folders of runs found under the data folder and not searched
+    skipped_outputs: list[str] = field(default_factory=list)
     #: The results in memory (not written by :meth:`to_dict`).
     result: BatchResult | None = field(default=None, repr=False)
 
     def to_dict(self) -> dict:
         return {"files": self.files, "curves": self.curves, "failed": self.failed,
                 "kinds": self.kinds, "calibration": self.calibration,
-                "wall_time_s": self.wall_time_s, "table": str(self.table)}
+                "wall_time_s": self.wall_time_s, "table": str(self.table),
+                "skipped_outputs": self.skipped_outputs}
 
 
-def find_files(root: str | Path) -> list[Path]:
+def find_files(root: str | Path, skipped: list[Path] | None = None) -> list[Path]:
     """Force files and confocal stacks under ``root`` (recursive, sorted).
 
     The format registry decides (:func:`afmconfocal.io.registry.find_instrument_files`):
     ``.txt`` files count only when they are JPK text exports; other files (truth JSON,
-    plots, tables) are not picked up.
+    plots, tables) are not picked up, nor anything inside the output folder of a run
+    (appended to ``skipped`` when given).
     """
-    return [p for p, _ in find_instrument_files(root)]
+    return [p for p, _ in find_instrument_files(root, skipped=skipped)]
 
 
 def classify(curve: Curve, kind: str | None = None) -> str:
@@ -266,6 +270,16 @@ def _scan(task: tuple) -> FileScan:
     except Exception as exc:  # one bad file never ends the batch (MemoryError included)
         return FileScan(path, [_row(path, None, "confocal" if kind == "stack" else "unknown",
                                     error=f"{path}: {_error(exc)}")])
+
+
+def _isolated(task: tuple) -> FileScan:
+    """:func:`_scan` in a worker of its own: a file that kills its worker gets the row."""
+    try:
+        with process_pool(1) as pool:
+            return pool.submit(_scan, task).result()
+    except BrokenProcessPool:
+        return FileScan(task[0], [_row(task[0], None, "unknown", error=f"{task[0]}: the worker "
+                                       "process died on this file (killed, or out of memory)")])
 
 
 def _scan_curves(path: Path, root: Path, mu: float, radius: float | None,
@@ -564,11 +578,18 @@ def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progre
     bar = _progress(len(tasks), progress)
     bar.update(len(tasks) - len(todo))
     if jobs > 1 and len(todo) > 1:
-        with process_pool(jobs) as pool:  # Ctrl-C: stop now, not after the queue
-            done = pool.map(_scan, [tasks[n] for n in todo],
-                            chunksize=max(1, len(todo) // (8 * jobs)))
-            for n, scan in zip(todo, done, strict=True):
-                scans[n] = scan
+        finished = 0
+        try:
+            with process_pool(jobs) as pool:  # Ctrl-C: stop now, not after the queue
+                done = pool.map(_scan, [tasks[n] for n in todo],
+                                chunksize=max(1, len(todo) // (8 * jobs)))
+                for n, scan in zip(todo, done, strict=True):
+                    scans[n] = scan
+                    finished += 1
+                    bar.update(1)
+        except BrokenProcessPool:  # a worker was killed (out of memory?): find the file
+            for n in todo[finished:]:
+                scans[n] = _isolated(tasks[n])
                 bar.update(1)
     else:
         for n in todo:
@@ -643,9 +664,10 @@ def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, 
     plot_dir = out / "plots"
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
                                    ("sensitivity", sensitivity)) if v is not None}
-    found = find_instrument_files(root, exclude=out)
+    skipped: list[Path] = []
+    found = find_instrument_files(root, exclude=out, skipped=skipped)
     stems = _plot_stems([f for f, _ in found], root)
-    summary = BatchSummary(files=len(found))
+    summary = BatchSummary(files=len(found), skipped_outputs=[str(p) for p in skipped])
     given = load_calibration(calibration) if calibration is not None else None
     mu = given.mu_ref if given is not None else 0.4
     tasks = [(f, file_kind, root, mu, probe_radius(f, root, radius), lateral_speed,

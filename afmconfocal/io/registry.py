@@ -189,21 +189,25 @@ def detect_format(path: str | Path, kind: str | None = "curves", *,
     raise UnknownFormatError(f"unrecognised file format (known: {known})", path=path)
 
 
-def _walk(root: Path) -> Iterator[Path]:
+def _walk(root: Path, skipped: list[Path] | None = None) -> Iterator[Path]:
     """Files under ``root``, not descending into output folders of a run (a batch's or a
-    pipeline's ``--out`` inside the data folder) nor following folder symlinks."""
+    pipeline's ``--out`` inside the data folder; appended to ``skipped``) nor following
+    folder symlinks."""
     from afmconfocal.atomic import is_output_dir
 
     for folder, dirs, names in os.walk(root):
-        dirs[:] = [d for d in dirs if not is_output_dir(Path(folder) / d)]
+        out = [d for d in dirs if is_output_dir(Path(folder) / d)]
+        if skipped is not None:
+            skipped.extend(Path(folder) / d for d in out)
+        dirs[:] = [d for d in dirs if d not in out]
         for n in names:
             p = Path(folder) / n
             if p.is_file():
                 yield p
 
 
-def find_instrument_files(root: str | Path, exclude: str | Path | None = None
-                          ) -> list[tuple[Path, str]]:
+def find_instrument_files(root: str | Path, exclude: str | Path | None = None,
+                          skipped: list[Path] | None = None) -> list[tuple[Path, str]]:
     """Every instrument file under ``root`` (recursive, sorted) with its kind.
 
     A file counts when its suffix is a registered one and either its content matches a
@@ -212,7 +216,8 @@ def find_instrument_files(root: str | Path, exclude: str | Path | None = None
     a JPK text export. Other files (truth JSON, plots, tables) are not picked up. ``root`` may
     be a single file, which is always kept (as ``"curves"`` unless it is a stack, so that the
     loader says what is wrong with it). Files under ``exclude`` and output folders of runs
-    (an ``--out`` inside the data folder) are left out, and folder symlinks are not followed.
+    (an ``--out`` inside the data folder, appended to ``skipped`` when given) are left out,
+    and folder symlinks are not followed.
 
     Returns
     -------
@@ -221,7 +226,7 @@ def find_instrument_files(root: str | Path, exclude: str | Path | None = None
     """
     root = Path(root)
     single = root.is_file()
-    paths = [root] if single else sorted(_walk(root))
+    paths = [root] if single else sorted(_walk(root, skipped))
     skip = None if exclude is None else Path(exclude).resolve()
     found = []
     for p in paths:

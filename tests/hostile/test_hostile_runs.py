@@ -137,10 +137,12 @@ def test_fem_wall_time_stop_exits_1_and_a_failed_write_keeps_old_outputs(
     three outputs as they were (one commit step) and no temporary folder."""
     scene = _quick_scene(tmp_path, "\n[solver]\nmax_wall_time = 1e-9\n")
     out = tmp_path / "out"
+    (out / ".fem-outputs-999999999-abc").mkdir(parents=True)  # a killed run's leftover
     assert fem_main(["run", str(scene), "--out", str(out), "--quiet"]) == 1
     s = json.loads((out / "summary.json").read_text())
     assert s["success"] is False and "wall-time budget" in s["message"]
     assert s["increments"] == 1
+    assert not (out / ".fem-outputs-999999999-abc").exists()
     assert (out / "result.h5").stat().st_mode & 0o777 == 0o644
     before = {n: (out / n).read_bytes() for n in ("summary.json", "history.csv", "result.h5")}
 
@@ -190,7 +192,9 @@ def test_out_inside_the_data_folder_is_not_analysed(tmp_path):
     with output_lock(data / "results"):
         (data / "results" / "store" / "abc").mkdir(parents=True)
         (data / "results" / "store" / "abc" / "result.h5").write_bytes(b"\x89HDF\r\n")
-    assert find_files(data) == [data / "x.jpk-force"]
+    skipped = []
+    assert find_files(data, skipped) == [data / "x.jpk-force"]
+    assert skipped == [data / "results"]
 
 
 def test_batch_plot_names_are_unique(tmp_path):
@@ -259,3 +263,21 @@ def test_confocal_analysis_failure_is_one_line(tmp_path, capsys, monkeypatch):
     assert cli_main(["confocal", str(sample), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert str(sample) in err and "IndexError" in err and "Traceback" not in err
+
+
+def test_ctrl_c_in_a_pipeline_step_stops_the_pipeline(tmp_path, monkeypatch):
+    """Ctrl-C inside a pipeline step (the Prony fit here) stops the pipeline, instead of
+    counting as a failed step after which the pipeline goes on; the CLI exits 130."""
+    import afmconfocal.rheology.workflow as workflow
+    from afmconfocal.pipeline import run_pipeline
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(workflow, "fit_prony", interrupted)
+    sample = Path(__file__).resolve().parents[2] / "sample_data" / "rheology_sylgard60.tsv"
+    pipe = tmp_path / "p.toml"
+    pipe.write_text(f'[pipeline]\nname = "x"\nrheology = "{sample}"\n')
+    with pytest.raises(KeyboardInterrupt):
+        run_pipeline(pipe, tmp_path / "out", progress=False)
+    assert cli_main(["run", str(pipe), "--out", str(tmp_path / "out"), "--quiet"]) == 130
