@@ -94,7 +94,8 @@ class CohesiveInterface:
     probe : fem.contact.RigidCircleContact
         The probe item (nodes, tributary lengths, gaps, path).
     sigma_max, delta_f, stiffness : float
-        Strength in Pa, final separation in m, initial stiffness K in N/m^3.
+        Strength in Pa, final separation in m, initial stiffness K in N/m^3 (a scene's
+        default K is in :class:`fem.spec.InterfaceSpec`).
     reversible : bool
         Re-bond failed nodes that touch the probe again.
     viscosity : float
@@ -109,7 +110,7 @@ class CohesiveInterface:
         converged increment before it is cut back (implex only).
     """
 
-    def __init__(self, probe, sigma_max: float, delta_f: float, stiffness: float = 2e11,
+    def __init__(self, probe, sigma_max: float, delta_f: float, stiffness: float,
                  reversible: bool = False, viscosity: float = 0.0,
                  tangent: str = "implex", implex_tolerance: float = 0.05):
         self.probe = probe
