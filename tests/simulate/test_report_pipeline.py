@@ -195,7 +195,8 @@ def test_expected_outcomes_match_scenes_and_judge_the_fold_before_the_peak(tmp_p
     assert list(df.W_ad_J_m2[2:4]) == [1e-3, 15e-3] and df.source[3] == "Fig. 5e"
     bad = tmp_path / "bad.toml"
     bad.write_text('[[expect]]\nsweep = "c"\nsigma = 3e3\nfold = true\n')
-    with pytest.raises(ValueError, match=r"\[expect 1\] sigma: needs fold.*unknown keys \['sigma'\]"):
+    with pytest.raises(ValueError,
+                       match=r"\[expect 1\] sigma: needs fold.*unknown keys \['sigma'\]"):
         load_pipeline(bad)
     pl = load_pipeline(Path(__file__).parents[2] / "pipelines" / "paper_fig5.toml")
     assert {e["source"] for e in pl.expect} >= {"Fig. 5c", "Fig. 5e", "Supplementary Note 2"}
