@@ -1,4 +1,10 @@
-"""Bilinear quadrilateral (Q1) with 2 x 2 Gauss quadrature, total Lagrangian geometry.
+"""Bilinear quadrilateral (Q1), total Lagrangian geometry, 2 x 2 Gauss or 1-point quadrature.
+
+``quad_geometry(..., rule="2x2")`` (full integration, the Q1/P0 substrate) or
+``rule="centre"`` (one point at the element centre with weight 4: reduced integration,
+the Q1/P0-R element of :mod:`fem.hourglass`). In 2D the deformed area of a bilinear quad
+is exactly ``4 det(dx/dxi)`` at the centre, so the centre ``J`` equals the mean
+dilatation ``v/V`` of the full rule.
 
 Flattened 2 x 2 tensors use the index ``2 i + J`` (``F11, F12, F21, F22``).
 Element DOFs are node-major: ``[u1x, u1y, u2x, u2y, ...]``.
@@ -10,11 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["GAUSS_2X2", "QuadGeometry", "element_dofs", "quad_geometry", "shape_gradients"]
+__all__ = ["CENTRE", "GAUSS_2X2", "QuadGeometry", "element_dofs", "quad_geometry",
+           "shape_gradients"]
 
 _g = 1.0 / np.sqrt(3.0)
 #: Gauss points (4, 2) in the reference square [-1, 1]^2 and unit weights.
 GAUSS_2X2 = np.array([[-_g, -_g], [_g, -_g], [_g, _g], [-_g, _g]])
+#: The 1-point rule: the element centre (weight 4).
+CENTRE = np.zeros((1, 2))
 _XI = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
 
 
@@ -38,11 +47,12 @@ class QuadGeometry:
 
     Attributes
     ----------
-    dNdX : (n_cells, 4, 4, 2) ndarray
-        Shape-function gradients at the Gauss points (cell, gauss, node, dim), 1/m.
-    dV : (n_cells, 4) ndarray
+    dNdX : (n_cells, n_gauss, 4, 2) ndarray
+        Shape-function gradients at the Gauss points (cell, gauss, node, dim), 1/m;
+        ``n_gauss`` is 4 (``rule="2x2"``) or 1 (``rule="centre"``).
+    dV : (n_cells, n_gauss) ndarray
         Gauss weight times Jacobian determinant (reference area per point, m^2 per m).
-    G : (n_cells, 4, 4, 8) ndarray
+    G : (n_cells, n_gauss, 4, 8) ndarray
         Deformation-gradient operator: ``F - I = G @ u_e`` (flattened F).
     volume : (n_cells,) ndarray
         Reference element areas (m^2 per unit thickness).
@@ -57,7 +67,7 @@ class QuadGeometry:
     dofs: np.ndarray
 
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
-        """Flattened F at all Gauss points, shape (n_cells, 4, 4), from nodal ``u`` (m)."""
+        """Flattened F at all Gauss points, shape (n_cells, n_gauss, 4), from nodal ``u`` (m)."""
         F = np.matmul(self.G, u[self.dofs][:, None, :, None])[..., 0]
         F[..., 0] += 1.0
         F[..., 3] += 1.0
@@ -65,7 +75,7 @@ class QuadGeometry:
 
     def element_forces(self, P: np.ndarray) -> np.ndarray:
         """Element force vectors ∫ Gᵀ P dV, shape (n_cells, 8), from the flattened first
-        Piola-Kirchhoff stress ``P`` (n_cells, 4, 4) at the Gauss points."""
+        Piola-Kirchhoff stress ``P`` (n_cells, n_gauss, 4) at the Gauss points."""
         GT = np.swapaxes(self.G, -1, -2)
         return np.einsum("egia,ega->ei", GT, P * self.dV[..., None])
 
@@ -74,7 +84,7 @@ class QuadGeometry:
         return np.bincount(self.dofs.ravel(), fe.ravel(), minlength=n_dofs)
 
 
-def quad_geometry(points: np.ndarray, cells: np.ndarray) -> QuadGeometry:
+def quad_geometry(points: np.ndarray, cells: np.ndarray, rule: str = "2x2") -> QuadGeometry:
     """Precompute Gauss-point gradients, weights and the F operator for Q1 cells.
 
     Parameters
@@ -83,12 +93,20 @@ def quad_geometry(points: np.ndarray, cells: np.ndarray) -> QuadGeometry:
         Reference coordinates in m.
     cells : (n_cells, 4) ndarray
         Counter-clockwise node indices.
+    rule : {"2x2", "centre"}
+        Full 2 x 2 Gauss quadrature (unit weights) or the 1-point rule (weight 4).
 
     Returns
     -------
     QuadGeometry
     """
-    dNdxi = shape_gradients(GAUSS_2X2)  # (g, a, k)
+    if rule == "2x2":
+        xi, weight = GAUSS_2X2, 1.0
+    elif rule == "centre":
+        xi, weight = CENTRE, 4.0
+    else:
+        raise ValueError(f"quadrature rule must be '2x2' or 'centre', not {rule!r}")
+    dNdxi = shape_gradients(xi)  # (g, a, k)
     Xe = points[cells]  # (e, a, I)
     Jac = np.einsum("eaI,gak->egIk", Xe, dNdxi)
     det = Jac[..., 0, 0] * Jac[..., 1, 1] - Jac[..., 0, 1] * Jac[..., 1, 0]
@@ -100,9 +118,9 @@ def quad_geometry(points: np.ndarray, cells: np.ndarray) -> QuadGeometry:
     inv[..., 0, 1] = -Jac[..., 0, 1] / det
     inv[..., 1, 0] = -Jac[..., 1, 0] / det
     dNdX = np.einsum("gak,egkJ->egaJ", dNdxi, inv)
-    dV = det  # unit Gauss weights
-    ne = len(cells)
-    G = np.zeros((ne, 4, 4, 8))
+    dV = det if weight == 1.0 else weight * det
+    ne, ng = len(cells), len(xi)
+    G = np.zeros((ne, ng, 4, 8))
     for i in range(2):
         for J in range(2):
             G[:, :, 2 * i + J, i::2] = dNdX[:, :, :, J]

@@ -5,6 +5,8 @@ thickness ``t`` with modulus ``ratio * mu`` on a substrate of modulus ``mu`` is 
 substrate item plus this item with ``(ratio - 1) mu`` in the layer. Elements cut by the
 layer's lower boundary get the modulus times their volume fraction inside the layer
 (the mesh need not resolve ``t``; resolve it with ``surface_element <= t`` for accuracy).
+With the 1-point substrate element (``q1p0r``) the layer is integrated at the centre too
+and carries its own hourglass stiffness (:mod:`fem.hourglass`) with its extra modulus.
 A ratio of 1 or a zero thickness adds nothing (and ``build`` leaves the item out).
 """
 
@@ -13,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from .element import quad_geometry
+from .hourglass import HourglassControl
 from .items import Evaluation
 from .material import neo_hooke_isochoric
 
@@ -39,13 +42,21 @@ class StiffLayer:
         Layer thickness in m.
     modulus_ratio : float
         Layer modulus over substrate modulus.
+    element : {"q1p0", "q1p0r"}
+        The substrate element (``q1p0r``: 1-point rule plus hourglass control).
+    hourglass_scale : float
+        Hourglass stiffness multiplier (``q1p0r`` only).
     """
 
-    def __init__(self, mesh, shear_modulus: float, thickness: float, modulus_ratio: float):
+    def __init__(self, mesh, shear_modulus: float, thickness: float, modulus_ratio: float,
+                 element: str = "q1p0", hourglass_scale: float = 1.0):
         frac = layer_fraction(mesh, thickness)
         self.cells = np.flatnonzero(frac > 0)
         self.mu = ((modulus_ratio - 1.0) * shear_modulus * frac[self.cells])[:, None]
-        self.geometry = quad_geometry(mesh.points, mesh.cells[self.cells])
+        rule = "centre" if element == "q1p0r" else "2x2"
+        self.geometry = quad_geometry(mesh.points, mesh.cells[self.cells], rule)
+        self.hourglass = (HourglassControl(mesh.points, mesh.cells[self.cells], self.mu[:, 0],
+                                           hourglass_scale) if rule == "centre" else None)
         self.n_dofs = mesh.n_dofs
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -70,11 +81,19 @@ class StiffLayer:
         F = geo.deformation_gradient(u)
         psi, P, A = neo_hooke_isochoric(F, self.mu, tangent=matrix)
         dV = geo.dV
-        vector = geo.assemble(geo.element_forces(P), self.n_dofs)
+        fe = geo.element_forces(P)
         energy = float((psi * dV).sum())
+        hg = self.hourglass
+        if hg is not None:
+            e_hg, f_hg, K_hg = hg.evaluate(u, F[:, 0], geo.G[:, 0], matrix)
+            fe = fe + f_hg
+            energy += float(e_hg.sum())
+        vector = geo.assemble(fe, self.n_dofs)
         if not matrix:
             return Evaluation(energy, vector)
         ne = len(dV)
-        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, 16, 8)
-        Ke = np.matmul(geo.G.reshape(ne, 16, 8).transpose(0, 2, 1), AG)
+        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, -1, 8)
+        Ke = np.matmul(geo.G.reshape(ne, -1, 8).transpose(0, 2, 1), AG)
+        if hg is not None:
+            Ke = Ke + K_hg
         return Evaluation(energy, vector, Ke.ravel())

@@ -17,7 +17,11 @@ With the physics items, ``summary.json`` also has ``fold_detected``,
 (see :mod:`fem.folds`), ``damping_energy_fraction`` (damping dissipation over the
 external work; 0 without damping), ``cohesive_dissipation_J_per_m`` and ``W_ad_J_per_m2``;
 ``F_peak_N`` is then the peak before the first fold release; ``wall_time_to_peak_s`` is
-the wall clock at the converged increment of ``F_peak_N``. All files are written
+the wall clock at the converged increment of ``F_peak_N``. ``element`` names the
+substrate element; with the 1-point element (``q1p0r``) the summary also has
+``hourglass_energy_fraction_max`` (largest hourglass / substrate strain energy over the
+converged increments whose strain energy is at least 10 % of the run's largest),
+``hourglass_energy_fraction_at_peak`` and ``hourglass_energy_fraction_final``. All files are written
 atomically (temporary file beside the target, then ``os.replace``).
 
 ``result.h5``: ``/mesh/points`` (m), ``/mesh/cells``, ``/mesh/top``, and one group per
@@ -107,6 +111,9 @@ class Recorder:
         self.peak_drop = float(ld.get("peak_drop", 0.25))
         self._fl_max = 0.0
         self._t0 = time.perf_counter()
+        solid = getattr(self.built, "solid", None)
+        #: (strain, hourglass) energies in J/m per row (1-point element only)
+        self.energies = [] if getattr(solid, "hourglass", None) is not None else None
 
     def kinematics(self, t: float) -> tuple[float, float]:
         """Lateral travel and indentation depth of the probe (m) at time ``t``."""
@@ -127,6 +134,9 @@ class Recorder:
             folds(t, u, iterations, lateral_force=fl)
         self._external_work(u, fl, fn)
         fold = folds.sizes[-1] if folds is not None else 0.0
+        if self.energies is not None:
+            e = self.built.solid.energies(u)
+            self.energies.append((e["strain"], e["hourglass"]))
         self.rows.append([t, x, z, fn * d, fl * d, fn, fl, fold, iterations,
                           time.perf_counter() - self._t0])
         path = self.built.path
@@ -226,6 +236,9 @@ def summary(built, result, recorder: Recorder) -> dict:
     out["items"] = sorted((built.extras or {}).keys()) if hasattr(built, "extras") else []
     u = result.u
     out["volume_error_max"] = float(np.abs(built.solid.fields(u)["Jbar"] - 1).max())
+    out["element"] = str(getattr(built.solid, "element", "q1p0"))
+    if getattr(recorder, "energies", None):
+        out.update(hourglass_summary(np.array(recorder.energies), out["x_peak_m"], h))
     out.update(
         dofs=int(built.mesh.n_dofs), free_dofs=int(built.model.free.sum()),
         elements=int(built.mesh.n_cells), mesh=built.mesh.describe(),
@@ -236,6 +249,23 @@ def summary(built, result, recorder: Recorder) -> dict:
         wall_time_s=float(result.wall_time), linear_solver=built.model.linear.name,
         timings_s={k: float(v) for k, v in vars(built.model.timings).items()},
     )
+    return out
+
+
+def hourglass_summary(energies: np.ndarray, x_peak: float | None, h: np.ndarray) -> dict:
+    """Hourglass energy over substrate strain energy: largest (over increments with at
+    least 10 % of the largest strain energy), at the F_L peak and at the end."""
+    strain, hg = energies[:, 0], energies[:, 1]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        frac = np.where(strain > 0, hg / np.where(strain > 0, strain, 1.0), 0.0)
+    sel = strain >= 0.1 * strain.max() if strain.max() > 0 else np.zeros(len(strain), bool)
+    out = {"hourglass_energy_fraction_max": float(frac[sel].max()) if sel.any() else 0.0,
+           "hourglass_energy_fraction_final": float(frac[-1]),
+           "hourglass_energy_fraction_at_peak": None}
+    if x_peak is not None:
+        k = np.flatnonzero(np.isclose(h[:, 1], x_peak, rtol=0, atol=1e-15))
+        if len(k):
+            out["hourglass_energy_fraction_at_peak"] = float(frac[k[-1]])
     return out
 
 

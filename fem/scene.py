@@ -13,7 +13,11 @@ A scene lists the tables below; missing optional keys take the defaults shown::
                 fine_margin = 4e-6, fine_depth = depth + 1e-6, shift = 0 (moves the
                 fine band and its grid lines along x relative to the probe: an
                 ensemble of sub-element shifts measures how much a result depends on
-                where the nodes happen to lie)
+                where the nodes happen to lie), element = "q1p0" | "q1p0r"
+                (substrate element, fem.solid.ELEMENTS: Q1/P0 mean dilatation, or the
+                1-point hybrid Q1/P0-R with hourglass control, the CPE4RH analogue),
+                hourglass_scale = 1 (q1p0r: multiplier of the bending-exact hourglass
+                stiffness, fem.hourglass)
     [boundary]  bottom = "fixed" | "roller" ; sides = "roller" | "fixed" | "free"
     [contact]   penalty = 100 (eps_n in units of mu / h_min), curvature = "converged"
     [solver]    initial_increment, max_increment, min_increment (s), rtol,
@@ -60,7 +64,7 @@ from .lowrank import CoupledModel
 from .mesh import Mesh, substrate_mesh
 from .path import Phase, ProbePath, indent_hold_slide
 from .selfcontact import SelfContact
-from .solid import NearlyIncompressibleSolid
+from .solid import ELEMENTS, NearlyIncompressibleSolid, make_solid
 from .solver import Model, SolverOptions
 from .viscoelastic import PronyOverstress, read_prony
 
@@ -240,7 +244,16 @@ def build(scene: Scene) -> Built:
     prony = _prony(scene)
     mu = prony["G_inf"] if prony else scene.shear_modulus
     mu0 = mu + (prony["G"].sum() if prony else 0.0)
-    solid = NearlyIncompressibleSolid(mesh, mu, mu0 * float(scene.material.get("bulk_ratio", 5000)))
+    element = str(scene.mesh.get("element", "q1p0"))
+    if element not in ELEMENTS:
+        raise ValueError(f"scene: [mesh] element must be one of {sorted(ELEMENTS)}, "
+                         f"not {element!r}")
+    kappa = mu0 * float(scene.material.get("bulk_ratio", 5000))
+    if element == "q1p0":
+        solid = NearlyIncompressibleSolid(mesh, mu, kappa)
+    else:
+        solid = make_solid(mesh, mu, kappa, element,
+                           float(scene.mesh.get("hourglass_scale", 1.0)), hourglass_modulus=mu0)
     path = make_path(scene, int(scene.material.get("hold_increments", 12)) if prony else 1)
     c = scene.contact
     penalty = float(c.get("penalty", 100.0)) * mu / mesh.h_min
@@ -251,7 +264,8 @@ def build(scene: Scene) -> Built:
         extras["viscoelastic"] = PronyOverstress(solid, prony["G"], prony["tau"])
     ly = scene.layer
     if ly and float(ly.get("thickness", 0)) > 0 and float(ly.get("modulus_ratio", 1)) != 1:
-        extras["layer"] = StiffLayer(mesh, mu, float(ly["thickness"]), float(ly["modulus_ratio"]))
+        extras["layer"] = StiffLayer(mesh, mu, float(ly["thickness"]), float(ly["modulus_ratio"]),
+                                     element, float(scene.mesh.get("hourglass_scale", 1.0)))
     itf = scene.interface
     if itf:
         extras["cohesive"] = CohesiveInterface(

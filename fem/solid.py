@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from .element import QuadGeometry, quad_geometry
+from .hourglass import HourglassControl
 from .items import Evaluation
 from .material import (
     CofactorDerivative,
@@ -35,7 +36,13 @@ from .material import (
 )
 from .mesh import Mesh
 
-__all__ = ["NearlyIncompressibleSolid"]
+__all__ = ["ELEMENTS", "NearlyIncompressibleSolid", "ReducedIntegrationSolid", "make_solid"]
+
+#: Substrate elements of ``[mesh] element``: name -> description.
+ELEMENTS = {
+    "q1p0": "Q1/P0 mean dilatation, 2 x 2 Gauss points (default)",
+    "q1p0r": "Q1/P0-R: 1 Gauss point, constant pressure, hourglass control (CPE4RH analogue)",
+}
 
 
 class NearlyIncompressibleSolid:
@@ -52,11 +59,15 @@ class NearlyIncompressibleSolid:
         volume changes of order p/kappa).
     """
 
+    #: quadrature rule of the substrate cells (see :func:`fem.element.quad_geometry`)
+    rule = "2x2"
+    element = "q1p0"
+
     def __init__(self, mesh: Mesh, shear_modulus: float, bulk_modulus: float):
         self.mesh = mesh
         self.mu = float(shear_modulus)
         self.kappa = float(bulk_modulus)
-        self.geometry: QuadGeometry = quad_geometry(mesh.points, mesh.cells)
+        self.geometry: QuadGeometry = quad_geometry(mesh.points, mesh.cells, self.rule)
         self.n_dofs = mesh.n_dofs
         self._lin = None  # (u_e, v, h) of the last tangent evaluation
         self._lin_source = None
@@ -125,12 +136,16 @@ class NearlyIncompressibleSolid:
         self._lin_source = u
         A = A + p_t[:, None, None, None] * CofactorDerivative
         ne = len(dV)
-        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, 16, 8)
-        Ke = np.matmul(geo.G.reshape(ne, 16, 8).transpose(0, 2, 1), AG)  # sum over g
+        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, -1, 8)
+        Ke = np.matmul(geo.G.reshape(ne, -1, 8).transpose(0, 2, 1), AG)  # sum over g
         Ke += (dp / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]
         return Evaluation(energy, vector, Ke.ravel())
 
     # -- results ---------------------------------------------------------------------
+    def energies(self, u: np.ndarray) -> dict[str, float]:
+        """Strain energy of the substrate (J/m) and its hourglass part (0 for Q1/P0)."""
+        return {"strain": self.evaluate(u, matrix=False).energy, "hourglass": 0.0}
+
     def fields(self, u: np.ndarray) -> dict[str, np.ndarray]:
         """Cell fields: ``log_strain_xx`` (Gauss mean), ``pressure`` (-p, Pa), ``Jbar``."""
         F = self.deformation_gradient(u)
@@ -144,3 +159,74 @@ class NearlyIncompressibleSolid:
             "Jbar": Jbar,
             "J_min": J.min(axis=1),
         }
+
+
+class ReducedIntegrationSolid(NearlyIncompressibleSolid):
+    """Q1/P0-R substrate: 1-point isochoric neo-Hooke, constant pressure, hourglass control.
+
+    The analogue of Abaqus CPE4RH: the isochoric energy is integrated at the element
+    centre only, the pressure is element-constant on the mean dilatation (in 2D the
+    centre ``J`` is the exact ``v/V``, so the volumetric part is that of Q1/P0), and the
+    two hourglass modes per element are held by the corotational, bending-exact
+    stiffness of :class:`fem.hourglass.HourglassControl`.
+
+    Parameters
+    ----------
+    mesh : Mesh
+        The substrate mesh.
+    shear_modulus, bulk_modulus : float
+        mu and kappa in Pa.
+    hourglass_scale : float
+        Multiplier of the hourglass stiffness (1: bending-exact).
+    hourglass_modulus : float, optional
+        Shear modulus in Pa that scales the hourglass stiffness (default ``mu``; with a
+        Prony series the scene passes the instantaneous modulus, as Abaqus bases it on
+        the initial elastic moduli).
+    """
+
+    rule = "centre"
+    element = "q1p0r"
+
+    def __init__(self, mesh: Mesh, shear_modulus: float, bulk_modulus: float,
+                 hourglass_scale: float = 1.0, hourglass_modulus: float | None = None):
+        super().__init__(mesh, shear_modulus, bulk_modulus)
+        mu_hg = self.mu if hourglass_modulus is None else float(hourglass_modulus)
+        self.hourglass = HourglassControl(mesh.points, mesh.cells, mu_hg, hourglass_scale)
+        self._full = None  # 2 x 2 geometry, built on demand for corner det F checks
+
+    def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
+        """Centre-point solid plus hourglass energy, residual and tangent."""
+        ev = super().evaluate(u, matrix)
+        geo = self.geometry
+        F = self.deformation_gradient(u)[:, 0, :]
+        e_hg, f_hg, K_hg = self.hourglass.evaluate(u, F, geo.G[:, 0], matrix)
+        ev.energy += float(e_hg.sum())
+        ev.vector = ev.vector + geo.assemble(f_hg, self.n_dofs)
+        if matrix:
+            ev.matrix = ev.matrix + K_hg.ravel()
+        return ev
+
+    def energies(self, u: np.ndarray) -> dict[str, float]:
+        """Strain energy (J/m, solid part incl. hourglass) and the hourglass energy."""
+        F = self.deformation_gradient(u)[:, 0, :]
+        e_hg = float(self.hourglass.evaluate(u, F, self.geometry.G[:, 0], False)[0].sum())
+        return {"strain": NearlyIncompressibleSolid.evaluate(self, u, False).energy + e_hg,
+                "hourglass": e_hg}
+
+    def min_det_F(self, u: np.ndarray) -> float:
+        """Smallest det F over the 2 x 2 Gauss points (the centre alone cannot see a
+        corner inverted by an hourglass mode)."""
+        if self._full is None:
+            self._full = quad_geometry(self.mesh.points, self.mesh.cells, "2x2")
+        return float(determinant(self._full.deformation_gradient(u)).min())
+
+
+def make_solid(mesh: Mesh, shear_modulus: float, bulk_modulus: float, element: str = "q1p0",
+               hourglass_scale: float = 1.0, hourglass_modulus: float | None = None):
+    """The substrate item of ``element`` (a key of :data:`ELEMENTS`)."""
+    if element == "q1p0":
+        return NearlyIncompressibleSolid(mesh, shear_modulus, bulk_modulus)
+    if element == "q1p0r":
+        return ReducedIntegrationSolid(mesh, shear_modulus, bulk_modulus, hourglass_scale,
+                                       hourglass_modulus)
+    raise ValueError(f"[mesh] element must be one of {sorted(ELEMENTS)}, not {element!r}")

@@ -129,8 +129,8 @@ class PronyOverstress:
                 for L in range(2):
                     A[..., 2 * i + J, 2 * i + L] += Sh[..., 2 * L + J]
         ne = len(dV)
-        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, 16, 8)
-        Ke = np.matmul(geo.G.reshape(ne, 16, 8).transpose(0, 2, 1), AG)
+        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, -1, 8)
+        Ke = np.matmul(geo.G.reshape(ne, -1, 8).transpose(0, 2, 1), AG)
         return Evaluation(energy, vector, Ke.ravel())
 
     def commit(self, u: np.ndarray) -> None:
