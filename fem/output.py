@@ -238,7 +238,8 @@ def summary(built, result, recorder: Recorder) -> dict:
     out["volume_error_max"] = float(np.abs(built.solid.fields(u)["Jbar"] - 1).max())
     out["element"] = str(getattr(built.solid, "element", "q1p0"))
     if getattr(recorder, "energies", None):
-        out.update(hourglass_summary(np.array(recorder.energies), out["x_peak_m"], h))
+        k_peak = k if out["x_peak_m"] is not None else None
+        out.update(hourglass_summary(np.array(recorder.energies), k_peak))
     out.update(
         dofs=int(built.mesh.n_dofs), free_dofs=int(built.model.free.sum()),
         elements=int(built.mesh.n_cells), mesh=built.mesh.describe(),
@@ -252,7 +253,7 @@ def summary(built, result, recorder: Recorder) -> dict:
     return out
 
 
-def hourglass_summary(energies: np.ndarray, x_peak: float | None, h: np.ndarray) -> dict:
+def hourglass_summary(energies: np.ndarray, peak: int | None) -> dict:
     """Hourglass energy over substrate strain energy: largest (over increments with at
     least 10 % of the largest strain energy), at the F_L peak and at the end."""
     strain, hg = energies[:, 0], energies[:, 1]
@@ -261,11 +262,7 @@ def hourglass_summary(energies: np.ndarray, x_peak: float | None, h: np.ndarray)
     sel = strain >= 0.1 * strain.max() if strain.max() > 0 else np.zeros(len(strain), bool)
     out = {"hourglass_energy_fraction_max": float(frac[sel].max()) if sel.any() else 0.0,
            "hourglass_energy_fraction_final": float(frac[-1]),
-           "hourglass_energy_fraction_at_peak": None}
-    if x_peak is not None:
-        k = np.flatnonzero(np.isclose(h[:, 1], x_peak, rtol=0, atol=1e-15))
-        if len(k):
-            out["hourglass_energy_fraction_at_peak"] = float(frac[k[-1]])
+           "hourglass_energy_fraction_at_peak": None if peak is None else float(frac[peak])}
     return out
 
 
