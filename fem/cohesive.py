@@ -20,6 +20,13 @@ and normal compression alone never damages. Optional viscous regularisation
 ``reversible = true`` a failed node (``D = 1``) that touches the probe again re-bonds
 with a fresh anchor. ``W_ad = sigma_max delta_f / 2``.
 
+Choices the paper leaves open (:class:`MixedModeLaw`, ``[interface]`` keys, defaults =
+the law above): ``shear_strength_ratio`` and ``shear_stiffness_ratio`` (tau_max/sigma_max,
+K_ss/K_nn), ``initiation`` (max-stress or quadratic onset), ``evolution`` (softening to
+``delta_f`` or to the Benzeggagh-Kenane energy, ``bk_exponent``, ``shear_fracture_ratio``),
+``separation`` (Euclidean or stiffness-weighted effective separation) and
+``compression_damage`` (may shear damage a node in normal compression).
+
 Tangent options: ``consistent`` (central differences of the law, quadratic convergence
 but a corner where a node starts to soften, which Newton may jump across back and
 forth), ``secant`` (the damaged stiffness, positive but converging only linearly:
@@ -34,14 +41,107 @@ increment solved again with the implicit damage frozen, a fixed-point correction
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields
+
 import numpy as np
 
 from .items import Evaluation
 
-__all__ = ["CohesiveInterface", "bilinear_traction"]
+__all__ = ["DEFAULT_LAW", "CohesiveInterface", "MixedModeLaw", "bilinear_traction",
+           "effective_stiffness"]
 
 
-def bilinear_traction(dn, ds, dmax_n, D_n, Dv_n, sigma, delta_f, K, eta=0.0, dt=0.0):
+@dataclass(frozen=True)
+class MixedModeLaw:
+    """Choices of the cohesive law the paper leaves open (``[interface]`` keys).
+
+    The defaults are the law of the module docstring (equal strengths and stiffnesses,
+    max-stress onset, linear softening to ``delta_f`` in the Euclidean separation, shear
+    damages also under normal compression); with them the law's arithmetic is
+    unchanged, operation for operation.
+
+    Attributes
+    ----------
+    shear_strength_ratio : float
+        tau_max / sigma_max (> 0).
+    shear_stiffness_ratio : float
+        K_ss / K_nn (> 0).
+    initiation : {"max_stress", "quadratic"}
+        Damage onset ``max(<T_n>/sigma, |T_s|/tau) = 1`` (Abaqus MAXS) or
+        ``(<T_n>/sigma)^2 + (T_s/tau)^2 = 1`` (QUADS), with the undamaged tractions.
+    evolution : {"displacement", "bk"}
+        Linear softening to the effective separation ``delta_f`` whatever the mode mix
+        (mode I energy ``sigma delta_f / 2``, mode II ``tau delta_f / 2``), or to the
+        separation that releases the Benzeggagh-Kenane energy
+        ``G_c = G_Ic + (G_IIc - G_Ic) B^eta`` (``B = G_II / (G_I + G_II)`` the energy mode
+        mix of the current separation, ``G_Ic = sigma delta_f / 2 = W_ad``).
+    bk_exponent : float
+        eta of the BK law (``evolution = "bk"``).
+    shear_fracture_ratio : float
+        G_IIc / G_Ic (``evolution = "bk"``).
+    separation : {"euclidean", "weighted"}
+        Effective separation ``sqrt(<d_n>^2 + d_s^2)`` (Abaqus) or the stiffness-weighted
+        ``sqrt(<d_n>^2 + (K_ss/K_nn) d_s^2)`` (energy-equivalent: ``K delta_m^2 / 2`` is the
+        elastic energy); the same unless ``shear_stiffness_ratio != 1``.
+    compression_damage : bool
+        Whether damage may grow while the node is in normal compression (``d_n < 0``,
+        shear only): true (default) as Abaqus's cohesive surfaces; false freezes damage
+        and the separation history of compressed nodes.
+    """
+
+    shear_strength_ratio: float = 1.0
+    shear_stiffness_ratio: float = 1.0
+    initiation: str = "max_stress"
+    evolution: str = "displacement"
+    bk_exponent: float = 2.0
+    shear_fracture_ratio: float = 1.0
+    separation: str = "euclidean"
+    compression_damage: bool = True
+
+    def __post_init__(self):
+        for key in ("shear_strength_ratio", "shear_stiffness_ratio", "bk_exponent",
+                    "shear_fracture_ratio"):
+            v = getattr(self, key)
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
+                raise ValueError(f"[interface] {key} must be a positive number, not {v!r}")
+        for key, allowed in (("initiation", ("max_stress", "quadratic")),
+                             ("evolution", ("displacement", "bk")),
+                             ("separation", ("euclidean", "weighted"))):
+            if getattr(self, key) not in allowed:
+                raise ValueError(f"[interface] {key} must be one of {list(allowed)}, "
+                                 f"not {getattr(self, key)!r}")
+        if not isinstance(self.compression_damage, (bool, np.bool_)):
+            raise ValueError("[interface] compression_damage must be true or false, not "
+                             f"{self.compression_damage!r}")
+
+    @classmethod
+    def from_table(cls, table: dict) -> MixedModeLaw:
+        """The law of an ``[interface]`` table (missing keys: defaults)."""
+        return cls(**{f.name: table[f.name] for f in fields(cls) if f.name in table})
+
+    @property
+    def equal_stiffness(self) -> bool:
+        """True when ``K delta_m^2 / 2`` is the elastic energy (``kbar = K`` exactly)."""
+        return self.shear_stiffness_ratio == 1.0 or self.separation == "weighted"
+
+
+DEFAULT_LAW = MixedModeLaw()
+
+
+def effective_stiffness(dn, ds, K, law: MixedModeLaw = DEFAULT_LAW):
+    """``kbar`` (N/m^3) with ``kbar delta_m^2 = K <d_n>^2 + K_ss d_s^2`` (K when equal)."""
+    if law.equal_stiffness:
+        return K
+    dnp = np.maximum(dn, 0.0)
+    Ks = K * law.shear_stiffness_ratio
+    e = K * dnp**2 + Ks * ds**2
+    m2 = dnp**2 + ds**2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(m2 > 0, e / np.where(m2 > 0, m2, 1.0), K)
+
+
+def bilinear_traction(dn, ds, dmax_n, D_n, Dv_n, sigma, delta_f, K, eta=0.0, dt=0.0,
+                      law: MixedModeLaw = DEFAULT_LAW):
     """Bilinear mixed-mode traction with irreversible damage (pure, vectorised).
 
     Parameters
@@ -51,37 +151,59 @@ def bilinear_traction(dn, ds, dmax_n, D_n, Dv_n, sigma, delta_f, K, eta=0.0, dt=
     dmax_n, D_n, Dv_n : ndarray
         Committed maximum effective separation (m), damage and viscous damage.
     sigma, delta_f, K : float
-        Strength (Pa), final separation (m) and initial stiffness (N/m^3).
+        Normal strength (Pa), final separation (m) and initial normal stiffness (N/m^3).
     eta, dt : float
         Viscous regularisation time and increment in s.
+    law : MixedModeLaw
+        Shear-to-normal ratios, onset, evolution and compression choices.
 
     Returns
     -------
     Tn, Ts, psi, dmax, D, Dv : ndarray
         Tractions (Pa), energy per area (J/m^2, loading potential), trial history.
     """
+    Ks = K * law.shear_stiffness_ratio
     dnp = np.maximum(dn, 0.0)
-    dm = np.hypot(dnp, ds)
-    lead = np.maximum(dnp, np.abs(ds))
+    dse = ds if law.separation == "euclidean" else ds * np.sqrt(law.shear_stiffness_ratio)
+    dm = np.hypot(dnp, dse)
     d00 = sigma / K
+    # ratio of the normal to the shear onset separation (1.0 exactly by default)
+    rho = d00 / (sigma * law.shear_strength_ratio / Ks)
+    if law.initiation == "max_stress":
+        lead = np.maximum(dnp, np.abs(ds) if rho == 1.0 else np.abs(ds) * rho)
+    else:
+        lead = np.hypot(dnp, ds * rho)
     with np.errstate(invalid="ignore", divide="ignore"):
         d0 = np.where(lead > 0, d00 * dm / np.where(lead > 0, lead, 1.0), d00)
-    df = np.maximum(delta_f, d0 * (1 + 1e-9))
+    kbar = effective_stiffness(dn, ds, K, law)
+    if law.evolution == "displacement":
+        df = np.maximum(delta_f, d0 * (1 + 1e-9))
+    else:  # Benzeggagh-Kenane: linear softening that releases G_c(B)
+        G1 = 0.5 * sigma * delta_f
+        eI, eII = K * dnp**2, Ks * ds**2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            B = np.where(eI + eII > 0, eII / np.where(eI + eII > 0, eI + eII, 1.0), 0.0)
+        Gc = G1 + (law.shear_fracture_ratio * G1 - G1) * B**law.bk_exponent
+        df = np.maximum(2.0 * Gc / (kbar * d0), d0 * (1 + 1e-9))
     dmax = np.maximum(dmax_n, dm)
     with np.errstate(invalid="ignore", divide="ignore"):
         Dt = np.where(dmax > d0, df * (dmax - d0) / (np.where(dmax > 0, dmax, 1.0) * (df - d0)),
                       0.0)
     D = np.maximum(np.clip(Dt, 0.0, 1.0), D_n)
+    if not law.compression_damage:
+        closed = dn < 0
+        dmax = np.where(closed, dmax_n, dmax)
+        D = np.where(closed, D_n, D)
     Dv = D if eta <= 0 or dt <= 0 else (eta * Dv_n + dt * D) / (eta + dt)
     Tn = (1 - Dv) * K * dnp
-    Ts = (1 - Dv) * K * ds
+    Ts = (1 - Dv) * Ks * ds
 
     # loading potential along the softening curve, continued by the secant on unloading
     def phi(x):
-        soft = 0.5 * K * d0**2 + K * d0 * (df * (x - d0) - 0.5 * (x**2 - d0**2)) / (df - d0)
-        return np.where(x <= d0, 0.5 * K * x**2, np.where(x >= df, 0.5 * K * d0 * df, soft))
+        soft = 0.5 * kbar * d0**2 + kbar * d0 * (df * (x - d0) - 0.5 * (x**2 - d0**2)) / (df - d0)
+        return np.where(x <= d0, 0.5 * kbar * x**2, np.where(x >= df, 0.5 * kbar * d0 * df, soft))
 
-    sec = 0.5 * (1 - D) * K
+    sec = 0.5 * (1 - D) * kbar
     psi = np.where(dm >= dmax_n, phi(dm), phi(dmax_n) - sec * (dmax_n**2 - dm**2))
     return Tn, Ts, psi, dmax, D, Dv
 
@@ -107,13 +229,19 @@ class CohesiveInterface:
     implex_tolerance : float
         Largest difference between the implicit and the extrapolated damage of a
         converged increment before it is cut back (implex only).
+    law : MixedModeLaw, optional
+        Shear ratios, onset, evolution and compression choices (default: the module
+        docstring's law).
     """
 
     def __init__(self, probe, sigma_max: float, delta_f: float, stiffness: float = 2e11,
                  reversible: bool = False, viscosity: float = 0.0,
-                 tangent: str = "implex", implex_tolerance: float = 0.05):
+                 tangent: str = "implex", implex_tolerance: float = 0.05,
+                 law: MixedModeLaw = DEFAULT_LAW):
         self.probe = probe
         self.sigma, self.delta_f, self.K = float(sigma_max), float(delta_f), float(stiffness)
+        self.law = law
+        self.Ks = self.K * law.shear_stiffness_ratio
         self.reversible, self.eta = bool(reversible), float(viscosity)
         if tangent not in ("consistent", "secant", "implex"):
             raise ValueError("[interface] tangent must be 'consistent', 'secant' or "
@@ -185,7 +313,8 @@ class CohesiveInterface:
 
     def _law(self, dn, ds):
         return bilinear_traction(dn, ds, self.dmax, self.D, self.Dv, self.sigma,
-                                 self.delta_f, self.K, self.eta, self.time - self.t_n)
+                                 self.delta_f, self.K, self.eta, self.time - self.t_n,
+                                 self.law)
 
     @staticmethod
     def _components(d, n):
@@ -196,9 +325,13 @@ class CohesiveInterface:
         """Per-node 2 x 2 stiffness ``keep K (H(dn) n n + t t)`` (``keep = 1 - D``)."""
         t = np.stack([-n[:, 1], n[:, 0]], axis=1)
         dn = (d * n).sum(1)
-        return (keep * self.K)[:, None, None] * (
-            (dn > 0)[:, None, None] * n[:, :, None] * n[:, None, :]
-            + t[:, :, None] * t[:, None, :])
+        if self.Ks == self.K:
+            return (keep * self.K)[:, None, None] * (
+                (dn > 0)[:, None, None] * n[:, :, None] * n[:, None, :]
+                + t[:, :, None] * t[:, None, :])
+        return ((keep * self.K)[:, None, None] * (dn > 0)[:, None, None]
+                * n[:, :, None] * n[:, None, :]
+                + (keep * self.Ks)[:, None, None] * t[:, :, None] * t[:, None, :])
 
     def _traction(self, d, n):
         """Traction vectors (n, 2) in Pa and the law's outputs for separations ``d``."""
@@ -207,14 +340,17 @@ class CohesiveInterface:
         Tn, Ts, psi, dmax, D, Dv = self._law(dn, ds)
         if self.tangent == "implex":  # frozen extrapolated damage: a smooth potential
             k = (1 - self.D_ex) * self.K
+            ks = k if self.Ks == self.K else (1 - self.D_ex) * self.Ks
             dnp = np.maximum(dn, 0.0)
             # nodes bonded at the last commit have no damage history to extrapolate:
             # their first increment follows the implicit law (a bond that fails at once,
             # e.g. a vanishing strength, then carries no spurious traction)
             f = self.fresh
             Tn = np.where(f, Tn, k * dnp)
-            Ts = np.where(f, Ts, k * ds)
-            psi = np.where(f, psi, 0.5 * k * (dnp**2 + ds**2))
+            Ts = np.where(f, Ts, ks * ds)
+            e = (0.5 * k * (dnp**2 + ds**2) if self.Ks == self.K
+                 else 0.5 * (k * dnp**2 + ks * ds**2))
+            psi = np.where(f, psi, e)
         return Tn[:, None] * n + Ts[:, None] * t, psi, (dmax, D, Dv)
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
@@ -261,7 +397,8 @@ class CohesiveInterface:
             T, psi, (dmax, D, Dv) = self._traction(d, n)
             dD = np.where(b, D - self.D, 0.0)
             # energy released by the damage growth of this increment (secant estimate)
-            self.dissipated += float((self.A * dD * 0.5 * self.K * dmax**2).sum())
+            kbar = effective_stiffness(*self._components(d, n), self.K, self.law)
+            self.dissipated += float((self.A * dD * 0.5 * kbar * dmax**2).sum())
             self.dmax = np.where(b, dmax, self.dmax)
             self.D_prev = self.D.copy()
             self.D = np.where(b, D, self.D)

@@ -36,7 +36,13 @@ Physics tables (each maps to one item; a table that is absent costs nothing)::
     [interface] sigma_max (Pa), delta_f (m), stiffness = 2e11 (N/m^3),
                 reversible = false, viscosity = 0 (s),
                 tangent = "implex" | "consistent" | "secant",
-                implex_tolerance = 0.05                     -> fem.cohesive
+                implex_tolerance = 0.05,
+                shear_strength_ratio = 1, shear_stiffness_ratio = 1,
+                initiation = "max_stress" | "quadratic",
+                evolution = "displacement" | "bk", bk_exponent = 2,
+                shear_fracture_ratio = 1 (G_IIc / G_Ic, bk only),
+                separation = "euclidean" | "weighted",
+                compression_damage = true                   -> fem.cohesive.MixedModeLaw
     [selfcontact] enabled = true when [interface] is given, penalty = 100 (mu / h_min)
                                                             -> fem.selfcontact
     [damping]   factor (c = factor mu / (slide_speed H)), max_scale (adaptive multiplier,
@@ -55,7 +61,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cohesive import CohesiveInterface
+from .cohesive import CohesiveInterface, MixedModeLaw
 from .contact import RigidCircleContact
 from .damping import ViscousDamping
 from .folds import FoldTracker
@@ -272,7 +278,7 @@ def build(scene: Scene) -> Built:
             probe, float(itf["sigma_max"]), float(itf["delta_f"]),
             float(itf.get("stiffness", 2e11)), bool(itf.get("reversible", False)),
             float(itf.get("viscosity", 0.0)), str(itf.get("tangent", "implex")),
-            float(itf.get("implex_tolerance", 0.05)))
+            float(itf.get("implex_tolerance", 0.05)), MixedModeLaw.from_table(itf))
     if scene.selfcontact.get("enabled", bool(itf)):
         eps = float(scene.selfcontact.get("penalty", 100.0)) * mu / mesh.h_min
         extras["selfcontact"] = SelfContact(mesh, eps)
