@@ -266,3 +266,39 @@ def test_fem_reduced_prony_zero_moduli_equal_elastic_and_relaxes(tmp_path):
     end_app = np.flatnonzero(np.isclose(h[:, 0], 3.4))[0]
     assert h[end_app, 3] > 1.3 * h_ref[-1, 3]  # instantaneous modulus 3 mu
     assert h[-1, 3] == pytest.approx(h_ref[-1, 3], rel=0.02)  # relaxed to G_inf
+
+
+def test_fem_reduced_strong_interface_slide_stays_sound():
+    """The coarse 8 kPa scene of tests/fem/test_fem_folds.py (h = 0.5 um, 80 x 30 um)
+    slid to 11 um with the 1-point element: a crease in self-contact grows at the leading
+    edge; no NaN, no corner of any element inverted, and the hourglass energy stays below
+    2 % of the strain energy (measured 0.67 %). The full run through the fold snap (16 um,
+    about 9 min on a shared 2-core machine) is benchmarks/bench_fem_element.py."""
+    from fem.scene import make_path
+
+    d = {
+        "geometry": {"radius": R, "substrate_width": 80e-6, "substrate_thickness": 30e-6},
+        "material": {"shear_modulus": MU, "bulk_ratio": 2000},
+        "loading": {"depth": 0.4 * R, "approach_speed": 1e-6, "hold": 17.0,
+                    "slide_speed": 1e-6, "slide_distance": 16e-6},
+        "mesh": {"surface_element": 0.5e-6, "growth": 1.25, "max_element": 3e-6,
+                 "fine_margin": 3e-6, "fine_depth": 5e-6, "element": "q1p0r"},
+        "interface": {"sigma_max": 8e3, "delta_f": 2e-6, "stiffness": 2e11},
+        "damping": {"factor": 0.01},
+        "solver": {"initial_increment": 0.2, "max_increment": 0.05, "rtol": 1e-4,
+                   "min_increment": 1e-9, "max_iterations": 20},
+    }
+    sc = Scene.from_dict(d)
+    b = build(sc)  # the mesh of the 16 um slide, the path cut short
+    sc.loading["slide_distance"] = 11e-6
+    b.path = make_path(sc)
+    b.probe.path = b.path
+    b.folds.position = b.path.position
+    rec = Recorder(b)
+    res = run(b.model, b.path, b.options, on_converged=rec)
+    assert res.success, res.message
+    assert np.all(np.isfinite(res.u)) and b.solid.min_det_F(res.u) > 0
+    s = summary(b, res, rec)
+    assert s["element"] == "q1p0r"
+    assert 0 < s["hourglass_energy_fraction_max"] < 0.02
+    assert s["fold_size_at_peak_m"] > b.mesh.h_min / 2  # self-contact at the leading edge
