@@ -5,8 +5,9 @@ Independent of :mod:`afmconfocal`'s loaders: it takes plain parameters
 
 Modules (one noun each): :mod:`fem.mesh` (graded structured quads),
 :mod:`fem.element` (Q1 geometry and quadrature), :mod:`fem.material` (plane-strain
-neo-Hooke laws), :mod:`fem.items` (the item interface), :mod:`fem.solid` (Q1/P0
-substrate item), :mod:`fem.contact` (rigid circular probe item), :mod:`fem.path`
+neo-Hooke laws), :mod:`fem.items` (the item interface), :mod:`fem.solid` (Q1/P0 and
+1-point Q1/P0-R substrate items), :mod:`fem.hourglass` (hourglass control of the 1-point
+element), :mod:`fem.contact` (rigid circular probe item), :mod:`fem.path`
 (approach/hold/slide), :mod:`fem.assembly` (precomputed sparse pattern),
 :mod:`fem.linsolve` (banded/SuperLU/PARDISO), :mod:`fem.solver` (Newton and
 incrementation), :mod:`fem.scene` (TOML scenes), :mod:`fem.output` (files),

@@ -163,7 +163,15 @@ def test_fem_reduced_element_key_and_bad_name():
          "loading": {"depth": 1e-6, "approach_speed": 1e-6, "hold": 0.0, "slide_speed": 1e-6,
                      "slide_distance": 0.0},
          "mesh": {"surface_element": 2e-6, "element": "q1p0r"}}
-    assert isinstance(build(Scene.from_dict(d)).solid, ReducedIntegrationSolid)
+    solid = build(Scene.from_dict(d)).solid
+    assert isinstance(solid, ReducedIntegrationSolid)
+    d["mesh"]["hourglass_scale"] = 2.5
+    np.testing.assert_allclose(build(Scene.from_dict(d)).solid.hourglass.H,
+                               2.5 * solid.hourglass.H, rtol=1e-14)
+    d["mesh"]["hourglass_scale"] = 0.0
+    with pytest.raises(ValueError, match=r"hourglass_scale"):
+        build(Scene.from_dict(d))
+    d["mesh"]["hourglass_scale"] = 1.0
     d["mesh"]["element"] = "cpe4"
     with pytest.raises(ValueError, match=r"\[mesh\] element"):
         build(Scene.from_dict(d))
