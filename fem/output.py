@@ -21,8 +21,8 @@ the wall clock at the converged increment of ``F_peak_N``. ``element`` names the
 substrate element; with the 1-point element (``q1p0r``) the summary also has
 ``hourglass_energy_fraction_max`` (largest hourglass / substrate strain energy over the
 converged increments whose strain energy is at least 10 % of the run's largest),
-``hourglass_energy_fraction_at_peak`` and ``hourglass_energy_fraction_final``. All files are written
-atomically (temporary file beside the target, then ``os.replace``).
+``hourglass_energy_fraction_at_peak`` and ``hourglass_energy_fraction_final``. All files
+are written atomically (temporary file beside the target, then ``os.replace``).
 
 ``result.h5``: ``/mesh/points`` (m), ``/mesh/cells``, ``/mesh/top``, and one group per
 snapshot ``/snapshots/NNNN`` with ``displacement`` (n_nodes, 2) m, ``log_strain_xx``

@@ -70,7 +70,7 @@ from .lowrank import CoupledModel
 from .mesh import Mesh, substrate_mesh
 from .path import Phase, ProbePath, indent_hold_slide
 from .selfcontact import SelfContact
-from .solid import ELEMENTS, NearlyIncompressibleSolid, make_solid
+from .solid import NearlyIncompressibleSolid, make_solid
 from .solver import Model, SolverOptions
 from .viscoelastic import PronyOverstress, read_prony
 
@@ -251,15 +251,9 @@ def build(scene: Scene) -> Built:
     mu = prony["G_inf"] if prony else scene.shear_modulus
     mu0 = mu + (prony["G"].sum() if prony else 0.0)
     element = str(scene.mesh.get("element", "q1p0"))
-    if element not in ELEMENTS:
-        raise ValueError(f"scene: [mesh] element must be one of {sorted(ELEMENTS)}, "
-                         f"not {element!r}")
     kappa = mu0 * float(scene.material.get("bulk_ratio", 5000))
-    if element == "q1p0":
-        solid = NearlyIncompressibleSolid(mesh, mu, kappa)
-    else:
-        solid = make_solid(mesh, mu, kappa, element,
-                           float(scene.mesh.get("hourglass_scale", 1.0)), hourglass_modulus=mu0)
+    solid = make_solid(mesh, mu, kappa, element, float(scene.mesh.get("hourglass_scale", 1.0)),
+                       hourglass_modulus=mu0)
     path = make_path(scene, int(scene.material.get("hold_increments", 12)) if prony else 1)
     c = scene.contact
     penalty = float(c.get("penalty", 100.0)) * mu / mesh.h_min
