@@ -310,3 +310,25 @@ def test_fem_reduced_strong_interface_slide_stays_sound():
     assert s["element"] == "q1p0r"
     assert 0 < s["hourglass_energy_fraction_max"] < 0.02
     assert s["fold_size_at_peak_m"] > b.mesh.h_min / 2  # self-contact at the leading edge
+
+
+def test_fem_reduced_stiff_layer_tangent_and_hourglass():
+    """The surface layer item with the 1-point rule carries its own hourglass stiffness,
+    (ratio - 1) mu times the cell's fraction in the layer; tangent by finite differences."""
+    from fem.layer import StiffLayer
+
+    m = _distorted_mesh()
+    layer = StiffLayer(m, 1.0, 0.6, 20.0, element="q1p0r")
+    assert layer.hourglass is not None and len(layer.cells) < m.n_cells
+    rng = np.random.default_rng(2)
+    u = _rotate(m, 0.03 * rng.standard_normal(m.n_dofs), 0.4)
+    ev = layer.evaluate(u)
+    K = sp.coo_matrix((ev.matrix, layer.pattern()), shape=(m.n_dofs,) * 2).tocsr()
+    v = rng.standard_normal(m.n_dofs)
+    eps = 1e-6
+    ep, em = layer.evaluate(u + eps * v, False), layer.evaluate(u - eps * v, False)
+    assert (ep.energy - em.energy) / (2 * eps) == pytest.approx(ev.vector @ v, rel=1e-7)
+    np.testing.assert_allclose((ep.vector - em.vector) / (2 * eps), K @ v, rtol=1e-6,
+                               atol=1e-7 * np.abs(K @ v).max())
+    full = StiffLayer(m, 1.0, 0.6, 20.0)
+    assert full.hourglass is None and full.geometry.dV.shape[1] == 4
