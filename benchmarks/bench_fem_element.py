@@ -14,7 +14,8 @@ Parts (each prints a markdown table):
   peak pressure against the Hertz values of the computed load) and the frictionless
   indentation to 0.4R (h = 0.5 um) against FElupe's Q1/P0 on the same mesh (when FElupe
   is installed), with increments, iterations, wall time per increment and iteration,
-  and the hourglass energy fraction at the end.
+  and the hourglass energy fraction at the end (the indentations run ``--rounds`` times,
+  interleaved, and the fastest counts).
 * ``fold``: the coarse 8 kPa scene of tests/fem/test_fem_folds.py (h = 0.5 um, 80 x 30
   um, delta_f = 2 um) slid 16 um through its fold snap: outcome, nucleation, F_peak,
   hourglass energy fractions and cost (several minutes per element).
@@ -119,7 +120,7 @@ def _indent(el: str):
     return b, np.array(depth), np.array(force), res, wall, e["hourglass"] / e["strain"]
 
 
-def accuracy() -> None:
+def accuracy(rounds: int = 2) -> None:
     try:
         import felupe  # noqa: F401
 
@@ -130,9 +131,16 @@ def accuracy() -> None:
                      "F_n at 0.4R (mN/m)", "increments", "iterations", "ms / increment",
                      "ms / iteration", "hourglass / strain energy at 0.4R (%)"))
     ref = None
+    # the indentation runs interleaved, ``rounds`` times each: the fastest wall time per
+    # element (the machine may be shared)
+    runs = {el: [] for el in ELEMENTS}
+    for _ in range(rounds):
+        for el in ELEMENTS:
+            runs[el].append(_indent(el))
     for el in ELEMENTS:
         hz = _hertz(el)
-        b, d, f, res, wall, frac = _indent(el)
+        b, d, f, res, _, frac = runs[el][0]
+        wall = min(r[4] for r in runs[el])
         if felupe_indentation is not None and ref is None:
             ref = felupe_indentation(b, d, tol=1e-8).normal_force
         dev = f"{100 * np.abs(f / ref - 1).max():.3f}" if ref is not None else "-"
@@ -185,6 +193,7 @@ def main(argv=None) -> int:
     p.add_argument("--element", nargs="*", default=list(ELEMENTS), choices=list(ELEMENTS),
                    help="elements of the fold part")
     p.add_argument("--repeat", type=int, default=5)
+    p.add_argument("--rounds", type=int, default=2, help="indentation runs per element")
     a = p.parse_args(argv)
     print(machine_line("bench_fem_element", ", ".join(a.part)))
     for part in a.part:
@@ -192,7 +201,7 @@ def main(argv=None) -> int:
         if part == "cost":
             cost(a.repeat)
         elif part == "accuracy":
-            accuracy()
+            accuracy(a.rounds)
         else:
             fold(a.element)
     return 0
