@@ -20,13 +20,13 @@ Physics tables (each maps to one item; a table that is absent costs nothing)::
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from .backends import solver_factory
-from .cohesive import CohesiveInterface
+from .cohesive import CohesiveInterface, MixedModeLaw
 from .contact import RigidCircleContact
 from .damping import ViscousDamping
 from .folds import FoldTracker
@@ -35,7 +35,7 @@ from .lowrank import CoupledModel
 from .mesh import Mesh, substrate_mesh
 from .path import Phase, ProbePath, indent_hold_slide
 from .selfcontact import SelfContact
-from .solid import NearlyIncompressibleSolid
+from .solid import NearlyIncompressibleSolid, make_solid
 from .solver import Model, SolverOptions
 from .spec import BoundarySpec, SceneSpec, load_spec
 from .viscoelastic import PronyOverstress, read_prony
@@ -156,7 +156,9 @@ def build(scene: Scene) -> Built:
     prony = _prony(scene)
     mu = prony["G_inf"] if prony else scene.shear_modulus
     mu0 = mu + (prony["G"].sum() if prony else 0.0)
-    solid = NearlyIncompressibleSolid(mesh, mu, mu0 * scene.material.bulk_ratio)
+    element, hg = scene.mesh.element, scene.mesh.hourglass_scale
+    solid = make_solid(mesh, mu, mu0 * scene.material.bulk_ratio, element, hg,
+                       hourglass_modulus=mu0)
     path = make_path(scene, scene.material.hold_increments if prony else 1)
     c = scene.contact
     probe = RigidCircleContact(mesh, scene.radius, path, c.penalty * mu / mesh.h_min,
@@ -166,12 +168,13 @@ def build(scene: Scene) -> Built:
         extras["viscoelastic"] = PronyOverstress(solid, prony["G"], prony["tau"])
     ly = scene.layer
     if ly is not None and ly.thickness > 0 and ly.modulus_ratio != 1:
-        extras["layer"] = StiffLayer(mesh, mu, ly.thickness, ly.modulus_ratio)
+        extras["layer"] = StiffLayer(mesh, mu, ly.thickness, ly.modulus_ratio, element, hg)
     itf = scene.interface
     if itf is not None:
         extras["cohesive"] = CohesiveInterface(
             probe, itf.sigma_max, itf.delta_f, itf.stiffness, itf.reversible, itf.viscosity,
-            itf.tangent, itf.implex_tolerance)
+            itf.tangent, itf.implex_tolerance,
+            MixedModeLaw(**{f.name: getattr(itf, f.name) for f in fields(MixedModeLaw)}))
     if scene.selfcontact.enabled:
         extras["selfcontact"] = SelfContact(mesh, scene.selfcontact.penalty * mu / mesh.h_min)
     if scene.damping is not None:

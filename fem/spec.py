@@ -212,6 +212,9 @@ class MeshSpec:
     the slide, ``fine_depth`` deep (default depth + 1 um), growing by ``growth`` up to
     ``max_element`` (default thickness / 12) outside it; ``shift`` moves the band and
     its grid lines along x. A mesh estimated above ``max_dofs`` DOFs is refused.
+    ``element``: the substrate element (:data:`fem.solid.ELEMENTS`: ``q1p0`` mean
+    dilatation, or ``q1p0r`` the 1-point hybrid with hourglass control, the CPE4RH
+    analogue, whose bending-exact hourglass stiffness is multiplied by ``hourglass_scale``).
     """
 
     surface_element: float = _num(gt=0)
@@ -221,6 +224,8 @@ class MeshSpec:
     fine_depth: float | None = _num(None, gt=0, optional=True)
     shift: float = _num(0.0)
     max_dofs: int = _key("int", MAX_DOFS, ge=1)
+    element: str = _key("str", "q1p0", choices=("q1p0", "q1p0r"))
+    hourglass_scale: float = _num(1.0, gt=0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -251,7 +256,12 @@ class InterfaceSpec:
     """``[interface]``: the bilinear cohesive law (:class:`fem.cohesive.CohesiveInterface`).
 
     ``sigma_max`` Pa, ``delta_f`` m, ``stiffness`` N/m^3 (sigma_max / stiffness must be
-    below delta_f), ``viscosity`` s.
+    below delta_f), ``viscosity`` s. The mixed-mode choices the paper leaves open
+    (:class:`fem.cohesive.MixedModeLaw`; the defaults are the law of the paper scenes):
+    shear-to-normal strength and stiffness ratios, ``initiation`` (max stress or
+    quadratic), ``evolution`` (displacement, or Benzeggagh-Kenane with ``bk_exponent`` and
+    ``shear_fracture_ratio`` G_IIc / G_Ic), the effective ``separation`` and whether damage
+    grows under normal compression.
     """
 
     sigma_max: float = _num(gt=0)
@@ -261,6 +271,14 @@ class InterfaceSpec:
     viscosity: float = _num(0.0, ge=0)
     tangent: str = _key("str", "implex", choices=("implex", "consistent", "secant"))
     implex_tolerance: float = _num(0.05, gt=0)
+    shear_strength_ratio: float = _num(1.0, gt=0)
+    shear_stiffness_ratio: float = _num(1.0, gt=0)
+    initiation: str = _key("str", "max_stress", choices=("max_stress", "quadratic"))
+    evolution: str = _key("str", "displacement", choices=("displacement", "bk"))
+    bk_exponent: float = _num(2.0, gt=0)
+    shear_fracture_ratio: float = _num(1.0, gt=0)
+    separation: str = _key("str", "euclidean", choices=("euclidean", "weighted"))
+    compression_damage: bool = _key("bool", True)
 
 
 @dataclass(frozen=True, kw_only=True)
