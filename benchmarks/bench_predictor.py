@@ -1,19 +1,18 @@
-"""Benchmark of fewer factorisations and better starts (issue 23, levers 2 and 3): the
-tangent predictor (one extra factorisation per increment) against linear extrapolation
-from the last two converged states (none), and modified Newton (``reuse_below``: keep the
-last factorisation while the steps contract), through a fold.
+"""Benchmark of the increment predictor (issue 23, lever 3): the tangent predictor (one
+extra factorisation per increment) against linear extrapolation from the last two
+converged states (none), through a fold.
 
 Usage::
 
     python benchmarks/bench_predictor.py [--h 0.5] [--sigma 8000] [--to 11]
-        [--solver auto] [--variants tangent extrapolate "modified Newton 0.5"]
+                                         [--solver auto]
 
 The scene is the fold tests' coarse one (``tests/fem/test_fem_folds.py``: 80 x 30 um
 substrate, elastic 1.89 kPa, depth 0.4R, delta_f = 2 um, K = 2e11 N/m^3, damping 0.01),
-with surface element ``--h`` um and strength ``--sigma`` Pa, slid to ``--to`` um. The
-variants' runs go at the same time, one process each (they share the load alike). Prints the
+with surface element ``--h`` um and strength ``--sigma`` Pa, slid to ``--to`` um. Both
+runs go at the same time, one process each (they share the load alike). Prints the
 increments, Newton iterations, cut-backs, wall and factorisation times, F_peak and the
-fold outcome of each; a variant pays only with the same outcome in less time.
+fold outcome of each; the extrapolation pays only with the same outcome in less time.
 """
 
 from __future__ import annotations
@@ -32,12 +31,7 @@ from _common import machine_line, table_head
 R = 8.5e-6
 
 
-VARIANTS = {"tangent": {}, "extrapolate": {"predictor": "extrapolate"},
-            "modified Newton 0.5": {"reuse_below": 0.5},
-            "modified Newton 0.2": {"reuse_below": 0.2}}
-
-
-def run_case(h_um: float, sigma: float, to_um: float, variant: str, solver: str) -> dict:
+def run_case(h_um: float, sigma: float, to_um: float, predictor: str, solver: str) -> dict:
     """One run of the coarse fold scene; its counts, times and outcome."""
     from fem.output import Recorder, summary
     from fem.scene import Scene, build, make_path
@@ -54,8 +48,8 @@ def run_case(h_um: float, sigma: float, to_um: float, variant: str, solver: str)
                       "tangent": "implex"},
         "damping": {"factor": 0.01},
         "solver": {"initial_increment": 0.2, "max_increment": 0.05, "rtol": 1e-4,
-                   "min_increment": 1e-9, "max_iterations": 20, "linear_solver": solver,
-                   **VARIANTS[variant]},
+                   "min_increment": 1e-9, "max_iterations": 20, "predictor": predictor,
+                   "linear_solver": solver},
     }
     sc = Scene.from_dict(d)
     b = build(sc)  # mesh of the long slide, path cut short (as the tests)
@@ -68,7 +62,7 @@ def run_case(h_um: float, sigma: float, to_um: float, variant: str, solver: str)
     s = summary(b, res, rec)
     nuc = next((e for e in s["fold_events"] if e["event"] == "nucleation"), None)
     tm = b.model.timings
-    return {"variant": variant, "dofs": b.mesh.n_dofs, "ok": res.success,
+    return {"predictor": predictor, "dofs": b.mesh.n_dofs, "ok": res.success,
             "inc": res.increments, "it": res.newton_iterations, "cut": res.cutbacks,
             "wall": res.wall_time, "fac": tm.factorisation + tm.solve, "asm": tm.assembly,
             "F_peak": s["F_peak_N"], "fold": s["fold_detected"],
@@ -83,23 +77,21 @@ def main(argv=None) -> int:
     p.add_argument("--sigma", type=float, default=8e3, help="Pa")
     p.add_argument("--to", type=float, default=11.0, help="um of slide")
     p.add_argument("--solver", default="auto")
-    p.add_argument("--variants", nargs="*", default=["tangent", "extrapolate"],
-                   choices=list(VARIANTS), help="the first is the reference")
     a = p.parse_args(argv)
     print(machine_line("bench_predictor", f"h = {a.h:g} um, sigma_max = {a.sigma:g} Pa, "
                                           f"slide to {a.to:g} um"))
-    m = len(a.variants)
-    with ProcessPoolExecutor(m) as pool:
-        rows = list(pool.map(run_case, [a.h] * m, [a.sigma] * m, [a.to] * m, a.variants,
-                             [a.solver] * m))
-    print(table_head("variant", "linear solver", "DOFs", "completed", "increments",
+    preds = ["tangent", "extrapolate"]
+    with ProcessPoolExecutor(len(preds)) as pool:
+        rows = list(pool.map(run_case, [a.h] * 2, [a.sigma] * 2, [a.to] * 2, preds,
+                             [a.solver] * 2))
+    print(table_head("predictor", "linear solver", "DOFs", "completed", "increments",
                      "Newton iterations", "cut-backs", "wall (s)",
                      "factor + solve (s)", "assembly (s)", "F_peak (nN)", "fold",
-                     "fold before peak", "nucleation x (um)", "first / this (wall)"))
+                     "fold before peak", "nucleation x (um)", "tangent / this (wall)"))
     for r in rows:
         nuc = "-" if r["nuc_x"] is None else f"{r['nuc_x'] * 1e6:.2f}"
         fp = "-" if r["F_peak"] is None else f"{r['F_peak'] * 1e9:.1f}"
-        print(f"| {r['variant']} | {r['solver']} | {r['dofs']} | {r['ok']} | {r['inc']} | "
+        print(f"| {r['predictor']} | {r['solver']} | {r['dofs']} | {r['ok']} | {r['inc']} | "
               f"{r['it']} | {r['cut']} | {r['wall']:.1f} | {r['fac']:.1f} | {r['asm']:.1f} | "
               f"{fp} | {r['fold']} | {r['before_peak']} | {nuc} | "
               f"{rows[0]['wall'] / r['wall']:.2f} |")

@@ -75,21 +75,9 @@ class CoupledModel(Model):
             return super().shifted(K, s)
         return CoupledTangent(super().shifted(K.A, s), K.V, K.k)
 
-    def resolve(self, b: np.ndarray) -> np.ndarray | None:
-        """``K^-1 b`` with the last factorisation and the last low-rank terms (None
-        where the back end keeps no factorisation)."""
-        y = super().resolve(b)
-        low = getattr(self, "_lowrank", None)
-        if y is None or low is None:
-            return y
-        V, M = low
-        z = super().resolve(V @ np.linalg.solve(M, V.T @ y))
-        return None if z is None else y - z
-
     def solve(self, K, b: np.ndarray, require: str = "any") -> np.ndarray | None:
         """``require`` applies to the sparse part (with ``k > 0`` the low-rank terms
         keep a positive definite matrix so)."""
-        self._lowrank = None  # (V, D^-1 + V^T A^-1 V) of the last solve, for resolve
         if not isinstance(K, CoupledTangent):
             return super().solve(K, b, require)
         if K.V is None:
@@ -107,7 +95,6 @@ class CoupledModel(Model):
             w = np.linalg.solve(M, K.V.T @ y)
             x = y - (Z @ w if C is None else self.linear.resolve(K.V @ w))
             self.timings.solve += self.linear.solve_time - s0
-            self._lowrank = (K.V, M)
             return x
         X = super().solve(K.A, np.column_stack([b, Vd]), require)
         if X is None:
@@ -115,5 +102,4 @@ class CoupledModel(Model):
         y, Z = X[:, 0], X[:, 1:]
         M = np.diag(1.0 / K.k) + K.V.T @ Z
         w = np.linalg.solve(M, K.V.T @ y)
-        self._lowrank = (K.V, M)
         return y - Z @ w

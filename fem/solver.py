@@ -77,12 +77,6 @@ class SolverOptions:
     with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it does not
     save time (docs/benchmarks.md), so it is off in the paper scenes.
 
-    ``reuse_below`` (0 never): modified Newton. After a Newton step that cut the
-    residual norm below ``reuse_below`` times the previous one, the next step reuses the
-    last factorisation (:meth:`Model.resolve`, no tangent assembly and no factorisation)
-    for as long as each such step contracts as well; a step that does not, or that the
-    line search rejects, is replaced by a full Newton step.
-
     ``linear_solver`` names the back end (:func:`fem.linsolve.solver_factory`);
     ``linear_threads`` is the MKL thread count of PARDISO (the banded solver and SuperLU
     run single-threaded).
@@ -114,7 +108,6 @@ class SolverOptions:
     full_step_growth: float = 100.0
     max_backtracks: int = 10
     predictor: str = "tangent"
-    reuse_below: float = 0.0
     linear_solver: str = "auto"
     linear_threads: int = 1
     max_corrections: int = 4
@@ -248,16 +241,6 @@ class Model:
         A.data[self.pattern.diagonal] *= 1.0 + s * np.sign(A.data[self.pattern.diagonal])
         return A
 
-    def resolve(self, b: np.ndarray) -> np.ndarray | None:
-        """``K^-1 b`` with the last factorisation (None where the back end keeps none)."""
-        resolve = getattr(self.linear, "resolve", None)
-        if resolve is None:
-            return None
-        s0 = self.linear.solve_time
-        x = resolve(b)
-        self.timings.solve += self.linear.solve_time - s0
-        return x
-
     def solve(self, K, b: np.ndarray, require: str = "any") -> np.ndarray | None:
         """``K^-1 b``; ``require`` as :meth:`fem.linsolve.LinearSolver.solve` (None when
         the matrix is not as required)."""
@@ -351,7 +334,6 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
     free = model.free
     norms: list[float] = []
     du_max = np.inf
-    reuse = opts.reuse_below > 0
     try:
         energy, r, K = model.evaluate(u, matrix=True)
     except FloatingPointError as exc:
@@ -370,17 +352,8 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
         if not patient and (hopeless := _hopeless(norms, opts)):
             return NewtonResult(u, False, it, norms, hopeless)
         du = np.zeros_like(u)
-        stale = reuse and K is None  # modified Newton: the last factorisation
-        if stale:
-            x = model.resolve(-rf)
-            stale = x is not None and bool(np.all(np.isfinite(x)))
-            if stale:
-                du[free] = x
-            else:
-                energy, r, K = model.evaluate(u, matrix=True)
-        if not stale:
-            close = norm <= opts.relax_newton * _tolerance(model, r, opts)
-            du[free] = _newton_step(model, K, rf, opts, close)
+        close = norm <= opts.relax_newton * _tolerance(model, r, opts)
+        du[free] = _newton_step(model, K, rf, opts, close)
         if not np.all(np.isfinite(du)):
             return NewtonResult(u, False, it, norms, "linear solve failed")
         du_max = float(np.abs(du).max())
@@ -391,35 +364,23 @@ def newton(model: Model, u0: np.ndarray, opts: SolverOptions,
             ut = u + alpha * du
             if model.admissible(ut):
                 try:  # the full step is usually accepted: assemble its tangent at once
-                    e_t, r_t, K_t = model.evaluate(ut, matrix=k == 0 and not reuse)
+                    e_t, r_t, K_t = model.evaluate(ut, matrix=k == 0)
                 except FloatingPointError:  # det F <= 0 somewhere: backtrack
                     e_t = np.inf
                 if np.isfinite(e_t):
                     armijo = slope < 0 and e_t <= energy + 1e-4 * alpha * slope
                     # the full step may raise the residual a little (contact-set changes
                     # of a semi-smooth Newton); shorter steps must decrease it
-                    limit = opts.full_step_growth if k == 0 and not stale else 1 - 1e-4 * alpha
+                    limit = opts.full_step_growth if k == 0 else 1 - 1e-4 * alpha
                     decrease = np.linalg.norm(r_t[free]) < limit * norm
                     if not opts.line_search or armijo or decrease:
                         accepted = True
                         break
             alpha *= 0.5
-            if stale:  # no backtracking along a stale direction: a Newton step instead
-                break
         model.timings.line_search += time.perf_counter() - t0
-        if not accepted and stale:
-            energy, r, K = model.evaluate(u, matrix=True)
-            norms.pop()  # the same iterate again, with a Newton step
-            continue
         if not accepted:
             return NewtonResult(u, False, it + 1, norms, "line search failed")
         u, energy, r, K = ut, e_t, r_t, K_t
-        if reuse:  # keep the factorisation while the steps contract
-            contracted = alpha == 1.0 and np.linalg.norm(r[free]) < opts.reuse_below * norm
-            K = None if contracted else K
-            if not contracted:
-                energy, r, K = model.evaluate(u, matrix=True)
-            continue
         if K is None:
             energy, r, K = model.evaluate(u, matrix=True)
     return NewtonResult(u, False, opts.max_iterations, norms, "too many iterations")
