@@ -5,7 +5,7 @@ converged states (none), through a fold.
 Usage::
 
     python benchmarks/bench_predictor.py [--h 0.5] [--sigma 8000] [--to 11]
-                                         [--solver auto]
+                                         [--solver auto [banded ...]]
 
 The scene is the fold tests' coarse one (``tests/fem/test_fem_folds.py``: 80 x 30 um
 substrate, elastic 1.89 kPa, depth 0.4R, delta_f = 2 um, K = 2e11 N/m^3, damping 0.01),
@@ -13,6 +13,8 @@ with surface element ``--h`` um and strength ``--sigma`` Pa, slid to ``--to`` um
 runs go at the same time, one process each (they share the load alike). Prints the
 increments, Newton iterations, cut-backs, wall and factorisation times, F_peak and the
 fold outcome of each; the extrapolation pays only with the same outcome in less time.
+With several ``--solver`` names it compares the linear solvers instead (tangent
+predictor), all at the same time.
 """
 
 from __future__ import annotations
@@ -76,18 +78,22 @@ def main(argv=None) -> int:
     p.add_argument("--h", type=float, default=0.5, help="um")
     p.add_argument("--sigma", type=float, default=8e3, help="Pa")
     p.add_argument("--to", type=float, default=11.0, help="um of slide")
-    p.add_argument("--solver", default="auto")
+    p.add_argument("--solver", nargs="*", default=["auto"],
+                   help="linear solver(s); each variant runs with each")
     a = p.parse_args(argv)
     print(machine_line("bench_predictor", f"h = {a.h:g} um, sigma_max = {a.sigma:g} Pa, "
                                           f"slide to {a.to:g} um"))
-    preds = ["tangent", "extrapolate"]
-    with ProcessPoolExecutor(len(preds)) as pool:
-        rows = list(pool.map(run_case, [a.h] * 2, [a.sigma] * 2, [a.to] * 2, preds,
-                             [a.solver] * 2))
+    cases = [(pred, solver) for pred in ("tangent", "extrapolate") for solver in a.solver]
+    if len(a.solver) > 1:  # a comparison of the linear solvers: the tangent predictor only
+        cases = [("tangent", solver) for solver in a.solver]
+    m = len(cases)
+    with ProcessPoolExecutor(m) as pool:
+        rows = list(pool.map(run_case, [a.h] * m, [a.sigma] * m, [a.to] * m,
+                             [c[0] for c in cases], [c[1] for c in cases]))
     print(table_head("predictor", "linear solver", "DOFs", "completed", "increments",
                      "Newton iterations", "cut-backs", "wall (s)",
                      "factor + solve (s)", "assembly (s)", "F_peak (nN)", "fold",
-                     "fold before peak", "nucleation x (um)", "tangent / this (wall)"))
+                     "fold before peak", "nucleation x (um)", "first / this (wall)"))
     for r in rows:
         nuc = "-" if r["nuc_x"] is None else f"{r['nuc_x'] * 1e6:.2f}"
         fp = "-" if r["F_peak"] is None else f"{r['F_peak'] * 1e9:.1f}"
