@@ -328,7 +328,7 @@ _SOLVER_RULES: dict[str, Rule] = {
     "growth": Rule("float", ge=1), "cutback": Rule("float", gt=0, lt=1),
     "line_search": Rule("bool"), "full_step_growth": Rule("float", gt=0, inf=True),
     "max_backtracks": Rule("int", ge=0),
-    "predictor": Rule("str", choices=("tangent", "none")),
+    "predictor": Rule("str", choices=("tangent", "extrapolate", "none")),
     "linear_solver": Rule("str", choices=BACKENDS), "linear_threads": Rule("int", ge=1),
     "max_corrections": Rule("int", ge=0), "freeze_after": Rule("int", ge=0),
     "diverge_factor": Rule("float", gt=0, inf=True), "stall_after": Rule("int", ge=0),
