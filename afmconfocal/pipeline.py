@@ -68,7 +68,7 @@ from afmconfocal.cache import file_key
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
-from fem.spec import Rule, SceneError, check_keys, check_tables
+from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
 __all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "load_pipeline",
            "run_pipeline"]
@@ -228,7 +228,7 @@ def load_pipeline(path: str | Path) -> Pipeline:
     ------
     ValueError
         Unknown tables or keys, bad values, or a missing data file; a
-        :class:`fem.spec.SceneError` names the file, the table and the key.
+        :class:`fem.problem.spec.SceneError` names the file, the table and the key.
     """
     path = Path(path)
     try:
@@ -676,7 +676,7 @@ def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
 
 def _fem_snapshots(simulated, limit: int) -> None:
     """ε_xx snapshot figures (``fem plot``) of the first ``limit`` simulated scenes."""
-    from fem.plot import plot_run
+    from fem.post.plot import plot_run
 
     for s in list(simulated)[:limit]:
         if s.run_dir is not None and not (s.run_dir / "fig3.png").is_file():

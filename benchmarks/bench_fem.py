@@ -29,8 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine
 
-from fem.scene import Scene, build  # noqa: E402
-from fem.solver import run  # noqa: E402
+from fem.problem.scene import Scene, build  # noqa: E402
+from fem.solve.solver import run  # noqa: E402
 
 R = 8.5e-6
 
@@ -111,7 +111,7 @@ def full_indentation(h: float, rtol: float, felupe: bool, increments: int,
         out["fem_uniform"] = {"schedule": n_inc, **fixed}
         if not felupe:
             return out
-        from fem.crosscheck import felupe_indentation
+        from fem.apps.crosscheck import felupe_indentation
 
         try:
             ref = felupe_indentation(built, depths, tol=rtol)

@@ -34,10 +34,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head
 
-from fem.linsolve import single_threaded_blas  # noqa: E402
-from fem.output import Recorder, summary  # noqa: E402
-from fem.scene import Scene, build, load_scene  # noqa: E402
-from fem.solver import run  # noqa: E402
+from fem.post.output import Recorder, summary  # noqa: E402
+from fem.problem.scene import Scene, build, load_scene  # noqa: E402
+from fem.solve.linsolve import single_threaded_blas  # noqa: E402
+from fem.solve.solver import run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
@@ -124,7 +124,7 @@ def accuracy(rounds: int = 2) -> None:
     try:
         import felupe  # noqa: F401
 
-        from fem.crosscheck import felupe_indentation
+        from fem.apps.crosscheck import felupe_indentation
     except ImportError:
         felupe_indentation = None
     print(table_head("element", "Hertz a (%)", "Hertz p0 (%)", "FElupe F_n max dev (%)",

@@ -33,8 +33,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head
 
-from fem.linsolve import single_threaded_blas  # noqa: E402
-from fem.scene import build, load_scene  # noqa: E402
+from fem.problem.scene import build, load_scene  # noqa: E402
+from fem.solve.linsolve import single_threaded_blas  # noqa: E402
 
 SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
 

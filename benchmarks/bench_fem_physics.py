@@ -24,9 +24,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head
 
-from fem.output import Recorder, summary, write_outputs  # noqa: E402
-from fem.scene import build, load_scene  # noqa: E402
-from fem.solver import run  # noqa: E402
+from fem.post.output import Recorder, summary, write_outputs  # noqa: E402
+from fem.problem.scene import build, load_scene  # noqa: E402
+from fem.solve.solver import run  # noqa: E402
 
 
 def one(path: str, h_um: float | None, slide_um: float | None, width: float | None,

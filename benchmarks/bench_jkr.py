@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head
 
-from fem.jkr import jkr_pulloff_scene, run_pulloff  # noqa: E402
+from fem.apps.jkr import jkr_pulloff_scene, run_pulloff  # noqa: E402
 
 
 def main(argv=None) -> int:

@@ -21,7 +21,7 @@ Prints one row per matrix and solver with the median wall time of ``--repeat`` s
 and its ratio to SuperLU.
 
 A second table times the solve with ``--pairs`` self-contact pairs added by the Woodbury
-identity (:class:`fem.lowrank.CoupledModel`; random pair vectors on the surface DOFs of
+identity (:class:`fem.solve.lowrank.CoupledModel`; random pair vectors on the surface DOFs of
 x = 10-16 um, where a fold stands ahead of the probe) on the ``spd`` and the ``many
 negative modes`` matrices: the banded solver's capacitance ``V^T A^-1 V`` from forward
 substitutions (one factorisation, two solves) against the ``1 + p``-column solve it
@@ -43,8 +43,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head
 
-from fem.linsolve import LinearSolver, single_threaded_blas  # noqa: E402
-from fem.scene import build, load_scene  # noqa: E402
+from fem.problem.scene import build, load_scene  # noqa: E402
+from fem.solve.linsolve import LinearSolver, single_threaded_blas  # noqa: E402
 
 SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
 
@@ -82,8 +82,8 @@ def time_coupled(A: sp.csr_matrix, perm: np.ndarray | None, fold: np.ndarray, p:
     """Median times (s) of the Woodbury solve with ``p`` random pairs on the ``fold``
     DOFs, by the capacitance and by the ``1 + p``-column solve, and the relative
     difference of their answers."""
-    from fem.lowrank import CoupledModel, CoupledTangent
-    from fem.solver import Timings
+    from fem.solve.lowrank import CoupledModel, CoupledTangent
+    from fem.solve.solver import Timings
 
     model = CoupledModel.__new__(CoupledModel)  # only its linear algebra
     model.linear, model.timings = LinearSolver("banded"), Timings()

@@ -35,9 +35,9 @@ R = 8.5e-6
 
 def run_case(h_um: float, sigma: float, to_um: float, predictor: str, solver: str) -> dict:
     """One run of the coarse fold scene; its counts, times and outcome."""
-    from fem.output import Recorder, summary
-    from fem.scene import Scene, build, make_path
-    from fem.solver import run
+    from fem.post.output import Recorder, summary
+    from fem.problem.scene import Scene, build, make_path
+    from fem.solve.solver import run
 
     d = {
         "geometry": {"radius": R, "substrate_width": 80e-6, "substrate_thickness": 30e-6},

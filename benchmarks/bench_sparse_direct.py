@@ -23,10 +23,10 @@ factorisations + solves, the back ends taking turns in each repeat so that a sha
 machine's load falls on all of them alike; single-threaded BLAS; ratio = banded time /
 solver time):
 
-* ``banded``: the current code (``fem.linsolve.LinearSolver("banded")``): Cholesky for a
+* ``banded``: the current code (``fem.solve.linsolve.LinearSolver("banded")``): Cholesky for a
   definite tangent; an indefinite one goes as in a fold's creep, straight to the block
   ``L D L^T`` (the previous tangent was indefinite);
-* ``pardiso``: ``fem.pardiso.PardisoSolver`` (MKL PARDISO, symmetric indefinite, METIS
+* ``pardiso``: ``fem.solve.pardiso.PardisoSolver`` (MKL PARDISO, symmetric indefinite, METIS
   ordering; the analysis, timed once, is not in the per-factorisation time), 1 MKL thread
   (``--threads 1 2``: a row per thread count);
 * ``cholmod``: scikit-sparse's CHOLMOD (supernodal, nested dissection analysed once,
@@ -35,7 +35,7 @@ solver time):
 * ``qdldl``: QDLDL (AMD, symbolic once, ``update`` per matrix; no pivoting).
 
 Optional back ends that are not installed are left out. A second table times the
-Woodbury self-contact solve (``fem.lowrank.CoupledModel.solve``) of captured tangents
+Woodbury self-contact solve (``fem.solve.lowrank.CoupledModel.solve``) of captured tangents
 with self-contact pairs, and of the at-rest tangent (definite, and with many negative
 modes) with ``--pairs`` random pairs on the surface ahead of the probe, banded against
 ``banded+pardiso``. A third replays every kept tangent in
@@ -64,9 +64,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head
 
-from fem.backends import available_solvers  # noqa: E402
-from fem.linsolve import LinearSolver, single_threaded_blas  # noqa: E402
-from fem.scene import build, load_scene  # noqa: E402
+from fem.problem.scene import build, load_scene  # noqa: E402
+from fem.solve.backends import available_solvers  # noqa: E402
+from fem.solve.linsolve import LinearSolver, single_threaded_blas  # noqa: E402
 
 SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
 
@@ -83,7 +83,7 @@ def capture(h_um: float, budget: float) -> dict:
     """Run the scene for ``budget`` s with the banded solver; every tangent passed to the
     linear solver (its sparse part, and self-contact's ``V``, ``k`` where present), the
     probe travel x (um) at which it came and the band ordering."""
-    from fem.solver import run
+    from fem.solve.solver import run
 
     built = _scene(h_um, budget)
     model = built.model
@@ -141,7 +141,7 @@ def at_rest(h_um: float) -> dict:
 def inertia(A: sp.csr_matrix) -> int:
     """Number of negative eigenvalues (Sylvester: signs of the ``L D L^T`` pivots)."""
     if "pardiso" in available_solvers():
-        from fem.pardiso import PardisoSolver
+        from fem.solve.pardiso import PardisoSolver
 
         s = PardisoSolver(A.indptr, A.indices)
         s.factor(A)
@@ -234,7 +234,7 @@ def backends(A: sp.csr_matrix, threads: list[int]) -> dict:
     times in ``shared['analysis']``, s)."""
     shared: dict = {"analysis": {}}
     if "pardiso" in available_solvers():
-        from fem.pardiso import PardisoSolver
+        from fem.solve.pardiso import PardisoSolver
 
         for nt in threads:
             par = PardisoSolver(A.indptr, A.indices, threads=nt)
@@ -270,9 +270,9 @@ def woodbury(cap: dict, cases: list[tuple[str, sp.csr_matrix, sp.csc_matrix, np.
     ``CoupledModel.solve``, banded against ``banded+pardiso`` (round robin); ``cases``
     are (label, A, V, k, negative eigenvalues of A). An indefinite ``A`` goes as in a
     fold's creep (the previous tangent was indefinite)."""
-    from fem.backends import solver_factory
-    from fem.lowrank import CoupledModel, CoupledTangent
-    from fem.solver import Timings
+    from fem.solve.backends import solver_factory
+    from fem.solve.lowrank import CoupledModel, CoupledTangent
+    from fem.solve.solver import Timings
 
     ip, ix, perm = cap["indptr"], cap["indices"], cap["perm"]
     n = len(ip) - 1
@@ -317,9 +317,9 @@ def replay(cap: dict, names: list[str]) -> list[tuple]:
     """Every kept tangent in run order (with its self-contact pairs, by
     ``CoupledModel.solve``) through each back end, one solver object per back end as in
     a run: (name, ms per tangent, largest relative residual, paths)."""
-    from fem.backends import solver_factory
-    from fem.lowrank import CoupledModel, CoupledTangent
-    from fem.solver import Timings
+    from fem.solve.backends import solver_factory
+    from fem.solve.lowrank import CoupledModel, CoupledTangent
+    from fem.solve.solver import Timings
 
     ip, ix, perm = cap["indptr"], cap["indices"], cap["perm"]
     n = len(ip) - 1
@@ -353,7 +353,7 @@ def replay(cap: dict, names: list[str]) -> list[tuple]:
 
 def run_scene(h_um: float, budget: float, name: str) -> dict:
     """A ``budget``-s run of the scene with back end ``name``."""
-    from fem.solver import run
+    from fem.solve.solver import run
 
     built = _scene(h_um, budget, name)
     res = run(built.model, built.path, built.options)

@@ -20,7 +20,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-#: Cohesive-law variants: name -> [interface] keys (fem.cohesive.MixedModeLaw).
+#: Cohesive-law variants: name -> [interface] keys (fem.physics.cohesive.MixedModeLaw).
 VARIANTS = {
     "default": {},
     "quads": {"initiation": "quadratic"},
@@ -63,7 +63,8 @@ def render(elements, variants, sizes, shifts) -> str:
     out = [
         "# Issue 25 point 3: which modelling choice decides the fold boundary. The paper's Fig. 5",
         "# points (5c with Supplementary Note 2's 8 kPa, 5d, 5e, 5f) for each substrate element",
-        "# ([mesh] element) x cohesive-law variant ([interface] keys, fem.cohesive.MixedModeLaw),",
+        "# ([mesh] element) x cohesive-law variant ([interface] keys,",
+        "# fem.physics.cohesive.MixedModeLaw),",
         "# at each surface element size with the mesh moved along x (mesh_shift, m). Written by",
         "# pipelines/make_fold_boundary.py (edit that, not this file). Elastic 1.89 kPa,",
         "# R = 8.5 um, d = 0.4 R, K = 2e11 N/m³, v = 1 um/s, 200 x 50 um; the paper scenes'",

@@ -119,3 +119,23 @@ def test_the_walk_sees_a_circle() -> None:
     graph = _graph()
     assert "afmconfocal.io.stack_records" in graph["afmconfocal.io.stack_tiff"]
     assert "afmconfocal.io.stack" not in graph["afmconfocal.io.stack_tiff"]
+
+
+#: fem's layers, lowest first: a module imports only from its own layer or lower ones.
+FEM_LAYERS = ("core", "physics", "solve", "problem", "post", "apps")
+
+
+def test_fem_layers_import_only_downward() -> None:
+    graph = _graph()
+    flat = sorted(m for m in graph if m.startswith("fem.") and m.count(".") == 1
+                  and m != "fem.__main__")
+    assert flat == [f"fem.{layer}" for layer in sorted(FEM_LAYERS)], "a module outside a layer"
+
+    def rank(module: str) -> int:
+        return FEM_LAYERS.index(module.split(".")[1])
+
+    upward = sorted((m, d) for m, deps in graph.items()
+                    if m.startswith("fem.") and m.count(".") >= 2
+                    for d in deps if d.startswith("fem.") and d.count(".") >= 2
+                    and rank(d) > rank(m))
+    assert upward == []

@@ -30,7 +30,7 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float | 
     """Simulate one scene into the store (unless it is there); returns (hash, summary).
 
     ``snapshot_interval`` (m) applies where the scene's ``[output]`` gives none (default:
-    fem's, :mod:`fem.spec`).
+    fem's, :mod:`fem.problem.spec`).
 
     Raises
     ------
@@ -62,9 +62,9 @@ def _simulate(scene: dict, store_root: str | Path, snapshot_interval: float = 1e
 
 
 def _simulate_into(tmp: Path, scene: dict, h: str, snapshot_interval: float) -> dict:
-    from fem.output import Recorder, write_outputs
-    from fem.scene import Scene, build
-    from fem.solver import run
+    from fem.post.output import Recorder, write_outputs
+    from fem.problem.scene import Scene, build
+    from fem.solve.solver import run
 
     fs = Scene.from_dict(fem_scene(scene), source=f"scene {h}")
     built = build(fs)

@@ -15,7 +15,7 @@ converged   0.2e-6                1e-9                 the paper's mesh
 
 ``fem`` assembles only the items of the enabled effects; an effect that is off
 is simply absent from the scene. Every scene made here is validated by
-:class:`fem.spec.SceneSpec` (the defaults of fem's keys live there); the defaults of
+:class:`fem.problem.spec.SceneSpec` (the defaults of fem's keys live there); the defaults of
 a simulated experiment (d/R, slide speed and distance) are :data:`PAPER` and
 :data:`SLIDE_DISTANCE`, nowhere else.
 """
@@ -29,7 +29,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from fem.spec import SceneError, SceneSpec, default
+from fem.problem.spec import SceneError, SceneSpec, default
 
 __all__ = ["LEVELS", "Effects", "make_scene", "scene_from_lateral", "load_scene_file",
            "with_level", "merge_scene", "check_scene", "PAPER", "SLIDE_DISTANCE"]
@@ -44,7 +44,7 @@ LEVELS: dict[str, dict[str, float]] = {
 #: The paper's model (Methods, Supplementary Note 2): geometry, substrate, loading
 #: (indented to d/R = 0.4 at 1 um/s, held 17 s, slid at 1 um/s), interface; SI units.
 #: These are also the defaults of a scene's d/R and slide speed where a sweep or a lab
-#: file leaves them open. The cohesive stiffness is fem's default (:mod:`fem.spec`).
+#: file leaves them open. The cohesive stiffness is fem's default (:mod:`fem.problem.spec`).
 PAPER = {
     "radius": 8.5e-6, "substrate_width": 200e-6, "substrate_thickness": 50e-6,
     "shear_modulus": 1.89e3, "approach_speed": 1e-6, "hold": 17.0,
@@ -166,7 +166,7 @@ def make_scene(*, d_over_R: float = PAPER["d_over_R"], v: float = PAPER["slide_s
     ------
     ValueError
         An unknown level, d/R outside (0, 1), or a scene fem refuses
-        (:class:`fem.spec.SceneError`, naming the table and key).
+        (:class:`fem.problem.spec.SceneError`, naming the table and key).
     """
     if level not in LEVELS:
         raise ValueError(f"unknown accuracy level {level!r}; choose from {', '.join(LEVELS)}")
@@ -211,7 +211,7 @@ def check_scene(scene: dict, source: str = "scene") -> dict:
 
     Raises
     ------
-    fem.spec.SceneError
+    fem.problem.spec.SceneError
         Naming ``source``, the table and the key.
     """
     SceneSpec.from_dict({k: v for k, v in scene.items() if k != "meta"}, source=source)

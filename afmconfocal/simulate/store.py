@@ -28,15 +28,15 @@ STORE_VERSION = 1
 
 def canonical(scene: dict) -> str:
     """Canonical JSON of the physics of a scene: its validated fem tables
-    (:meth:`fem.spec.SceneSpec.to_dict`: the given keys as written, so a scene hashes as
+    (:meth:`fem.problem.spec.SceneSpec.to_dict`: the given keys as written, so a scene hashes as
     it did before typed specs; ``meta`` excluded, keys sorted).
 
     Raises
     ------
-    fem.spec.SceneError
+    fem.problem.spec.SceneError
         The scene is not valid for fem (naming the table and key).
     """
-    from fem.spec import SceneSpec
+    from fem.problem.spec import SceneSpec
 
     physics = SceneSpec.from_dict({k: v for k, v in scene.items() if k != "meta"},
                                   source=f"scene {scene.get('meta', {}).get('name', '')}"
@@ -46,7 +46,7 @@ def canonical(scene: dict) -> str:
 
 def scene_hash(scene: dict) -> str:
     """16-hex-digit hash of a scene's physics (and the store version); raises
-    :class:`fem.spec.SceneError` for a scene fem would refuse."""
+    :class:`fem.problem.spec.SceneError` for a scene fem would refuse."""
     text = f"{STORE_VERSION}:{canonical(scene)}"
     prony = scene.get("material", {}).get("prony")
     if prony and Path(prony).is_file():  # the fit's content, not its path, counts

@@ -30,7 +30,7 @@ depth (fem's ``z_m``, below the undeformed surface ``far_field_z_m``) and
 a plane-strain incompressible substrate lifts its whole free surface by the volume the
 probe displaces, which a 3D contact does not, so no undeformed surface is in view),
 fold size (half the contour length of the surface stretch enclosed by self-contact, as
-:mod:`fem.folds`), the fold's mouth (midpoint of the stretch's two ends, where the
+:mod:`fem.physics.folds`), the fold's mouth (midpoint of the stretch's two ends, where the
 surfaces part) and tip (the point half-way along the stretch), and whether the fold
 counts (size ≥ fem's threshold ``max(min_size, min_elements·h)``).
 """
@@ -94,7 +94,7 @@ class _Folds:
     """fem's self-contact item, to find the folds of a snapshot as fem does."""
 
     def __init__(self, result: FemResult) -> None:
-        from fem.scene import build
+        from fem.problem.scene import build
 
         sc = result.fem_scene()
         self.built = build(sc) if sc.selfcontact.enabled else None
@@ -108,7 +108,7 @@ class _Folds:
         """Every fold of state ``u`` (mesh coordinates): size, mouth, tip, stretch."""
         if self.built is None:
             return []
-        from fem.folds import fold_spans
+        from fem.physics.folds import fold_spans
 
         uu = u.ravel()
         # fem keeps a pair history (a pair counts only if its slave came from outside):

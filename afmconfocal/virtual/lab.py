@@ -82,7 +82,7 @@ def _stack(out: Path, name: str, result: FemResult, rng: np.random.Generator,
                             "downward from the first row centre; m; t on the lateral test "
                             "file's clock",
              "fold_size": "half the contour length of the surface stretch enclosed by "
-                          "self-contact (fem.folds)"}
+                          "self-contact (fem.physics.folds)"}
     return [tif, csv, _truth(tif, truth)]
 
 

@@ -123,7 +123,7 @@ def lateral_test(result: FemResult, rng: np.random.Generator, lever: Lever = LEV
         "fold_detected": sm.get("fold_detected"), "fold_size_max_m": sm.get("fold_size_max_m"),
         "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
         "W_ad_J_per_m2": result.W_ad_J_per_m2,
-        "force_conversion": "F = line force x 2R (fem.output; the paper's 2D -> 3D)",
+        "force_conversion": "F = line force x 2R (fem.post.output; the paper's 2D -> 3D)",
         "fem_time_zero_file_s": off, "segments": seg_truth,
         "lever": {"spring_constant_N_per_m": k, "sensitivity_m_per_V": s,
                   "alpha_N_per_V": a, "lateral_stiffness_N_per_m": lever.lateral_stiffness_N_per_m,

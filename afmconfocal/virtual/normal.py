@@ -1,7 +1,7 @@
 """Virtual normal approach/retract curve of the run's interface: JKR of the sphere, the
 lever in series.
 
-fem's pull-off run (:mod:`fem.jkr`) is a plane-strain *cylinder*: its line force does not
+fem's pull-off run (:mod:`fem.apps.jkr`) is a plane-strain *cylinder*: its line force does not
 convert to a sphere's pull-off by × 2R (a cylinder's P_c ∝ (μ W² R)^{1/3} per length,
 a sphere's F_c = (3/2) π W R), so the curve here is the analytic JKR sphere with the
 interface's adhesion energy W_ad = σ_max δ_f / 2 and the substrate's relaxed modulus

@@ -1,7 +1,7 @@
 """A finished fem run as one typed record: history, summary, snapshots and the scene.
 
 A result folder (``fem run SCENE --out DIR`` or a :class:`~afmconfocal.simulate.SceneStore`
-entry) holds ``summary.json``, ``history.csv`` and ``result.h5`` (see :mod:`fem.output`).
+entry) holds ``summary.json``, ``history.csv`` and ``result.h5`` (see :mod:`fem.post.output`).
 The scene comes from ``scene.json`` beside them (the store's layout) or from the TOML
 path ``summary["scene"]``; the virtual instruments need it for the probe path (phase
 times), the substrate (shear modulus, Prony series) and the interface (σ_max, δ_f).
@@ -74,7 +74,7 @@ class FemResult:
     summary : dict
         ``summary.json``.
     history : DataFrame
-        ``history.csv`` (columns of :data:`fem.output.HISTORY_COLUMNS`).
+        ``history.csv`` (columns of :data:`fem.post.output.HISTORY_COLUMNS`).
     radius_m : float
         Probe radius.
     points, cells, top : ndarray
@@ -96,8 +96,8 @@ class FemResult:
         return self.path.name
 
     def fem_scene(self):
-        """The scene as a :class:`fem.scene.Scene` (Prony path resolved)."""
-        from fem.scene import Scene
+        """The scene as a :class:`fem.problem.scene.Scene` (Prony path resolved)."""
+        from fem.problem.scene import Scene
 
         return Scene.from_dict(self.scene, source=str(self.path / "scene.json"))
 
@@ -105,7 +105,7 @@ class FemResult:
         """``{name: (t0, t1)}`` of the probe path's phases (approach, hold, slide, retract),
         a hold split into sub-holds joined; clipped to the end of the history (a run
         stopped early by ``[loading] stop``)."""
-        from fem.scene import make_path
+        from fem.problem.scene import make_path
 
         sc = self.fem_scene()
         n_hold = sc.material.hold_increments if sc.material.prony else 1
@@ -129,7 +129,7 @@ class FemResult:
         name = self.scene.get("material", {}).get("prony")
         if not name:
             return None
-        from fem.viscoelastic import read_prony
+        from fem.physics.viscoelastic import read_prony
 
         for base in (self.path, Path.cwd()):
             p = Path(name) if Path(name).is_absolute() else base / name

@@ -10,8 +10,8 @@ import h5py
 import numpy as np
 import pytest
 
-from fem.cli import main
-from fem.scene import load_scene
+from fem.apps.cli import main
+from fem.problem.scene import load_scene
 
 SCENES = Path(__file__).resolve().parents[2] / "fem" / "scenes"
 

@@ -4,10 +4,10 @@ consistent tangent; Prony overstress limits and relaxation."""
 import numpy as np
 import pytest
 
-from fem.cohesive import bilinear_traction
-from fem.mesh import substrate_mesh
-from fem.solid import NearlyIncompressibleSolid
-from fem.viscoelastic import PronyOverstress
+from fem.core.mesh import substrate_mesh
+from fem.physics.cohesive import bilinear_traction
+from fem.physics.solid import NearlyIncompressibleSolid
+from fem.physics.viscoelastic import PronyOverstress
 
 S, DF, K = 5.5e3, 2e-6, 2e11
 

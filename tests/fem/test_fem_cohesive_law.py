@@ -1,12 +1,12 @@
-"""The open choices of the cohesive law (``[interface]`` keys, fem.cohesive.MixedModeLaw)
+"""The open choices of the cohesive law (``[interface]`` keys, fem.physics.cohesive.MixedModeLaw)
 against analytic single-point traction-separation responses, and the default law
 reproducing the previous implementation's numbers."""
 
 import numpy as np
 import pytest
 
-from fem.cohesive import DEFAULT_LAW, MixedModeLaw, bilinear_traction
-from fem.scene import Scene, build
+from fem.physics.cohesive import DEFAULT_LAW, MixedModeLaw, bilinear_traction
+from fem.problem.scene import Scene, build
 
 S, DF, K = 5.5e3, 2e-6, 2e11
 GI = 0.5 * S * DF
@@ -186,8 +186,8 @@ def test_fem_cohesive_law_scene_keys():
 
 
 def _slide(tangent, compression_damage):
-    from fem.output import Recorder, summary
-    from fem.solver import run
+    from fem.post.output import Recorder, summary
+    from fem.solve.solver import run
 
     sc = Scene.from_dict({
         "geometry": {"radius": 8.5e-6, "substrate_width": 60e-6, "substrate_thickness": 20e-6},

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from fem.material import log_strain_xx, neo_hooke_isochoric
-from fem.mesh import Mesh, substrate_mesh
-from fem.solid import NearlyIncompressibleSolid
-from fem.solver import Model, SolverOptions, newton
+from fem.core.mesh import Mesh, substrate_mesh
+from fem.physics.material import log_strain_xx, neo_hooke_isochoric
+from fem.physics.solid import NearlyIncompressibleSolid
+from fem.solve.solver import Model, SolverOptions, newton
 
 
 def test_fem_material_tangent_matches_finite_differences():

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from fem.scene import Scene, build
-from fem.solver import run
+from fem.problem.scene import Scene, build
+from fem.solve.solver import run
 
 fe = pytest.importorskip("felupe", reason="FElupe (extra 'test') is not installed")
 
@@ -12,7 +12,7 @@ R = 8.5e-6
 
 
 def test_fem_normal_force_matches_felupe_over_the_approach():
-    from fem.crosscheck import felupe_indentation
+    from fem.apps.crosscheck import felupe_indentation
 
     scene = Scene.from_dict({
         "geometry": {"radius": R, "substrate_width": 200e-6, "substrate_thickness": 50e-6},

@@ -8,9 +8,9 @@ The full paper cases (200 x 50 um, h down to 0.2 um, long slides) are benchmarks
 import numpy as np
 import pytest
 
-from fem.output import Recorder, summary
-from fem.scene import Scene, build, make_path
-from fem.solver import run
+from fem.post.output import Recorder, summary
+from fem.problem.scene import Scene, build, make_path
+from fem.solve.solver import run
 
 R = 8.5e-6
 
@@ -75,7 +75,7 @@ def test_fem_folds_rebonding_fold_reaches_the_trailing_edge():
     opened at 17.65 um; the adaptive damping reaches 256x, so ``max_scale = 64`` stops at the
     minimum increment at 17.11 um; docs/benchmarks.md).
     """
-    from fem.folds import fold_spans
+    from fem.physics.folds import fold_spans
 
     track = []  # probe x, largest fold's centre - probe x, and fold / contact rear ends
 
@@ -132,7 +132,7 @@ def test_fem_fold_tracker_release_needs_the_fold_to_stay_open():
     """A fold whose mouth contact flickers open for one increment is not released; it is
     released where it opened for good, once it stayed open over the threshold's travel,
     and only after it passed under the probe (ahead of the probe it has reopened)."""
-    from fem.folds import FoldTracker
+    from fem.physics.folds import FoldTracker
 
     fold = [(8, 4)]  # encloses surface 4..8 (x 1.6-3.2 um): a 0.8 um fold
     script = [[]] * 3 + [fold] * 4 + [[]] + [fold] * 3 + [[]] * 12
@@ -161,7 +161,7 @@ def test_fem_fold_tracker_new_fold_ahead_does_not_hide_a_release_behind():
     """The tracked fold passes behind the probe centre and opens while a new fold forms
     ahead: the first is released (at the trailing edge) where it opened, and the new one
     is nucleated after it, not taken for the first closing again."""
-    from fem.folds import FoldTracker
+    from fem.physics.folds import FoldTracker
 
     first, second = [(8, 4)], [(18, 14)]  # 0.8 um folds centred at 2.4 and 6.4 um
     script = [[]] * 3 + [first] * 9 + [[]] * 2 + [second] * 12
@@ -183,7 +183,7 @@ def test_fem_fold_tracker_fold_opening_in_the_slip_is_a_release():
     """Ahead of the probe centre, a fold that opens while the lateral force has dropped
     more than ``slip_drop`` below its peak is released by slip (the paper: F_L drops
     precipitously and the surface unfolds); with the force held up it has reopened."""
-    from fem.folds import FoldTracker
+    from fem.physics.folds import FoldTracker
 
     fold = [(8, 4)]
     script = [[]] * 3 + [fold] * 6 + [[]] * 12  # opens at step 9
@@ -209,7 +209,7 @@ def test_fem_folds_fold_before_the_peak_then_released_by_the_slip():
     2.9 um fold, release 11.9 um; docs/benchmarks.md)."""
     from pathlib import Path
 
-    from fem.scene import load_scene
+    from fem.problem.scene import load_scene
 
     sc = load_scene(Path(__file__).parents[2] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml")
     sc = sc.updated({"mesh": {"surface_element": 0.4e-6, "max_element": 3e-6},

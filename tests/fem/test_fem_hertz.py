@@ -9,8 +9,8 @@ computed load P implies.
 import numpy as np
 import pytest
 
-from fem.scene import Scene, build
-from fem.solver import run
+from fem.problem.scene import Scene, build
+from fem.solve.solver import run
 
 MU, R = 1.89e3, 8.5e-6
 

@@ -8,7 +8,7 @@ cohesive-zone length; the sweep over the Maugis parameter and finer meshes is
 import numpy as np
 import pytest
 
-from fem.jkr import jkr_cylinder, jkr_pulloff_scene, maugis_parameter, run_pulloff
+from fem.apps.jkr import jkr_cylinder, jkr_pulloff_scene, maugis_parameter, run_pulloff
 
 R, W, MU = 50e-6, 1e-3, 1.89e3
 

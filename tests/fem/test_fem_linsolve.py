@@ -5,8 +5,8 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from fem.assembly import SparsePattern
-from fem.linsolve import LinearSolver
+from fem.core.assembly import SparsePattern
+from fem.solve.linsolve import LinearSolver
 
 
 def _grid_laplacian(nx: int, ny: int, shift: float) -> sp.csr_matrix:
@@ -171,8 +171,8 @@ def test_fem_banded_resolve_and_capacitance_match_dense(shift, soft, method, pat
 
 @pytest.mark.parametrize("shift", [0.0, 1.3])
 def test_fem_coupled_woodbury_solve_matches_the_assembled_matrix(shift):
-    from fem.lowrank import CoupledModel, CoupledTangent
-    from fem.solver import Timings
+    from fem.solve.lowrank import CoupledModel, CoupledTangent
+    from fem.solve.solver import Timings
 
     nx, ny = 30, 7
     A = (_grid_laplacian(nx, ny, shift) + 0.1 * sp.eye(nx * ny)).tocsr()

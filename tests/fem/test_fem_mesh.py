@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from fem.mesh import graded_axis, substrate_mesh
+from fem.core.mesh import graded_axis, substrate_mesh
 
 
 def test_fem_mesh_graded_band_is_square_and_smooth():
@@ -59,7 +59,7 @@ def test_fem_scene_mesh_shift_moves_the_fine_band_grid_lines():
     sub-element shift for a mesh-sensitivity ensemble); the band keeps its elements."""
     from pathlib import Path
 
-    from fem.scene import load_scene, make_mesh
+    from fem.problem.scene import load_scene, make_mesh
 
     scene = load_scene(Path(__file__).parents[2] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml")
     scene = scene.updated({"mesh": {"surface_element": 1e-6}})

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from fem.backends import available_solvers, solver_factory
-from fem.linsolve import LinearSolver
+from fem.solve.backends import available_solvers, solver_factory
+from fem.solve.linsolve import LinearSolver
 
 needs_pardiso = pytest.mark.skipif("pardiso" not in available_solvers(),
                                    reason="pypardiso (extra afmconfocal[pardiso]) not installed")
@@ -142,8 +142,8 @@ def test_fem_banded_pardiso_switches_back_and_forth():
 def test_fem_pardiso_woodbury_self_contact_solve(name, shift):
     """The self-contact pairs' low-rank terms by the Woodbury identity on PARDISO's
     factorisation, against the assembled matrix."""
-    from fem.lowrank import CoupledModel, CoupledTangent
-    from fem.solver import Timings
+    from fem.solve.lowrank import CoupledModel, CoupledTangent
+    from fem.solve.solver import Timings
 
     nx, ny = 30, 7
     A = _grid(nx, ny, shift)
@@ -179,7 +179,7 @@ def test_fem_solver_factory_picks_and_rejects():
 
 
 def test_fem_solver_options_name_the_bad_key():
-    from fem.solver import SolverOptions
+    from fem.solve.solver import SolverOptions
 
     with pytest.raises(ValueError, match=r"\[solver\] linear_solver must be one of"):
         SolverOptions(linear_solver="mumps")
@@ -192,7 +192,7 @@ def test_fem_model_takes_a_factory():
     on the relaxation tests' double well converges to its saddle at 0)."""
     from test_fem_relax import DoubleWell
 
-    from fem.solver import Model, SolverOptions, newton
+    from fem.solve.solver import Model, SolverOptions, newton
 
     made = []
 
@@ -235,8 +235,8 @@ def test_fem_pardiso_hard_cases_near_singular_and_cutback_storm():
     frictionless indentation force within 1e-6."""
     from test_fem_robust import R, final_state, scene
 
-    from fem.scene import build
-    from fem.solver import run
+    from fem.problem.scene import build
+    from fem.solve.solver import run
 
     for kwargs, extra in (({"bulk_ratio": 1e4}, {}),
                           ({}, {"initial_increment": 3.4, "max_increment": 3.4,
@@ -260,9 +260,9 @@ def test_fem_pardiso_stops_cleanly(tmp_path):
     the summary names the back end and its thread count."""
     from test_fem_robust import R, scene
 
-    from fem.output import Recorder, write_outputs
-    from fem.scene import build
-    from fem.solver import run
+    from fem.post.output import Recorder, write_outputs
+    from fem.problem.scene import build
+    from fem.solve.solver import run
 
     built = build(scene(0.4 * R, 1.0e-6, initial_increment=0.5, max_increment=0.5,
                         min_increment=0.3, max_iterations=1, linear_solver="pardiso"))

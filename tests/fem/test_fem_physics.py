@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from fem.output import Recorder, line_forces, summary, write_outputs
-from fem.scene import Scene, build
-from fem.solver import run
+from fem.post.output import Recorder, line_forces, summary, write_outputs
+from fem.problem.scene import Scene, build
+from fem.solve.solver import run
 
 R, MU = 8.5e-6, 1.89e3
 
@@ -163,8 +163,8 @@ def test_fem_damping_adapts_within_its_bounds():
     """Adaptive damping: doubled per failed small increment up to ``max_scale``, relaxed by
     0.8 per easy increment down to the set factor; the tangent and the dissipation use
     the current multiple, and the summary reports the largest."""
-    from fem.damping import ViscousDamping
-    from fem.mesh import substrate_mesh
+    from fem.core.mesh import substrate_mesh
+    from fem.physics.damping import ViscousDamping
 
     mesh = substrate_mesh(4e-6, 2e-6, 1e-6, (-2e-6, 2e-6), 2e-6)
     d = ViscousDamping(mesh, 10.0, max_scale=16.0)

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from test_fem_robust import R, final_state, scene
 
-from fem.scene import build
-from fem.solver import SolverOptions, run
+from fem.problem.scene import build
+from fem.solve.solver import SolverOptions, run
 
 
 def test_fem_extrapolated_predictor_gives_the_tangent_predictors_forces():

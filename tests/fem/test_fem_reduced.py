@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from fem.hourglass import HourglassControl, hourglass_vectors
-from fem.material import neo_hooke_isochoric
-from fem.mesh import Mesh, substrate_mesh
-from fem.output import Recorder, summary
-from fem.scene import Scene, build
-from fem.solid import NearlyIncompressibleSolid, ReducedIntegrationSolid
-from fem.solver import Model, SolverOptions, newton, run
+from fem.core.mesh import Mesh, substrate_mesh
+from fem.physics.hourglass import HourglassControl, hourglass_vectors
+from fem.physics.material import neo_hooke_isochoric
+from fem.physics.solid import NearlyIncompressibleSolid, ReducedIntegrationSolid
+from fem.post.output import Recorder, summary
+from fem.problem.scene import Scene, build
+from fem.solve.solver import Model, SolverOptions, newton, run
 
 R, MU = 8.5e-6, 1.89e3
 
@@ -212,7 +212,7 @@ def test_fem_reduced_hertz_half_width_and_peak_pressure():
 def test_fem_reduced_normal_force_matches_felupe():
     """FElupe's Q1/P0 on the same mesh, indentation to 0.4R (measured: 0.30 % at most)."""
     pytest.importorskip("felupe", reason="FElupe (extra 'test') is not installed")
-    from fem.crosscheck import felupe_indentation
+    from fem.apps.crosscheck import felupe_indentation
 
     scene = Scene.from_dict({
         "geometry": {"radius": R, "substrate_width": 200e-6, "substrate_thickness": 50e-6},
@@ -282,7 +282,7 @@ def test_fem_reduced_strong_interface_slide_stays_sound():
     edge; no NaN, no corner of any element inverted, and the hourglass energy stays below
     2 % of the strain energy (measured 0.67 %). The full run through the fold snap (16 um,
     about 9 min on a shared 2-core machine) is benchmarks/bench_fem_element.py."""
-    from fem.scene import make_path
+    from fem.problem.scene import make_path
 
     d = {
         "geometry": {"radius": R, "substrate_width": 80e-6, "substrate_thickness": 30e-6},
@@ -315,7 +315,7 @@ def test_fem_reduced_strong_interface_slide_stays_sound():
 def test_fem_reduced_stiff_layer_tangent_and_hourglass():
     """The surface layer item with the 1-point rule carries its own hourglass stiffness,
     (ratio - 1) mu times the cell's fraction in the layer; tangent by finite differences."""
-    from fem.layer import StiffLayer
+    from fem.physics.layer import StiffLayer
 
     m = _distorted_mesh()
     layer = StiffLayer(m, 1.0, 0.6, 20.0, element="q1p0r")

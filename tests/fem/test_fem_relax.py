@@ -1,11 +1,11 @@
-"""The pseudo-transient relaxation (``fem.solver.relax``): a descent that walks through
+"""The pseudo-transient relaxation (``fem.solve.solver.relax``): a descent that walks through
 negative curvature where Newton stops at a saddle or diverges."""
 
 import numpy as np
 import pytest
 
-from fem.items import Evaluation
-from fem.solver import Model, SolverOptions, newton, relax
+from fem.core.items import Evaluation
+from fem.solve.solver import Model, SolverOptions, newton, relax
 
 
 class DoubleWell:
@@ -109,7 +109,7 @@ RECOVERING = [1.2e-03, 3.8e-02, 7.5e-02, 2.1e-02, 9.1e-03, 1.5e-03, 8.5e-04, 6.5
 
 
 def test_fem_newton_stall_rules_stop_hopeless_increments_only():
-    from fem.solver import _hopeless
+    from fem.solve.solver import _hopeless
 
     opts = SolverOptions()
 

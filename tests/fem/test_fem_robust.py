@@ -4,9 +4,9 @@ increment, bulk/shear ratio 1e4, and a clean stop (no NaN) when a run cannot go 
 import numpy as np
 import pytest
 
-from fem.output import Recorder, write_outputs
-from fem.scene import Scene, build
-from fem.solver import run
+from fem.post.output import Recorder, write_outputs
+from fem.problem.scene import Scene, build
+from fem.solve.solver import run
 
 R, MU = 8.5e-6, 1.89e3
 

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from fem.folds import fold_runs
-from fem.lowrank import CoupledModel, CoupledTangent
-from fem.selfcontact import gap_gradient
+from fem.physics.folds import fold_runs
+from fem.physics.selfcontact import gap_gradient
+from fem.solve.lowrank import CoupledModel, CoupledTangent
 
 
 def test_fem_selfcontact_gap_gradient_matches_finite_differences():
@@ -43,7 +43,7 @@ def test_fem_lowrank_woodbury_equals_direct_solve():
         def solve(self, K, rhs):
             return sp.linalg.spsolve(K.tocsc(), rhs)
 
-    from fem.solver import Timings
+    from fem.solve.solver import Timings
     model.linear, model.timings = Lin(), Timings()
     x = model.solve(CoupledTangent(A, V, k), b)
     full = (A + V @ sp.diags(k) @ V.T).toarray()
@@ -61,7 +61,7 @@ def test_fem_fold_runs_half_contour_length():
 def test_fem_selfcontact_closest_gap_is_continuous_across_a_vertex():
     """A slave sliding past the end of a segment: the gap switches from the line gap to
     the distance to the end vertex without a jump, and its gradient matches differences."""
-    from fem.selfcontact import SelfContact, closest_gap
+    from fem.physics.selfcontact import SelfContact, closest_gap
 
     poly = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, -0.6]])  # convex vertex at (1, 0)
     nn = SelfContact.node_normals(poly)
@@ -86,7 +86,7 @@ def test_fem_selfcontact_closest_gap_is_continuous_across_a_vertex():
 
 
 def test_fem_fold_spans_enclosed_stretch():
-    from fem.folds import fold_spans
+    from fem.physics.folds import fold_spans
 
     x = np.stack([np.arange(12.0), np.zeros(12)], 1)
     # a closed fold 3..8 (pairs 3->7 and 5->4) and a separate one 10..11
@@ -102,8 +102,8 @@ def _slit_contact():
     """Self-contact item on a tiny mesh whose surface holds a closed one-element slit
     (positions from the 5.5 kPa fold at h = 0.25 um where Newton 2-cycled): the tip at
     node 5, its mouth nodes 4 and 6 pressed together 1.6 nm apart."""
-    from fem.mesh import substrate_mesh
-    from fem.selfcontact import SelfContact
+    from fem.core.mesh import substrate_mesh
+    from fem.physics.selfcontact import SelfContact
 
     h = 0.25e-6
     mesh = substrate_mesh(10 * h, 2 * h, h, (-5 * h, 5 * h), 2 * h)
@@ -184,7 +184,7 @@ def test_fem_selfcontact_frozen_selection_is_smooth():
 def test_fem_selfcontact_gap_hessian_matches_finite_differences():
     """Second derivatives of the line gap and of a vertex gap (both signs) against
     central differences of the gradient."""
-    from fem.selfcontact import SelfContact, closest_features, closest_gap, gap_hessian
+    from fem.physics.selfcontact import SelfContact, closest_features, closest_gap, gap_hessian
 
     rng = np.random.default_rng(5)
     poly = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, -0.6]])
@@ -216,7 +216,7 @@ def test_fem_selfcontact_slit_faces_keep_the_line_gap_past_the_tip():
     so it passes zero continuously where the faces cross; the distance to the tip would
     stay at the edge length (1) and the crossing would show only once the projection
     falls back onto the face, 0.9 h deep at once."""
-    from fem.selfcontact import SelfContact, closest_gap
+    from fem.physics.selfcontact import SelfContact, closest_gap
 
     tip = np.array([0.0, -1.0])
     face = np.array([[-0.2, 0.0], [0.0, -1.0]])  # node 0 (mouth) -> node 1 (tip)

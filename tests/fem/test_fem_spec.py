@@ -1,4 +1,4 @@
-"""Typed scene specs (fem.spec): every table and key checked, the errors name them.
+"""Typed scene specs (fem.problem.spec): every table and key checked, the errors name them.
 
 The property test gives every table misspelt, missing, mistyped and out-of-range keys;
 the named cases are the ones a new user ran into (issue 19): each is an error naming
@@ -20,9 +20,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from fem.cli import main
-from fem.scene import build, load_scene, make_mesh
-from fem.spec import (
+from fem.apps.cli import main
+from fem.problem.scene import build, load_scene, make_mesh
+from fem.problem.spec import (
     MAX_DOFS,
     TABLES,
     SceneError,
@@ -77,7 +77,7 @@ def test_full_scene_is_valid_and_builds():
 
 
 def test_every_table_key_has_a_rule_and_a_default_or_is_required():
-    """[solver] is fem.solver.SolverOptions: its every field has a rule here."""
+    """[solver] is fem.solve.solver.SolverOptions: its every field has a rule here."""
     for name, cls in TABLES.items():
         keys = rules(name)
         assert set(keys) == set(cls.__dataclass_fields__), name
@@ -375,7 +375,7 @@ def test_property_dof_bounds_bracket_the_mesh(h, growth, max_element, shift, wid
                                               fine_depth):
     """The cheap bounds that decide when the exact count is needed hold, and the count
     is the mesh's."""
-    from fem.spec import _bands, _lines_at_least, _lines_at_most
+    from fem.problem.spec import _bands, _lines_at_least, _lines_at_most
 
     d = copy.deepcopy({t: FULL[t] for t in ("geometry", "material", "loading")})
     d["geometry"]["substrate_width"] = width

@@ -16,7 +16,7 @@ from afmconfocal.atomic import LOCK_NAME, output_lock
 from afmconfocal.cli import main as cli_main
 from afmconfocal.simulate import make_scene, run_scenes, scene_hash
 from afmconfocal.simulate.store import SceneStore
-from fem.cli import main as fem_main
+from fem.apps.cli import main as fem_main
 
 QUICK = Path(__file__).resolve().parents[2] / "fem" / "scenes" / "quick.toml"
 
@@ -36,7 +36,7 @@ def umask022():
 def test_ctrl_c_in_the_solver_is_not_stored_and_a_rerun_simulates(tmp_path, monkeypatch):
     """Ctrl-C inside fem's Newton loop propagates: nothing is stored, no temporary folder
     stays, and the rerun simulates the scene (before: stored as 'interrupted at t=...')."""
-    from fem import output
+    from fem.post import output
 
     real = output.Recorder.__call__
     calls = []
@@ -118,12 +118,12 @@ def _quick_scene(tmp_path: Path, extra: str = "") -> Path:
 
 
 def test_fem_run_out_existing_file_fails_before_simulating(tmp_path, monkeypatch, capsys):
-    import fem.solver
+    import fem.solve.solver
 
     def no_run(*a, **k):
         raise AssertionError("simulated although --out is unusable")
 
-    monkeypatch.setattr(fem.solver, "run", no_run)
+    monkeypatch.setattr(fem.solve.solver, "run", no_run)
     target = tmp_path / "taken"
     target.write_text("not a folder")
     assert fem_main(["run", str(_quick_scene(tmp_path)), "--out", str(target), "--quiet"]) == 2

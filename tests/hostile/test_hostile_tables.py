@@ -90,7 +90,7 @@ def test_prony_cli_names_column_exit_2(tmp_path, capsys):
 @pytest.mark.parametrize("content", ["not json at all", "[1, 2, 3]", '{"schema": 1}',
                                      '{"schema": "afmconfocal.prony/1", "modes": 3}'])
 def test_prony_material_that_is_not_one_names_the_file(tmp_path, content):
-    from fem.viscoelastic import read_prony
+    from fem.physics.viscoelastic import read_prony
 
     p = _w(tmp_path, content, "fit.json")
     with pytest.raises(ValueError, match="not an afmconfocal.prony material file|needs") as e:

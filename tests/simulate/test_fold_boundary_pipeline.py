@@ -5,7 +5,7 @@ import importlib.util
 from pathlib import Path
 
 from afmconfocal.pipeline import expand_sweep, load_pipeline
-from fem.scene import Scene, build
+from fem.problem.scene import Scene, build
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -1,4 +1,4 @@
-"""Scenes and pipelines checked once at the edge (fem.spec), with hashes that keep
+"""Scenes and pipelines checked once at the edge (fem.problem.spec), with hashes that keep
 their meaning: stored results of existing scenes are found again."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from afmconfocal.cli import main as afm_main
 from afmconfocal.pipeline import _SWEEP_RULES, _TABLE_KEYS, load_pipeline
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_hash
 from afmconfocal.simulate.scenes import PAPER, SLIDE_DISTANCE, merge_scene
-from fem.spec import SceneError, default, rules
+from fem.problem.spec import SceneError, default, rules
 
 REPO = Path(__file__).resolve().parents[2]
 SCENES = REPO / "fem" / "scenes"

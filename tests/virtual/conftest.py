@@ -30,9 +30,9 @@ def scene_dict(*, d_over_R: float, sigma_max: float, h: float = 1e-6, slide: flo
 
 def run_fem(out: Path, scene: dict) -> Path:
     """Run ``scene`` with fem and write the result folder (plus scene.json)."""
-    from fem.output import Recorder, write_outputs
-    from fem.scene import Scene, build
-    from fem.solver import run
+    from fem.post.output import Recorder, write_outputs
+    from fem.problem.scene import Scene, build
+    from fem.solve.solver import run
 
     sc = Scene.from_dict(scene)
     b = build(sc)

@@ -13,9 +13,9 @@ __all__ = ["main"]
 def _run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .output import Recorder, write_outputs
-    from .scene import build, load_scene
-    from .solver import run
+    from fem.post.output import Recorder, write_outputs
+    from fem.problem.scene import build, load_scene
+    from fem.solve.solver import run
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():  # before the simulation, not hours after it
@@ -43,7 +43,7 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
-    from .plot import plot_run
+    from fem.post.plot import plot_run
 
     path = plot_run(args.dir, out=args.output, window=args.window * 1e-6)
     print(f"fem: wrote {path}", file=sys.stderr)

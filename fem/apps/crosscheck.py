@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .linsolve import single_threaded_blas
+from fem.solve.linsolve import single_threaded_blas
 
 __all__ = ["FelupeRun", "felupe_indentation"]
 
@@ -48,7 +48,7 @@ def felupe_indentation(built, depths: np.ndarray, tol: float = 1e-8,
 
     Parameters
     ----------
-    built : fem.scene.Built
+    built : fem.problem.scene.Built
         The model whose mesh, material, boundary conditions and contact penalty are copied.
         The uniform penalty of the fine band is used (contact must stay inside the band).
     depths : ndarray

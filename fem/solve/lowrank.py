@@ -1,4 +1,4 @@
-"""A :class:`~fem.solver.Model` whose tangent may carry low-rank terms (self-contact).
+"""A :class:`~fem.solve.solver.Model` whose tangent may carry low-rank terms (self-contact).
 
 Self-contact couples surface DOFs far apart in the band ordering; adding those entries
 to the sparse pattern would widen the band by orders of magnitude. Instead the items
@@ -10,7 +10,7 @@ Woodbury identity with the banded (or sparse) factorisation of the rest::
 i.e. one factorisation and ``1 + p`` back-substitutions for ``p`` active pairs. The
 banded solver needs fewer: it solves ``A y = b``, forms the capacitance
 ``V^T A^-1 V`` by forward substitutions that start at the fold's rows
-(:meth:`fem.linsolve.LinearSolver.capacitance`) and solves once more for ``A^-1 V w``.
+(:meth:`fem.solve.linsolve.LinearSolver.capacitance`) and solves once more for ``A^-1 V w``.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from .solver import Model
+from fem.solve.solver import Model
 
 __all__ = ["CoupledModel", "CoupledTangent"]
 

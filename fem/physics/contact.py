@@ -1,7 +1,7 @@
 """Probe item: frictionless penalty contact of a rigid circle with the top-surface nodes.
 
 Each top node ``i`` has the gap ``g_i = |x_i - c| - R`` to the rigid circle of centre
-``c`` (prescribed by a :class:`~fem.path.ProbePath`) and radius ``R``. The penalty
+``c`` (prescribed by a :class:`~fem.core.path.ProbePath`) and radius ``R``. The penalty
 potential ``Pi = sum_i k_i/2 <-g_i>^2`` uses ``k_i = eps_n A_i`` with the reference
 tributary length ``A_i`` (so ``eps_n`` is a stiffness per area, N/m^3).
 """
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .items import Evaluation
-from .mesh import Mesh
-from .path import ProbePath
+from fem.core.items import Evaluation
+from fem.core.mesh import Mesh
+from fem.core.path import ProbePath
 
 __all__ = ["RigidCircleContact"]
 

@@ -1,5 +1,5 @@
 """Sparse direct solvers: banded Cholesky/LU (LAPACK), SuperLU (scipy); the factory that
-also gives the optional PARDISO (:mod:`fem.pardiso`).
+also gives the optional PARDISO (:mod:`fem.solve.pardiso`).
 
 The structured substrate mesh numbered column by column has a narrow band (about
 2 (n_y + 1) DOFs), so LAPACK's banded Cholesky (``dpbtrf``) factors the tangent several
@@ -26,7 +26,7 @@ stay indefinite for many iterations) until one is positive definite again.
 The banded solver keeps its last factorisation: :meth:`LinearSolver.resolve` solves
 another right-hand side with it, and :meth:`LinearSolver.capacitance` gives
 ``V^T A^-1 V`` for a few columns ``V`` that vanish before some row ``r0`` of the band
-order (self-contact pairs, :mod:`fem.lowrank`) from forward substitutions alone, which
+order (self-contact pairs, :mod:`fem.solve.lowrank`) from forward substitutions alone, which
 start at ``r0``: with ``A = U^T U``, ``V^T A^-1 V = W^T W``, ``U^T W = V``, ``W`` zero before
 ``r0``; with the block ``L D L^T``, ``sum_k Z_k^T D_k^-1 Z_k`` over the blocks from ``r0``'s
 on. That costs a fraction of the ``p`` full solves of ``A^-1 V``.
@@ -101,7 +101,7 @@ def single_threaded_blas():
 
 
 class LinearSolver:
-    """Banded or SuperLU factor-and-solve with timing (PARDISO: :mod:`fem.backends`).
+    """Banded or SuperLU factor-and-solve with timing (PARDISO: :mod:`fem.solve.backends`).
 
     Parameters
     ----------

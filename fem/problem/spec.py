@@ -19,7 +19,7 @@ Tables and keys (``*``: required; the defaults are the dataclass defaults below)
     [boundary]    bottom, sides
     [contact]     penalty (mu / h_min), curvature
     [output]      snapshot_interval (m of probe travel)
-    [solver]      the fields of fem.solver.SolverOptions (its defaults)
+    [solver]      the fields of fem.solve.solver.SolverOptions (its defaults)
     [interface]   sigma_max* (Pa), delta_f* (m), stiffness (N/m^3), reversible,
                   viscosity (s), tangent, implex_tolerance          (absent: no adhesion)
     [selfcontact] enabled (default: whether [interface] is given), penalty (mu / h_min)
@@ -29,7 +29,7 @@ Tables and keys (``*``: required; the defaults are the dataclass defaults below)
                   match_distance (m)
 
 The meaning of each key is documented on its table's class and on the item it feeds
-(:mod:`fem.scene`).
+(:mod:`fem.problem.scene`).
 
 Hashing and storing
 -------------------
@@ -52,8 +52,8 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from .backends import BACKENDS
-from .solver import SolverOptions
+from fem.solve.backends import BACKENDS
+from fem.solve.solver import SolverOptions
 
 __all__ = ["BoundarySpec", "ContactSpec", "DampingSpec", "FoldsSpec", "GeometrySpec",
            "InterfaceSpec", "LayerSpec", "LoadingSpec", "MAX_DOFS", "MaterialSpec",
@@ -189,7 +189,7 @@ class LoadingSpec:
 
     ``retract_speed`` defaults to ``approach_speed``. ``stop``: ``"end"`` runs the whole
     path, ``"release"`` ends at the first fold release, ``"peak"`` also once F_L fell
-    ``peak_drop`` below its peak (:class:`fem.output.Recorder`).
+    ``peak_drop`` below its peak (:class:`fem.post.output.Recorder`).
     """
 
     depth: float = _num(ge=0)
@@ -212,7 +212,7 @@ class MeshSpec:
     the slide, ``fine_depth`` deep (default depth + 1 um), growing by ``growth`` up to
     ``max_element`` (default thickness / 12) outside it; ``shift`` moves the band and
     its grid lines along x. A mesh estimated above ``max_dofs`` DOFs is refused.
-    ``element``: the substrate element (:data:`fem.solid.ELEMENTS`: ``q1p0`` mean
+    ``element``: the substrate element (:data:`fem.physics.solid.ELEMENTS`: ``q1p0`` mean
     dilatation, or ``q1p0r`` the 1-point hybrid with hourglass control, the CPE4RH
     analogue, whose bending-exact hourglass stiffness is multiplied by ``hourglass_scale``).
     """
@@ -253,11 +253,11 @@ class OutputSpec:
 
 @dataclass(frozen=True, kw_only=True)
 class InterfaceSpec:
-    """``[interface]``: the bilinear cohesive law (:class:`fem.cohesive.CohesiveInterface`).
+    """``[interface]``: the bilinear cohesive law (:class:`fem.physics.cohesive.CohesiveInterface`).
 
     ``sigma_max`` Pa, ``delta_f`` m, ``stiffness`` N/m^3 (sigma_max / stiffness must be
     below delta_f), ``viscosity`` s. The mixed-mode choices the paper leaves open
-    (:class:`fem.cohesive.MixedModeLaw`; the defaults are the law of the paper scenes):
+    (:class:`fem.physics.cohesive.MixedModeLaw`; the defaults are the law of the paper scenes):
     shear-to-normal strength and stiffness ratios, ``initiation`` (max stress or
     quadratic), ``evolution`` (displacement, or Benzeggagh-Kenane with ``bk_exponent`` and
     ``shear_fracture_ratio`` G_IIc / G_Ic), the effective ``separation`` and whether damage
@@ -307,7 +307,7 @@ class LayerSpec:
 
 @dataclass(frozen=True, kw_only=True)
 class FoldsSpec:
-    """``[folds]``: fold detection (:class:`fem.folds.FoldTracker`), lengths in m.
+    """``[folds]``: fold detection (:class:`fem.physics.folds.FoldTracker`), lengths in m.
 
     ``release_travel`` defaults to the size threshold.
     """
@@ -319,7 +319,7 @@ class FoldsSpec:
     match_distance: float = _num(3e-6, gt=0)
 
 
-#: Rules of ``[solver]`` (the defaults are :class:`fem.solver.SolverOptions`'s).
+#: Rules of ``[solver]`` (the defaults are :class:`fem.solve.solver.SolverOptions`'s).
 _SOLVER_RULES: dict[str, Rule] = {
     "initial_increment": Rule("float", gt=0), "max_increment": Rule("float", gt=0),
     "min_increment": Rule("float", gt=0), "rtol": Rule("float", gt=0),
@@ -448,7 +448,7 @@ def check_tables(d: Mapping, *, source: str = "", prefix: str = "") -> None:
 
 def _lines_at_least(lo: float, hi: float, fine_lo: float, fine_hi: float, h: float,
                     h_max: float) -> float:
-    """A lower bound of the grid lines of :func:`fem.mesh.graded_axis`: the band in
+    """A lower bound of the grid lines of :func:`fem.core.mesh.graded_axis`: the band in
     elements of ``h`` (rounded: within h / 2), the rest in elements no longer than
     ``max(1.5 h, h_max)``."""
     fine_lo, fine_hi = max(lo, fine_lo), min(hi, fine_hi)
@@ -458,7 +458,7 @@ def _lines_at_least(lo: float, hi: float, fine_lo: float, fine_hi: float, h: flo
 
 def _lines_at_most(lo: float, hi: float, fine_lo: float, fine_hi: float, h: float,
                    h_max: float) -> float:
-    """An upper bound of the grid lines of :func:`fem.mesh.graded_axis` (but for one per
+    """An upper bound of the grid lines of :func:`fem.core.mesh.graded_axis` (but for one per
     side, no element is shorter than ``min(h, h_max) / 2``; the band's rounding moves
     its ends by at most h / 2)."""
     fine_lo, fine_hi = max(lo, fine_lo), min(hi, fine_hi)
@@ -467,7 +467,8 @@ def _lines_at_most(lo: float, hi: float, fine_lo: float, fine_hi: float, h: floa
 
 
 def _bands(spec: SceneSpec) -> tuple[tuple, tuple]:
-    """(lo, hi, fine_lo, fine_hi) along x and y, as :func:`fem.scene.make_mesh` sets them."""
+    """(lo, hi, fine_lo, fine_hi) along x and y, as :func:`fem.problem.scene.make_mesh` sets
+    them."""
     g, ld, m = spec.geometry, spec.loading, spec.mesh
     R, d = g.radius, ld.depth
     half = math.sqrt(max(d * (2 * R - d), 0.0))
@@ -480,12 +481,12 @@ def _bands(spec: SceneSpec) -> tuple[tuple, tuple]:
 def estimate_dofs(spec: SceneSpec) -> int:
     """DOFs of the scene's mesh, counted before it is built.
 
-    The grid lines of each axis come from :func:`fem.mesh.graded_axis` (one dimension:
+    The grid lines of each axis come from :func:`fem.core.mesh.graded_axis` (one dimension:
     cheap) once a lower bound of the count is within ``[mesh] max_dofs``; above it the
     lower bound is returned (the mesh is refused either way), so a tiny surface
     element never allocates its grid.
     """
-    from .mesh import graded_axis
+    from fem.core.mesh import graded_axis
 
     m = spec.mesh
     x, y = _bands(spec)

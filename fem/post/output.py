@@ -14,7 +14,7 @@ the path costs). Forces are the probe's contact plus, when present, its cohesive
 With the physics items, ``summary.json`` also has ``fold_detected``,
 ``fold_size_max_m``, ``fold_nucleation_x_m``, ``fold_release_x_m``, ``fold_events``,
 ``fold_size_at_peak_m`` and ``fold_before_peak`` (a fold nucleated at or before F_peak)
-(see :mod:`fem.folds`), ``damping_energy_fraction`` (damping dissipation over the
+(see :mod:`fem.physics.folds`), ``damping_energy_fraction`` (damping dissipation over the
 external work; 0 without damping), ``cohesive_dissipation_J_per_m`` and ``W_ad_J_m2``;
 ``F_peak_N`` is then the peak before the first fold release; ``wall_time_to_peak_s`` is
 the wall clock at the converged increment of ``F_peak_N``. ``element`` names the
@@ -45,7 +45,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .spec import default
+from fem.problem.spec import default
 
 __all__ = ["Recorder", "atomic_path", "write_outputs"]
 
@@ -91,7 +91,7 @@ class Recorder:
 
     Parameters
     ----------
-    built : fem.scene.Built
+    built : fem.problem.scene.Built
         The model being run.
     snapshot_interval : float, optional
         Probe travel between slide snapshots in m (default: the scene's ``[output]``).
@@ -102,7 +102,7 @@ class Recorder:
     reason, which the solver reports): ``"end"`` (default) runs the whole path;
     ``"release"`` stops at the first fold release; ``"peak"`` also stops once the
     lateral force during the slide has fallen ``peak_drop`` (``[loading]``, see
-    :mod:`fem.spec`) below its running maximum, i.e. when the static-friction peak has
+    :mod:`fem.problem.spec`) below its running maximum, i.e. when the static-friction peak has
     passed.
     """
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .items import Evaluation
+from fem.core.items import Evaluation
 
 __all__ = ["ViscousDamping"]
 

@@ -92,7 +92,7 @@ class FoldTracker:
 
     Parameters
     ----------
-    selfcontact : fem.selfcontact.SelfContact
+    selfcontact : fem.physics.selfcontact.SelfContact
         The self-contact item.
     position : callable
         ``position(t)`` -> probe centre (x, y) in m.

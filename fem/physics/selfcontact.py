@@ -22,7 +22,7 @@ Each slave keeps its closest eligible segment.
 
 The tangent ``k grad g grad g^T`` of a pair couples distant surface DOFs, which would
 destroy the band of the solid's tangent; it is returned as a low-rank term
-(:class:`LowRank`) that :class:`fem.lowrank.CoupledModel` adds by the Woodbury identity.
+(:class:`LowRank`) that :class:`fem.solve.lowrank.CoupledModel` adds by the Woodbury identity.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .items import Evaluation
+from fem.core.items import Evaluation
 
 __all__ = ["LowRank", "SelfContact", "closest_features", "closest_gap", "gap_gradient",
            "gap_hessian"]

@@ -2,7 +2,7 @@
 
 The isochoric part is ``psi = mu/2 (J^(-2/3) I1 - 3)`` with ``I1 = tr(F^T F) + 1``
 (``F33 = 1``); the volumetric part ``U(J) = kappa/2 (J - 1)^2`` acts on the element
-mean dilatation (see :mod:`fem.solid`). Index convention: ``2 i + J``.
+mean dilatation (see :mod:`fem.physics.solid`). Index convention: ``2 i + J``.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 indefinite ``L D L^T`` with a nested-dissection ordering, analysed once per pattern.
 
 The tangent's sparsity pattern is fixed for a mesh (self-contact enters by the Woodbury
-identity, :mod:`fem.lowrank`), so PARDISO's symbolic analysis (phase 11: METIS nested
+identity, :mod:`fem.solve.lowrank`), so PARDISO's symbolic analysis (phase 11: METIS nested
 dissection, the supernodal structure) runs once, at the first solve, and every further
 tangent costs only a numeric factorisation (phase 22) and a solve (phase 33). The matrix
 type is real symmetric indefinite (``mtype = -2``, upper triangle): Bunch-Kaufman pivoting
@@ -15,7 +15,7 @@ no negative (or perturbed) pivot, ``"pinned"`` at most ``max_pins`` negative one
 
 A solve of an indefinite or perturbed factorisation is checked (relative residual at
 most ``residual_tol``); where it fails, and where PARDISO reports an error, the tangent
-goes to the banded solver (:class:`fem.linsolve.LinearSolver`) set up on the same
+goes to the banded solver (:class:`fem.solve.linsolve.LinearSolver`) set up on the same
 pattern, which is the fallback in any case.
 
 ``cholesky_first`` (the back end ``"banded+pardiso"``, the default where pypardiso is
@@ -23,7 +23,7 @@ installed) keeps the banded Cholesky for the definite tangents, where on the str
 mesh's narrow band it is faster than PARDISO, and hands PARDISO only the tangents that
 the Cholesky cannot factor, and the next ones until one is definite again (a fold's
 creep stays indefinite for many iterations). The Cholesky's factor also gives the
-self-contact capacitance by forward substitutions (:mod:`fem.lowrank`).
+self-contact capacitance by forward substitutions (:mod:`fem.solve.lowrank`).
 
 MKL runs with ``threads`` OpenMP threads during the PARDISO calls only (default 1: on a
 shared 2-core machine the second thread rarely pays; the count is reported as
@@ -68,7 +68,7 @@ _F64 = ctypes.POINTER(ctypes.c_double)
 
 class PardisoSolver:
     """Symmetric indefinite PARDISO on a fixed CSR pattern (same interface as
-    :class:`fem.linsolve.LinearSolver`).
+    :class:`fem.solve.linsolve.LinearSolver`).
 
     Parameters
     ----------
@@ -225,7 +225,7 @@ class PardisoSolver:
     def _banded(self):
         """The banded solver on the same pattern (Cholesky first, and the fallback)."""
         if self._fallback is None:
-            from .linsolve import LinearSolver
+            from fem.solve.linsolve import LinearSolver
 
             self._fallback = LinearSolver("banded")
             self._fallback.setup(self._indptr, self._indices, self._ordering)
@@ -248,7 +248,7 @@ class PardisoSolver:
 
     def solve(self, K: sp.csr_matrix, b: np.ndarray,
               require: str = "any") -> np.ndarray | None:
-        """Solve ``K x = b``; ``require`` as :meth:`fem.linsolve.LinearSolver.solve`,
+        """Solve ``K x = b``; ``require`` as :meth:`fem.solve.linsolve.LinearSolver.solve`,
         answered from the inertia: ``"definite"`` None unless every pivot is positive
         and none perturbed, ``"pinned"`` None with more than ``max_pins`` negative
         eigenvalues. With ``cholesky_first`` the banded Cholesky is tried first (unless
@@ -299,7 +299,7 @@ class PardisoSolver:
     def capacitance_pays(self, p: int) -> bool:
         """Whether the Woodbury terms should go by :meth:`capacitance`: where the next
         solve tries the banded Cholesky (its factor gives the capacitance by forward
-        substitutions, :meth:`fem.linsolve.LinearSolver.capacitance`); with PARDISO one
+        substitutions, :meth:`fem.solve.linsolve.LinearSolver.capacitance`); with PARDISO one
         solve with ``1 + p`` right-hand sides is cheapest (its forward substitution alone
         is not used here)."""
         return self._cholesky_next

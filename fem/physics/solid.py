@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .element import QuadGeometry, quad_geometry
-from .hourglass import HourglassControl
-from .items import Evaluation
-from .material import (
+from fem.core.element import QuadGeometry, quad_geometry
+from fem.core.items import Evaluation
+from fem.core.mesh import Mesh
+from fem.physics.hourglass import HourglassControl
+from fem.physics.material import (
     CofactorDerivative,
     cofactor,
     determinant,
@@ -34,7 +35,6 @@ from .material import (
     neo_hooke_isochoric,
     volumetric,
 )
-from .mesh import Mesh
 
 __all__ = ["ELEMENTS", "NearlyIncompressibleSolid", "ReducedIntegrationSolid", "make_solid"]
 
@@ -59,7 +59,7 @@ class NearlyIncompressibleSolid:
         volume changes of order p/kappa).
     """
 
-    #: quadrature rule of the substrate cells (see :func:`fem.element.quad_geometry`)
+    #: quadrature rule of the substrate cells (see :func:`fem.core.element.quad_geometry`)
     rule = "2x2"
     element = "q1p0"
 
@@ -168,7 +168,7 @@ class ReducedIntegrationSolid(NearlyIncompressibleSolid):
     centre only, the pressure is element-constant on the mean dilatation (in 2D the
     centre ``J`` is the exact ``v/V``, so the volumetric part is that of Q1/P0), and the
     two hourglass modes per element are held by the corotational, bending-exact
-    stiffness of :class:`fem.hourglass.HourglassControl`.
+    stiffness of :class:`fem.physics.hourglass.HourglassControl`.
 
     Parameters
     ----------

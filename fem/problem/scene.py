@@ -1,21 +1,21 @@
 """Scene files (TOML, SI units) and the model they describe.
 
-A scene is read and validated once into a :class:`fem.spec.SceneSpec` (``Scene`` here):
+A scene is read and validated once into a :class:`fem.problem.spec.SceneSpec` (``Scene`` here):
 one frozen dataclass per table, with every key, default and allowed range in
-:mod:`fem.spec`. This module turns it into a model:
+:mod:`fem.problem.spec`. This module turns it into a model:
 
 - ``[geometry]``, ``[material]``, ``[mesh]`` -> the graded substrate mesh and the
   neo-Hookean solid (``[material] prony``: a Prony material file, relative to the
   scene; mu = G_inf of the file, the hold split into ``hold_increments``)
 - ``[loading]`` -> the probe path (approach, hold, slide, retraction)
 - ``[boundary]`` -> the constrained DOFs; ``[contact]`` -> the rigid probe
-- ``[solver]`` -> :class:`fem.solver.SolverOptions`; ``[output]`` -> the recorder
+- ``[solver]`` -> :class:`fem.solve.solver.SolverOptions`; ``[output]`` -> the recorder
 
 Physics tables (each maps to one item; a table that is absent costs nothing)::
 
-    [interface]   -> fem.cohesive      [selfcontact] -> fem.selfcontact
-    [damping]     -> fem.damping       [layer]       -> fem.layer
-    [folds]       -> fem.folds (the tracker, with self-contact)
+    [interface]   -> fem.physics.cohesive      [selfcontact] -> fem.physics.selfcontact
+    [damping]     -> fem.physics.damping       [layer]       -> fem.physics.layer
+    [folds]       -> fem.physics.folds (the tracker, with self-contact)
 """
 
 from __future__ import annotations
@@ -25,29 +25,29 @@ from pathlib import Path
 
 import numpy as np
 
-from .backends import solver_factory
-from .cohesive import CohesiveInterface, MixedModeLaw
-from .contact import RigidCircleContact
-from .damping import ViscousDamping
-from .folds import FoldTracker
-from .layer import StiffLayer
-from .lowrank import CoupledModel
-from .mesh import Mesh, substrate_mesh
-from .path import Phase, ProbePath, indent_hold_slide
-from .selfcontact import SelfContact
-from .solid import NearlyIncompressibleSolid, make_solid
-from .solver import Model, SolverOptions
-from .spec import BoundarySpec, SceneSpec, load_spec
-from .viscoelastic import PronyOverstress, read_prony
+from fem.core.mesh import Mesh, substrate_mesh
+from fem.core.path import Phase, ProbePath, indent_hold_slide
+from fem.physics.cohesive import CohesiveInterface, MixedModeLaw
+from fem.physics.contact import RigidCircleContact
+from fem.physics.damping import ViscousDamping
+from fem.physics.folds import FoldTracker
+from fem.physics.layer import StiffLayer
+from fem.physics.selfcontact import SelfContact
+from fem.physics.solid import NearlyIncompressibleSolid, make_solid
+from fem.physics.viscoelastic import PronyOverstress, read_prony
+from fem.problem.spec import BoundarySpec, SceneSpec, load_spec
+from fem.solve.backends import solver_factory
+from fem.solve.lowrank import CoupledModel
+from fem.solve.solver import Model, SolverOptions
 
 __all__ = ["Built", "Scene", "build", "column_ordering", "fixed_dofs", "load_scene"]
 
-#: A validated scene (the typed tables of :mod:`fem.spec`).
+#: A validated scene (the typed tables of :mod:`fem.problem.spec`).
 Scene = SceneSpec
 
 
 def load_scene(path: str | Path) -> Scene:
-    """Read and validate a TOML scene file (raises :class:`fem.spec.SceneError`)."""
+    """Read and validate a TOML scene file (raises :class:`fem.problem.spec.SceneError`)."""
     return load_spec(path)
 
 

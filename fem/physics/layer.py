@@ -6,7 +6,7 @@ substrate item plus this item with ``(ratio - 1) mu`` in the layer. Elements cut
 layer's lower boundary get the modulus times their volume fraction inside the layer
 (the mesh need not resolve ``t``; resolve it with ``surface_element <= t`` for accuracy).
 With the 1-point substrate element (``q1p0r``) the layer is integrated at the centre too
-and carries its own hourglass stiffness (:mod:`fem.hourglass`) with its extra modulus.
+and carries its own hourglass stiffness (:mod:`fem.physics.hourglass`) with its extra modulus.
 A ratio of 1 or a zero thickness adds nothing (and ``build`` leaves the item out).
 """
 
@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .element import quad_geometry
-from .hourglass import HourglassControl
-from .items import Evaluation
-from .material import neo_hooke_isochoric
+from fem.core.element import quad_geometry
+from fem.core.items import Evaluation
+from fem.physics.hourglass import HourglassControl
+from fem.physics.material import neo_hooke_isochoric
 
 __all__ = ["StiffLayer", "layer_fraction"]
 

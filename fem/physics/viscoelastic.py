@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .items import Evaluation
-from .material import neo_hooke_isochoric
+from fem.core.items import Evaluation
+from fem.physics.material import neo_hooke_isochoric
 
 __all__ = ["PronyOverstress", "read_prony"]
 
@@ -73,7 +73,7 @@ class PronyOverstress:
 
     Parameters
     ----------
-    solid : fem.solid.NearlyIncompressibleSolid
+    solid : fem.physics.solid.NearlyIncompressibleSolid
         The substrate item (geometry and deformation gradient are shared).
     G, tau : array_like
         Prony moduli in Pa and relaxation times in s.

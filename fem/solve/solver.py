@@ -1,6 +1,6 @@
 """Newton-Raphson with line search and automatic incrementation along a probe path.
 
-The model is a list of items (see :mod:`fem.items`) on one displacement vector with
+The model is a list of items (see :mod:`fem.core.items`) on one displacement vector with
 homogeneous Dirichlet constraints. Each increment: a tangent predictor (the linearised
 response to the load change),
 Newton iterations with a backtracking line search on the incremental potential (falls
@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .assembly import SparsePattern
-from .backends import BACKENDS, solver_factory
-from .items import Item
-from .linsolve import single_threaded_blas
-from .path import ProbePath
+from fem.core.assembly import SparsePattern
+from fem.core.items import Item
+from fem.core.path import ProbePath
+from fem.solve.backends import BACKENDS, solver_factory
+from fem.solve.linsolve import single_threaded_blas
 
 __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "extrapolated_predictor",
            "newton", "run", "tangent_predictor"]
@@ -30,7 +30,7 @@ __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "extrapolated_
 @dataclass(frozen=True)
 class SolverOptions:
     """Increment and Newton controls (times in s); a scene's ``[solver]`` table
-    (validated by :mod:`fem.spec`, whose defaults these are).
+    (validated by :mod:`fem.problem.spec`, whose defaults these are).
 
     The line search accepts the full Newton step if the potential decreases (Armijo) or
     the residual grows by less than ``full_step_growth``; shorter steps must decrease
@@ -79,7 +79,7 @@ class SolverOptions:
     with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it does not
     save time (docs/benchmarks.md), so it is off in the paper scenes.
 
-    ``linear_solver`` names the back end (:func:`fem.backends.solver_factory`);
+    ``linear_solver`` names the back end (:func:`fem.solve.backends.solver_factory`);
     ``linear_threads`` is the MKL thread count of PARDISO (the banded solver and SuperLU
     run single-threaded).
 
@@ -169,7 +169,7 @@ class Model:
     fixed : ndarray of int
         Constrained DOF indices (zero displacement).
     linear_solver : str or callable
-        A back end's name for :func:`~fem.backends.solver_factory`, or a factory
+        A back end's name for :func:`~fem.solve.backends.solver_factory`, or a factory
         ``f(indptr, indices, ordering)`` returning a set-up solver.
     ordering : ndarray, optional
         Band-reducing permutation of the free DOFs (new -> old) for the banded solver.
@@ -244,7 +244,7 @@ class Model:
         return A
 
     def solve(self, K, b: np.ndarray, require: str = "any") -> np.ndarray | None:
-        """``K^-1 b``; ``require`` as :meth:`fem.linsolve.LinearSolver.solve` (None when
+        """``K^-1 b``; ``require`` as :meth:`fem.solve.linsolve.LinearSolver.solve` (None when
         the matrix is not as required)."""
         f0, s0 = self.linear.factor_time, self.linear.solve_time
         x = self.linear.solve(K, b, require) if require != "any" else \

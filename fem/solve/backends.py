@@ -1,8 +1,9 @@
 """The linear-solver back ends of fem and the factory that builds one for a CSR pattern.
 
 A model is given a factory (:func:`solver_factory`), not a name: the banded / SuperLU solver
-(:class:`fem.linsolve.LinearSolver`) or MKL PARDISO (:class:`fem.pardiso.PardisoSolver`, the
-``pardiso`` extra), or both (banded Cholesky first, PARDISO for indefinite tangents).
+(:class:`fem.solve.linsolve.LinearSolver`) or MKL PARDISO
+(:class:`fem.solve.pardiso.PardisoSolver`, the ``pardiso`` extra), or both (banded Cholesky
+first, PARDISO for indefinite tangents).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from fem.linsolve import LinearSolver
+from fem.solve.linsolve import LinearSolver
 
 __all__ = ["BACKENDS", "available_solvers", "solver_factory"]
 
@@ -34,11 +35,11 @@ def solver_factory(name: str = "auto", threads: int = 1) -> Callable[..., object
     Parameters
     ----------
     name : {"auto", "banded", "superlu", "pardiso", "banded+pardiso"}
-        ``pardiso``: :class:`fem.pardiso.PardisoSolver` (symmetric indefinite, analysed
+        ``pardiso``: :class:`fem.solve.pardiso.PardisoSolver` (symmetric indefinite, analysed
         once per pattern, the banded solver as its fallback) for every tangent;
         ``banded+pardiso``: the banded Cholesky for definite tangents and PARDISO for
         the others (``cholesky_first``); ``banded`` or ``superlu``:
-        :class:`fem.linsolve.LinearSolver`;
+        :class:`fem.solve.linsolve.LinearSolver`;
         ``auto``: where pypardiso is installed ``banded+pardiso`` when the ordered band
         is narrow, else ``pardiso``; without it the banded solver when the band is
         narrow, else SuperLU.
@@ -64,7 +65,7 @@ def solver_factory(name: str = "auto", threads: int = 1) -> Callable[..., object
         if name in ("banded", "superlu") or (name == "auto" and not have_pardiso):
             base.setup(indptr, indices, ordering)
             return base
-        from fem.pardiso import PardisoSolver
+        from fem.solve.pardiso import PardisoSolver
 
         first = name == "banded+pardiso"
         if name == "auto":  # is the band narrow?

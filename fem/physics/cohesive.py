@@ -45,7 +45,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .items import Evaluation
+from fem.core.items import Evaluation
 
 __all__ = ["DEFAULT_LAW", "CohesiveInterface", "MixedModeLaw", "bilinear_traction",
            "effective_stiffness"]
@@ -213,11 +213,11 @@ class CohesiveInterface:
 
     Parameters
     ----------
-    probe : fem.contact.RigidCircleContact
+    probe : fem.physics.contact.RigidCircleContact
         The probe item (nodes, tributary lengths, gaps, path).
     sigma_max, delta_f, stiffness : float
         Strength in Pa, final separation in m, initial stiffness K in N/m^3 (a scene's
-        default K is in :class:`fem.spec.InterfaceSpec`).
+        default K is in :class:`fem.problem.spec.InterfaceSpec`).
     reversible : bool
         Re-bond failed nodes that touch the probe again.
     viscosity : float

@@ -2,7 +2,7 @@
 
 ``quad_geometry(..., rule="2x2")`` (full integration, the Q1/P0 substrate) or
 ``rule="centre"`` (one point at the element centre with weight 4: reduced integration,
-the Q1/P0-R element of :mod:`fem.hourglass`). In 2D the deformed area of a bilinear quad
+the Q1/P0-R element of :mod:`fem.physics.hourglass`). In 2D the deformed area of a bilinear quad
 is exactly ``4 det(dx/dxi)`` at the centre, so the centre ``J`` equals the mean
 dilatation ``v/V`` of the full rule.
 

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .output import line_forces
-from .scene import Scene, build
-from .solver import run
+from fem.post.output import line_forces
+from fem.problem.scene import Scene, build
+from fem.solve.solver import run
 
 __all__ = ["jkr_cylinder", "jkr_pulloff_scene", "maugis_parameter", "run_pulloff"]
 

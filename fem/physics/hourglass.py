@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .element import CENTRE, element_dofs, shape_gradients
+from fem.core.element import CENTRE, element_dofs, shape_gradients
 
 __all__ = ["HourglassControl", "hourglass_vectors"]
 

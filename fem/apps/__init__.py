@@ -1,0 +1,2 @@
+"""fem.apps: the fem command line and the analytic / FElupe cross-checks.
+"""

@@ -1,0 +1,2 @@
+"""fem.core: mesh, element kernels, assembly, probe path and the item protocol.
+"""

@@ -1,0 +1,2 @@
+"""fem.post: outputs (history, summary, snapshots) and figures.
+"""

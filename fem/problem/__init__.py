@@ -1,0 +1,2 @@
+"""fem.problem: scenes: TOML and typed specs to a built model.
+"""

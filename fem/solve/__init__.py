@@ -1,0 +1,2 @@
+"""fem.solve: Newton iterations, increment control and the linear solvers.
+"""
