@@ -1,20 +1,22 @@
 """fem: a 2D plane-strain finite-element model of a rigid probe on a soft substrate.
 
-Independent of :mod:`afmconfocal`'s loaders: it takes plain parameters
-(a material, an interface law, a scene).
+Independent of :mod:`afmconfocal`'s loaders: it takes plain parameters (a material, an
+interface law, a scene). Its layers import only downward:
 
-Modules (one noun each): :mod:`fem.core.mesh` (graded structured quads),
-:mod:`fem.core.element` (Q1 geometry and quadrature), :mod:`fem.physics.material` (plane-strain
-neo-Hooke laws), :mod:`fem.core.items` (the item interface), :mod:`fem.physics.solid` (Q1/P0 and
-1-point Q1/P0-R substrate items), :mod:`fem.physics.hourglass` (hourglass control of the 1-point
-element), :mod:`fem.physics.contact` (rigid circular probe item), :mod:`fem.core.path`
-(approach/hold/slide), :mod:`fem.core.assembly` (precomputed sparse pattern),
-:mod:`fem.solve.linsolve` (banded/SuperLU, the solver factory), :mod:`fem.solve.pardiso` (MKL
-PARDISO, optional), :mod:`fem.solve.solver` (Newton and
-incrementation), :mod:`fem.problem.spec` (typed, validated scene tables and their defaults),
-:mod:`fem.problem.scene` (the model a scene describes), :mod:`fem.post.output` (files),
-:mod:`fem.post.plot` (figures, matplotlib imported lazily), :mod:`fem.apps.crosscheck` (FElupe),
-:mod:`fem.apps.cli`.
+- :mod:`fem.core`: ``mesh`` (graded structured quads), ``element`` (Q1 geometry and
+  quadrature), ``assembly`` (precomputed sparse pattern), ``path`` (approach / hold /
+  slide / retract), ``items`` (the item interface);
+- :mod:`fem.physics`: one item per effect, present only when a scene asks for it:
+  ``solid`` (Q1/P0 and the 1-point Q1/P0-R with ``hourglass`` control), ``material``
+  (plane-strain neo-Hooke laws), ``viscoelastic`` (Prony), ``layer``, ``contact`` (the
+  rigid probe), ``cohesive``, ``selfcontact``, ``damping``, ``folds`` (fold tracking);
+- :mod:`fem.solve`: ``solver`` (Newton and incrementation), ``linsolve`` (banded /
+  SuperLU), ``pardiso`` (MKL PARDISO, optional), ``backends`` (the solver factory),
+  ``lowrank`` (self-contact by Woodbury);
+- :mod:`fem.problem`: ``spec`` (typed, validated scene tables and their defaults),
+  ``scene`` (the model a scene describes);
+- :mod:`fem.post`: ``output`` (files), ``plot`` (figures, matplotlib imported lazily);
+- :mod:`fem.apps`: ``cli``, ``jkr`` (the analytic pull-off check), ``crosscheck`` (FElupe).
 """
 
 __version__ = "0.1.0"
