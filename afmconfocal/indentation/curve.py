@@ -18,6 +18,7 @@ from afmconfocal.indentation.fit import (
     IndentationFit,
     IndentationOptions,
     fit_approaches,
+    resolve_options,
 )
 from afmconfocal.io.errors import LoaderError
 from afmconfocal.io.records import Curve
@@ -74,10 +75,7 @@ def fit_indentation(curve: Curve, options: IndentationOptions | None = None, *,
     -------
     IndentationFit
     """
-    if options is None:
-        options = IndentationOptions(**option_values)
-    elif option_values:
-        raise IndentationError("give either options or option keywords, not both")
+    options = resolve_options(options, option_values)
     h, f, k, _ = approach_arrays(curve, spring_constant=spring_constant)
     return fit_approaches([h], [f], k, options)[0]
 

@@ -654,8 +654,15 @@ def fit_indentation_arrays(height_m: np.ndarray, force_N: np.ndarray, *,
     -------
     IndentationFit
     """
-    if options is None:
-        options = IndentationOptions(**option_values)
-    elif option_values:
-        raise IndentationError("give either options or option keywords, not both")
+    options = resolve_options(options, option_values)
     return fit_approaches([height_m], [force_N], spring_constant, options)[0]
+
+
+def resolve_options(options: IndentationOptions | None, option_values: dict
+                    ) -> IndentationOptions:
+    """``options``, or options made of the keywords ``option_values`` (not both)."""
+    if options is None:
+        return IndentationOptions(**option_values)
+    if option_values:
+        raise IndentationError("give either options or option keywords, not both")
+    return options

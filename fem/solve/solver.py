@@ -495,9 +495,15 @@ def tangent_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
         return u
     du = np.zeros_like(u)
     du[model.free] = model.solve(K, -dr)
+    return _closer(model, u, du)
+
+
+def _closer(model: Model, u: np.ndarray, du: np.ndarray) -> np.ndarray:
+    """``u + du``, halved at most twice until admissible and closer to equilibrium than
+    ``u`` (a prediction that needs more halving is not worth its cost); else ``u``."""
     _, r_u, _ = model.evaluate(u, matrix=False)
     norm_u = np.linalg.norm(r_u[model.free])
-    for _ in range(3):  # a prediction that needs more halving is not worth its cost
+    for _ in range(3):
         cand = u + du
         if model.admissible(cand):
             try:
@@ -517,20 +523,7 @@ def extrapolated_predictor(model: Model, u: np.ndarray, t: float, t_new: float,
     ``previous = (t_prev, u_prev)``, halved (at most twice) until admissible and closer to
     equilibrium than ``u``; else ``u``. No factorisation."""
     t_prev, u_prev = previous
-    du = (t_new - t) / (t - t_prev) * (u - u_prev)
-    _, r_u, _ = model.evaluate(u, matrix=False)
-    norm_u = np.linalg.norm(r_u[model.free])
-    for _ in range(3):
-        cand = u + du
-        if model.admissible(cand):
-            try:
-                _, r_c, _ = model.evaluate(cand, matrix=False)
-            except FloatingPointError:
-                r_c = None
-            if r_c is not None and np.linalg.norm(r_c[model.free]) < norm_u:
-                return cand
-        du *= 0.5
-    return u
+    return _closer(model, u, (t_new - t) / (t - t_prev) * (u - u_prev))
 
 
 @dataclass
