@@ -64,7 +64,7 @@ import numpy as np
 import pandas as pd
 
 from afmconfocal.atomic import check_out_dir, output_lock, write_text
-from afmconfocal.cache import file_key
+from afmconfocal.cache import file_key, fresh, mark
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
@@ -624,15 +624,14 @@ def _ok(table: pd.DataFrame) -> pd.Series:
 def _prony_fit(rheology: Path, dest: Path) -> tuple[Path | None, Path | None]:
     """The Prony fit of the rheology table into ``dest`` (``fit.json``, ``fit.png``), reused
     when the table did not change since it was written; ``(None, None)`` when it fails."""
-    from afmconfocal.cache import fresh, mark
     from afmconfocal.rheology import PronyFitError, RheologyTableError
     from afmconfocal.rheology.workflow import fit_file, write_fit
 
     fit_json, png = dest / "fit.json", dest / "fit.png"
-    key = file_key(rheology, {"prony": "defaults"})
-    if fresh(dest, key, (fit_json, png)):
-        return fit_json, png
     try:
+        key = file_key(rheology, {"prony": "defaults"})
+        if fresh(dest, key, (fit_json, png)):
+            return fit_json, png
         fit, obj = fit_file(rheology)
         write_fit(fit, obj, json_path=fit_json, plot=png, title=str(rheology))
     except (RheologyTableError, PronyFitError, OSError) as exc:
@@ -645,7 +644,6 @@ def _prony_fit(rheology: Path, dest: Path) -> tuple[Path | None, Path | None]:
 def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
     """Overlay frames of the batch's confocal stacks, from the batch's own analysis; a stack's
     folder (``frames.csv``, ``summary.json``, overlays) is rewritten only when it changed."""
-    from afmconfocal.cache import fresh, mark
     from afmconfocal.confocal import analyse_record
     from afmconfocal.confocal.outputs import write_stack_outputs
     from afmconfocal.io import LoaderError, load_stack
