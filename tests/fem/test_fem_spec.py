@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from toml_text import toml_text
 
 from fem.apps.cli import main
 from fem.problem.scene import build, load_scene, make_mesh
@@ -296,28 +297,6 @@ def test_property_every_bad_key_is_named(data):
         assert all(v in str(err) for v in valid)
 
 
-def _toml(d: dict) -> str:
-    """TOML for the plain scenes here (tables of scalars and lists)."""
-    def val(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float):
-            return "nan" if math.isnan(v) else ("inf" if v == math.inf else
-                                                 "-inf" if v == -math.inf else repr(v))
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, list):
-            return "[" + ", ".join(val(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{" + ", ".join(f"{k} = {val(x)}" for k, x in v.items()) + "}"
-        return repr(v)
-    out = []
-    for name, table in d.items():
-        out.append(f"[{name}]")
-        out += [f"{k} = {val(v)}" for k, v in table.items()]
-    return "\n".join(out) + "\n"
-
-
 @settings(max_examples=15, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.data())
@@ -325,7 +304,7 @@ def test_property_fem_run_exits_2_and_writes_nothing(tmp_path_factory, data):
     scene, table, key, _ = bad_scene(data)
     tmp = tmp_path_factory.mktemp("bad")
     path = tmp / "scene.toml"
-    path.write_text(_toml(scene))
+    path.write_text(toml_text(scene))
     out = tmp / "out"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
     assert not out.exists()
@@ -333,7 +312,7 @@ def test_property_fem_run_exits_2_and_writes_nothing(tmp_path_factory, data):
 
 
 def test_toml_writer_round_trips():
-    assert tomllib.loads(_toml(FULL)) == FULL
+    assert tomllib.loads(toml_text(FULL)) == FULL
 
 
 @pytest.mark.parametrize("table, key, value, words", [
@@ -342,7 +321,7 @@ def test_toml_writer_round_trips():
 ])
 def test_python_m_fem_run_bad_scene(tmp_path, table, key, value, words):
     path = tmp_path / "bad.toml"
-    path.write_text(_toml(_with(table, key, value)))
+    path.write_text(toml_text(_with(table, key, value)))
     out = tmp_path / "out"
     p = subprocess.run([sys.executable, "-m", "fem", "run", str(path), "--out", str(out),
                         "--quiet"], capture_output=True, text=True, timeout=120)

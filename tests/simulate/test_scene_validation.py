@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from toml_text import toml_text
 
 from afmconfocal.cli import main as afm_main
 from afmconfocal.pipeline import _SWEEP_RULES, _TABLE_KEYS, load_pipeline
@@ -157,37 +158,9 @@ WRONG = {"float": [True, "x", {"a": 1}], "int": [1.5, True, "3"], "bool": [1, "y
          "str": [1, True, 2.5]}
 
 
-def _val(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return "nan" if math.isnan(v) else ("inf" if v == math.inf else
-                                             "-inf" if v == -math.inf else repr(v))
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list):
-        return "[" + ", ".join(_val(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{k} = {_val(x)}" for k, x in v.items()) + "}"
-    return repr(v)
-
-
-def _toml(d: dict) -> str:
-    out = []
-    for name, table in d.items():
-        if name == "sweep":
-            for sw in table:
-                out.append("[[sweep]]")
-                out += [f"{k} = {_val(v)}" for k, v in sw.items()]
-            continue
-        out.append(f"[{name}]")
-        out += [f"{k} = {_val(v)}" for k, v in table.items()]
-    return "\n".join(out) + "\n"
-
-
 def test_pipeline_toml_writer_round_trips_and_base_is_valid(tmp_path):
     p = tmp_path / "p.toml"
-    p.write_text(_toml(BASE))
+    p.write_text(toml_text(BASE))
     assert tomllib.loads(p.read_text()) == BASE
     pl = load_pipeline(p)
     assert pl.name == "t" and len(pl.sweeps) == 1
@@ -244,7 +217,7 @@ def test_property_every_bad_pipeline_key_is_named(tmp_path_factory, data):
     d, table, key, kind = bad_pipeline(data)
     tmp = tmp_path_factory.mktemp("pl")
     path = tmp / "p.toml"
-    path.write_text(_toml(d))
+    path.write_text(toml_text(d))
     with pytest.raises(SceneError) as e:
         load_pipeline(path)
     err = e.value
@@ -267,7 +240,7 @@ def test_afmconfocal_run_bad_pipeline(tmp_path, edit, table, key, words):
     d = copy.deepcopy(BASE)
     edit(d)
     path = tmp_path / "p.toml"
-    path.write_text(_toml(d))
+    path.write_text(toml_text(d))
     out = tmp_path / "out"
     p = subprocess.run([sys.executable, "-m", "afmconfocal", "run", str(path), "--out",
                         str(out), "--quiet"], capture_output=True, text=True, timeout=120)
@@ -280,7 +253,7 @@ def test_viscoelastic_sweep_without_a_fit_fails_at_load(tmp_path):
     d = copy.deepcopy(BASE)
     d["sweep"][0]["viscoelastic"] = True
     path = tmp_path / "p.toml"
-    path.write_text(_toml(d))
+    path.write_text(toml_text(d))
     with pytest.raises(SceneError) as e:
         load_pipeline(path)
     assert (e.value.table, e.value.key) == ("sweep 1 (s)", "viscoelastic")
