@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 from _common import machine_line
 
-from afmconfocal.batch import run_batch
 from afmconfocal.synth.lateral_files import _write, calibration_curve, lateral_curve
+from afmconfocal.workflow.batch import run_batch
 
 
 def make_lab(root: Path, n_files: int, seed: int = 0) -> dict[str, int]:

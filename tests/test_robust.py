@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.stats import median_abs_deviation
 
-from afmconfocal.robust import robust_std
+from afmconfocal.util.robust import robust_std
 
 
 def test_robust_std_against_scipy_and_a_normal_sample() -> None:

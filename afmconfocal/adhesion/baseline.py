@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from afmconfocal.robust import robust_std
+from afmconfocal.util.robust import robust_std
 
 __all__ = ["Baseline", "fit_baseline", "correct_force_slope", "robust_noise"]
 

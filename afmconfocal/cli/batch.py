@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afmconfocal.batch import default_jobs, run_batch
+    from afmconfocal.workflow.batch import default_jobs, run_batch
 
     if args.jobs is None:
         args.jobs = default_jobs()

@@ -20,8 +20,8 @@ import math
 import sys
 from pathlib import Path
 
-from afmconfocal.atomic import check_out_dir
 from afmconfocal.io import LoaderError, load_stack
+from afmconfocal.util.atomic import check_out_dir
 
 __all__ = ["register", "run"]
 

@@ -91,9 +91,9 @@ def _table(obj: dict) -> str:
 
 def run_fit(args: argparse.Namespace) -> int:
     """Run ``prony fit``."""
-    from afmconfocal.atomic import check_out_file
     from afmconfocal.rheology import PronyFitError, RheologyTableError
     from afmconfocal.rheology.workflow import fit_file, write_fit
+    from afmconfocal.util.atomic import check_out_file
 
     try:  # every output before any work; none may be the input table
         for flag in ("out", "csv", "abaqus", "plot"):
@@ -128,8 +128,8 @@ def run_show(args: argparse.Namespace) -> int:
     """Run ``prony show``."""
     import numpy as np
 
-    from afmconfocal.atomic import check_out_file
     from afmconfocal.rheology.export import load_material, read_fit_json
+    from afmconfocal.util.atomic import check_out_file
 
     try:
         if args.plot is not None:

@@ -10,7 +10,7 @@ from pathlib import Path
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "run", help="run a pipeline: batch, Prony fit, simulations, report",
-        description="Run a pipeline file (TOML; see afmconfocal.pipeline): analyse a lab "
+        description="Run a pipeline file (TOML; see afmconfocal.workflow.pipeline): analyse a lab "
         "folder, fit the rheology, simulate the scenes the experiments call for (results "
         "stored by scene hash and reused), and write DIR/report/index.html. Ends with a "
         "summary: files, failures, scenes simulated, scenes reused, wall time. Exit status 0 "
@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afmconfocal.pipeline import run_pipeline
+    from afmconfocal.workflow.pipeline import run_pipeline
 
     try:
         s = run_pipeline(args.pipeline, args.out, progress=not args.quiet)

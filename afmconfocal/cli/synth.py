@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afmconfocal.atomic import check_out_dir
+    from afmconfocal.util.atomic import check_out_dir
 
     try:
         check_out_dir(args.out)

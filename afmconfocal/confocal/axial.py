@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from afmconfocal.robust import robust_std
+from afmconfocal.util.robust import robust_std
 
 __all__ = ["axial_scale_factor", "calibrate_axial_scale", "AxialCalibration",
            "DEFAULT_AXIAL_SCALE", "N_PDMS", "DEFAULT_NA", "AXIAL_METHODS"]

@@ -36,7 +36,7 @@ import numpy as np
 from scipy.ndimage import grey_opening, map_coordinates
 
 from afmconfocal.confocal.fold_refine import refine_line
-from afmconfocal.robust import robust_std
+from afmconfocal.util.robust import robust_std
 
 __all__ = ["FoldResult", "detect_fold", "dark_line_response"]
 

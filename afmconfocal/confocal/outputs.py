@@ -13,12 +13,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from afmconfocal.atomic import write_text
 from afmconfocal.confocal.pipeline import (
     FRAME_COLUMNS,
     StackAnalysis,
     fold_size_before_pull_under,
 )
+from afmconfocal.util.atomic import write_text
 
 __all__ = ["stack_summary", "write_stack_outputs"]
 

@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from afmconfocal.atomic import write_bytes
 from afmconfocal.confocal.frames import FrameResult
+from afmconfocal.util.atomic import write_bytes
 
 __all__ = ["render_overlay", "write_overlays"]
 

@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 from scipy.ndimage import median_filter
 
-from afmconfocal.robust import robust_std
+from afmconfocal.util.robust import robust_std
 
 __all__ = ["normalise_frame", "column_surface", "contour_surface", "far_field_level",
            "FarField", "Levels", "orient_air_top"]

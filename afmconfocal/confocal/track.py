@@ -35,7 +35,7 @@ import numpy as np
 from scipy import sparse
 from scipy.optimize import linprog
 
-from afmconfocal.robust import robust_std
+from afmconfocal.util.robust import robust_std
 
 __all__ = ["track_series", "TrackedSeries", "DEFAULT_TRACK_LAMBDA"]
 

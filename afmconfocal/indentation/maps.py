@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import write_text
 from afmconfocal.indentation.fit import IndentationFit
 from afmconfocal.io.records import CurveMetadata
+from afmconfocal.util.atomic import write_text
 
 __all__ = ["ModulusMap", "modulus_map", "write_map"]
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from afmconfocal.indentation.fit import IndentationFit, IndentationOptions, _baselines
 from afmconfocal.indentation.models import shape_function
-from afmconfocal.plots import _pyplot, save_figure
+from afmconfocal.util.figures import _pyplot, save_figure
 
 if TYPE_CHECKING:  # the record drawn; maps.write_map imports this module to draw it
     from afmconfocal.indentation.maps import ModulusMap

@@ -193,7 +193,7 @@ def _walk(root: Path, skipped: list[Path] | None = None) -> Iterator[Path]:
     """Files under ``root``, not descending into output folders of a run (a batch's or a
     pipeline's ``--out`` inside the data folder; appended to ``skipped``) nor following
     folder symlinks."""
-    from afmconfocal.atomic import is_output_dir
+    from afmconfocal.util.atomic import is_output_dir
 
     for folder, dirs, names in os.walk(root):
         out = [d for d in dirs if is_output_dir(Path(folder) / d)]

@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from afmconfocal.atomic import write_with
 from afmconfocal.io import limits
 from afmconfocal.io.errors import CorruptFileError
 from afmconfocal.io.stack_records import Orientation, Stack
+from afmconfocal.util.atomic import write_with
 
 __all__ = ["read_hdf5_stack", "write_hdf5_stack", "LAYOUT"]
 

@@ -41,11 +41,11 @@ from typing import Any
 
 import numpy as np
 
-from afmconfocal.atomic import write_text
 from afmconfocal.rheology.diagnostics import G0_interval, residuals_by_decade
 from afmconfocal.rheology.fit import PronyFit
 from afmconfocal.rheology.prony import PronySeries
 from afmconfocal.rheology.tables import FrequencySweep
+from afmconfocal.util.atomic import write_text
 
 __all__ = [
     "SCHEMA",

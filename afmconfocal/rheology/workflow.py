@@ -15,10 +15,10 @@ import json
 from pathlib import Path
 from typing import Any
 
-from afmconfocal.atomic import write_text
 from afmconfocal.rheology import export
 from afmconfocal.rheology.fit import PronyFit, fit_prony
 from afmconfocal.rheology.tables import read_rheology
+from afmconfocal.util.atomic import write_text
 
 __all__ = ["fit_file", "write_fit"]
 

@@ -14,8 +14,8 @@ from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from afmconfocal.procpool import process_pool
 from afmconfocal.simulate.store import SceneStore, scene_hash
+from afmconfocal.util.procpool import process_pool
 
 __all__ = ["simulate", "run_scenes", "SweepReport", "fem_scene"]
 

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from afmconfocal.adhesion import jkr
-from afmconfocal.atomic import write_text
 from afmconfocal.io.jpk.writer import WriterCurve, WriterSegment, write_jpk_force
+from afmconfocal.util.atomic import write_text
 
 __all__ = ["adhesion_curve", "generate", "ADHESION_CASES"]
 

@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from afmconfocal.atomic import write_text, write_with
 from afmconfocal.synth.confocal_render import FrameState, Scene, render_frame
+from afmconfocal.util.atomic import write_text, write_with
 
 __all__ = ["generate", "make_stack", "write_imagej_stack", "drag_states", "random_states",
            "SAMPLE_SCENE",

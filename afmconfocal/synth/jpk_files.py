@@ -17,13 +17,13 @@ from pathlib import Path
 
 import numpy as np
 
-from afmconfocal.atomic import write_text
 from afmconfocal.io.jpk.writer import (
     WriterCurve,
     WriterSegment,
     write_jpk_force,
     write_jpk_force_map,
 )
+from afmconfocal.util.atomic import write_text
 
 __all__ = ["generate", "hertz_curve", "HERTZ_DEFAULTS"]
 

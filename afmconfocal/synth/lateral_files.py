@@ -22,9 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from afmconfocal.atomic import write_text
 from afmconfocal.io.jpk.writer import WriterCurve, WriterSegment, write_jpk_force
 from afmconfocal.synth.jpk_files import _hertz_force
+from afmconfocal.util.atomic import write_text
 
 __all__ = ["calibration_curve", "lateral_curve", "lateral_force_model", "generate",
            "generate_set", "LATERAL_DEFAULTS"]

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from afmconfocal.calibrate import MU_GLASS
 from afmconfocal.io.jpk.writer import WriterCurve, WriterSegment
+from afmconfocal.lateral.calibration import MU_GLASS
 from afmconfocal.virtual.instruments import LEVER, Lever
 
 __all__ = ["calibration_loops", "GLASS_LOADS_N"]

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import write_text
 from afmconfocal.io.jpk.writer import write_jpk_force
+from afmconfocal.util.atomic import write_text
 from afmconfocal.virtual.calibration import calibration_loops
 from afmconfocal.virtual.confocal import render_stack
 from afmconfocal.virtual.instruments import LEVER, MICROSCOPE, Lever, Microscope

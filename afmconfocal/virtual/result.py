@@ -285,7 +285,7 @@ def write_trimmed_result(result: FemResult, out_dir: str | Path, *, every: int =
 
     import h5py
 
-    from afmconfocal.atomic import write_text, write_with
+    from afmconfocal.util.atomic import write_text, write_with
 
     if every < 1:
         raise ValueError(f"every must be >= 1, got {every}")

@@ -9,9 +9,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from afmconfocal.batch import COLUMNS, run_batch
 from afmconfocal.cli import main
 from afmconfocal.synth.lateral_files import generate
+from afmconfocal.workflow.batch import COLUMNS, run_batch
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from afmconfocal.calibrate import (
+from afmconfocal.io.jpk import write_jpk_force
+from afmconfocal.lateral.calibration import (
     CalibrationWarning,
     calibrate_from_csv,
     calibrate_from_files,
@@ -16,7 +17,6 @@ from afmconfocal.calibrate import (
     load_calibration,
     loop_halfwidth,
 )
-from afmconfocal.io.jpk import write_jpk_force
 from afmconfocal.synth.lateral_files import calibration_curve
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import afmconfocal
-from afmconfocal.lateral import analyse_lateral, analyse_lateral_arrays
+from afmconfocal.lateral.analysis import analyse_lateral, analyse_lateral_arrays
 from afmconfocal.synth.lateral_files import generate_set, lateral_force_model
 
 

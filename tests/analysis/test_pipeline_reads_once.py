@@ -12,7 +12,7 @@ import pytest
 import afmconfocal.confocal.pipeline as confocal_pipeline
 import afmconfocal.rheology.workflow as rheology_workflow
 from afmconfocal.io.registry import FormatSpec, find_instrument_files
-from afmconfocal.pipeline import run_pipeline
+from afmconfocal.workflow.pipeline import run_pipeline
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 

@@ -113,7 +113,7 @@ def test_batch_goes_on_past_a_nan_grid_and_names_it(nan_map, tmp_path, capsys):
 
 def test_batch_catches_whatever_a_file_raises(tmp_path, monkeypatch):
     """IndexError, MemoryError, ...: the file's row names the error, the batch goes on."""
-    from afmconfocal import batch
+    from afmconfocal.workflow import batch
 
     lab = tmp_path / "lab"
     lab.mkdir()
@@ -390,7 +390,7 @@ def test_batch_goes_on_when_a_file_kills_its_worker(tmp_path, monkeypatch):
 
     import pandas as pd
 
-    from afmconfocal import batch
+    from afmconfocal.workflow import batch
 
     lab = tmp_path / "lab"
     lab.mkdir()

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 
-from afmconfocal.atomic import LOCK_NAME, output_lock
 from afmconfocal.cli import main as cli_main
 from afmconfocal.simulate import make_scene, run_scenes, scene_hash
 from afmconfocal.simulate.store import SceneStore
+from afmconfocal.util.atomic import LOCK_NAME, output_lock
 from fem.apps.cli import main as fem_main
 
 QUICK = Path(__file__).resolve().parents[2] / "fem" / "scenes" / "quick.toml"
@@ -183,7 +183,7 @@ def test_out_existing_file_is_an_early_error(tmp_path, argv, capsys, monkeypatch
 def test_out_inside_the_data_folder_is_not_analysed(tmp_path):
     """A batch's (or a pipeline's) --out inside the data folder is skipped by discovery,
     whatever its name (before: the store's result.h5 were read as confocal stacks)."""
-    from afmconfocal.batch import find_files
+    from afmconfocal.workflow.batch import find_files
 
     sample = Path(__file__).resolve().parents[2] / "sample_data"
     data = tmp_path / "data"
@@ -198,7 +198,7 @@ def test_out_inside_the_data_folder_is_not_analysed(tmp_path):
 
 
 def test_batch_plot_names_are_unique(tmp_path):
-    from afmconfocal.batch import _plot_stems
+    from afmconfocal.workflow.batch import _plot_stems
 
     files = [tmp_path / "a" / "x.jpk-force", tmp_path / "a__x.jpk-force",
              tmp_path / "b.jpk-force"]
@@ -269,7 +269,7 @@ def test_ctrl_c_in_a_pipeline_step_stops_the_pipeline(tmp_path, monkeypatch):
     """Ctrl-C inside a pipeline step (the Prony fit here) stops the pipeline, instead of
     counting as a failed step after which the pipeline goes on; the CLI exits 130."""
     import afmconfocal.rheology.workflow as workflow
-    from afmconfocal.pipeline import run_pipeline
+    from afmconfocal.workflow.pipeline import run_pipeline
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt

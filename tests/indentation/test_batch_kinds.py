@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from afmconfocal.batch import COLUMNS, run_batch
+from afmconfocal.workflow.batch import COLUMNS, run_batch
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 

@@ -9,10 +9,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from afmconfocal.batch import run_batch
 from afmconfocal.indentation.compare import compare_with_prony
-from afmconfocal.pipeline import _indentation_section
-from afmconfocal.report import ReportData, write_report
+from afmconfocal.workflow.batch import run_batch
+from afmconfocal.workflow.pipeline import _indentation_section
+from afmconfocal.workflow.report import ReportData, write_report
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 PRONY = SAMPLE / "rheology_sylgard60.truth.json"  # the true Prony series (fit.json schema)

@@ -4,7 +4,7 @@ every sweep's scenes carry their element and cohesive variant into fem."""
 import importlib.util
 from pathlib import Path
 
-from afmconfocal.pipeline import expand_sweep, load_pipeline
+from afmconfocal.workflow.pipeline import expand_sweep, load_pipeline
 from fem.problem.scene import Scene, build
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from afmconfocal.cli import main
-from afmconfocal.pipeline import load_pipeline
 from afmconfocal.synth.lateral_files import generate
+from afmconfocal.workflow.pipeline import load_pipeline
 
 CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome")
                  if shutil.which(n)), None)
@@ -102,8 +102,8 @@ def test_paper_fig5_pipeline_expands_to_the_fem_physics_points():
     """``pipelines/paper_fig5.toml`` names every fold / no-fold point of the fem physics
     acceptance, each scene with the paper scenes' solver, damping and stop settings
     merged in from its ``[scene]`` table and the paper's Prony series where viscoelastic."""
-    from afmconfocal.pipeline import expand_sweep
     from afmconfocal.simulate.foldmap import _scene
+    from afmconfocal.workflow.pipeline import expand_sweep
 
     pl = load_pipeline(Path(__file__).parents[2] / "pipelines" / "paper_fig5.toml")
     assert pl.prony is not None and pl.prony.name == "paper_prony.json"
@@ -133,7 +133,7 @@ def test_paper_fig5_pipeline_expands_to_the_fem_physics_points():
 def test_sweep_mesh_shift_gives_one_scene_per_shift():
     """``mesh_shift`` is a sweep axis: each value moves that scene's mesh (``[mesh]
     shift``) and is kept in the scene's meta for the convergence table."""
-    from afmconfocal.pipeline import expand_sweep
+    from afmconfocal.workflow.pipeline import expand_sweep
 
     sweep = {"name": "shifts", "sigma_max": [5.5e3], "surface_element": [0.4e-6],
              "mesh_shift": [0.0, 0.05e-6, 0.1e-6]}
@@ -147,7 +147,7 @@ def test_sweep_scene_table_overrides_the_pipeline_scene_for_that_sweep_only(tmp_
     """A sweep's own ``scene`` table is merged after the pipeline's ``[scene]`` (a longer
     wall-time budget for its fine meshes, say); other sweeps keep the pipeline's; an
     unknown sweep key is an error naming the file, the sweep and the key."""
-    from afmconfocal.pipeline import expand_sweep
+    from afmconfocal.workflow.pipeline import expand_sweep
 
     p = tmp_path / "two.toml"
     p.write_text('[scene]\nsolver = { rtol = 1e-4, max_wall_time = 900 }\n'
@@ -171,8 +171,8 @@ def test_sweep_scene_table_overrides_the_pipeline_scene_for_that_sweep_only(tmp_
 def test_expected_outcomes_match_scenes_and_judge_the_fold_before_the_peak(tmp_path):
     """``[[expect]]`` rows match scenes by sweep and parameters (within 1e-6) and compare
     the expected fold with ``fold_before_peak`` (not a fold after the peak)."""
-    from afmconfocal.pipeline import expected_outcomes
-    from afmconfocal.report import SimulatedCurve
+    from afmconfocal.workflow.pipeline import expected_outcomes
+    from afmconfocal.workflow.report import SimulatedCurve
 
     def sim(name, sigma, W, before, visco=False):
         meta = {"sweep": name, "sigma_max_Pa": sigma, "W_ad_J_m2": W, "d_over_R": 0.4,
@@ -208,7 +208,7 @@ def test_report_draws_the_mesh_convergence_and_its_cost(tmp_path):
     import pandas as pd
     from PIL import Image
 
-    from afmconfocal.report import ReportData, write_report
+    from afmconfocal.workflow.report import ReportData, write_report
 
     cv = pd.DataFrame({
         "sweep": ["a"] * 3 + ["b"] * 2, "surface_element_m": [4e-6, 1e-6, 0.4e-6, 1e-6, 0.4e-6],
@@ -232,7 +232,7 @@ def test_report_draws_the_mesh_convergence_and_its_cost(tmp_path):
 
 
 def test_report_sigma_figure_draws_only_sweeps_that_vary_sigma(tmp_path):
-    from afmconfocal.report import ReportData, SimulatedCurve, _fig_sigma
+    from afmconfocal.workflow.report import ReportData, SimulatedCurve, _fig_sigma
 
     def sim(sweep, sigma):
         return SimulatedCurve(sweep, {"sweep": sweep, "sigma_max_Pa": sigma},

@@ -18,9 +18,9 @@ from hypothesis import strategies as st
 from toml_text import toml_text
 
 from afmconfocal.cli import main as afm_main
-from afmconfocal.pipeline import _SWEEP_RULES, _TABLE_KEYS, load_pipeline
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_hash
 from afmconfocal.simulate.scenes import PAPER, SLIDE_DISTANCE, merge_scene
+from afmconfocal.workflow.pipeline import _SWEEP_RULES, _TABLE_KEYS, load_pipeline
 from fem.problem.spec import SceneError, default, rules
 
 REPO = Path(__file__).resolve().parents[2]
@@ -76,7 +76,7 @@ def test_made_scene_hashes_are_unchanged(name):
 
 def test_pipeline_sweep_hashes_match_the_old_definition():
     """Every scene of the shipped pipelines hashes as before (its stored result is reused)."""
-    from afmconfocal.pipeline import expand_sweep
+    from afmconfocal.workflow.pipeline import expand_sweep
 
     n = 0
     for path in sorted((REPO / "pipelines").glob("*.toml")):

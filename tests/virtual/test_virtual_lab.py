@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 
 import afmconfocal
-from afmconfocal.lateral import lateral_segment
+from afmconfocal.lateral.analysis import lateral_segment
 from afmconfocal.virtual import LEVER, ResultError, line_to_total, load_result
 
 REPO = Path(__file__).resolve().parents[2]
@@ -115,7 +115,7 @@ def test_virtual_stack_reads_back_with_tifffile_and_load_stack(virtual_lab, fem_
 def test_virtual_recovery_through_the_batch(virtual_lab, fem_results, tmp_path):
     """α, F_peak, x_peak, d/R and W_ad from ``afmconfocal batch`` on the virtual files,
     against fem's summary and the scene (nothing passed to the analysis but the folder)."""
-    from afmconfocal.batch import run_batch
+    from afmconfocal.workflow.batch import run_batch
 
     s = run_batch(virtual_lab, tmp_path / "out", plots=False, progress=False, jobs=1)
     assert not s.failed, s.failed

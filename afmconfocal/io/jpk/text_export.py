@@ -21,7 +21,6 @@ from pathlib import Path
 
 import numpy as np
 
-from afmconfocal.atomic import write_text
 from afmconfocal.io.errors import (
     CorruptFileError,
     EmptySegmentError,
@@ -35,6 +34,7 @@ from afmconfocal.io.errors import (
 from afmconfocal.io.jpk.binary import calibration_hint, parse_timestamp
 from afmconfocal.io.properties import to_number
 from afmconfocal.io.records import Curve, CurveList, CurveMetadata, Segment, SegmentSettings
+from afmconfocal.util.atomic import write_text
 
 __all__ = ["read_jpk_text", "write_jpk_text"]
 

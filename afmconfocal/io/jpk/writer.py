@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from afmconfocal.atomic import write_with
 from afmconfocal.io.properties import format_properties
+from afmconfocal.util.atomic import write_with
 
 __all__ = ["WriterSegment", "WriterCurve", "write_jpk_force", "write_jpk_force_map",
            "CHANNEL_UNITS"]

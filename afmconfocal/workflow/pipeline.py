@@ -63,11 +63,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import check_out_dir, output_lock, write_text
-from afmconfocal.cache import file_key, fresh, mark
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
+from afmconfocal.util.atomic import check_out_dir, output_lock, write_text
+from afmconfocal.workflow.cache import file_key, fresh, mark
 from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
 __all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "load_pipeline",
@@ -419,8 +419,8 @@ def run_pipeline(path: str | Path, out: str | Path, *, progress: bool = True
 
 
 def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineSummary:
-    from afmconfocal.batch import run_batch
-    from afmconfocal.report import write_report
+    from afmconfocal.workflow.batch import run_batch
+    from afmconfocal.workflow.report import write_report
 
     summary = PipelineSummary()
     table = batch = None
@@ -558,7 +558,7 @@ def _folded_before_peak(summary: dict) -> bool:
 
 
 def _report_data(pl: Pipeline, batch, scenes, made_for, rep, store: SceneStore, prony_png):
-    from afmconfocal.report import MeasuredCurve, ReportData, SimulatedCurve
+    from afmconfocal.workflow.report import MeasuredCurve, ReportData, SimulatedCurve
 
     measured = []
     table = None if batch is None else batch.table

@@ -55,7 +55,7 @@ def fresh(folder: str | Path, key: str, required: tuple[Path, ...] = ()) -> bool
 
 def mark(folder: str | Path, key: str) -> None:
     """Record that ``folder``'s outputs were written from ``key`` (after they all were)."""
-    from afmconfocal.atomic import write_text
+    from afmconfocal.util.atomic import write_text
 
     write_text(Path(folder) / MARKER, key + "\n")
 

@@ -28,8 +28,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import write_text
-from afmconfocal.plots import _pyplot, save_figure
+from afmconfocal.util.atomic import write_text
+from afmconfocal.util.figures import _pyplot, save_figure
 
 __all__ = ["SimulatedCurve", "MeasuredCurve", "ReportData", "write_report"]
 

@@ -41,20 +41,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import output_lock, write_text
-from afmconfocal.cache import AnalysisCache
-from afmconfocal.calibrate import (
+from afmconfocal.io import LoaderError, load
+from afmconfocal.io.records import Curve
+from afmconfocal.io.registry import find_instrument_files
+from afmconfocal.lateral.analysis import is_lateral_curve, lateral_record
+from afmconfocal.lateral.calibration import (
     LateralCalibration,
     fit_lateral_calibration,
     is_calibration_curve,
     load_calibration,
     loops_from_curve,
 )
-from afmconfocal.io import LoaderError, load
-from afmconfocal.io.records import Curve
-from afmconfocal.io.registry import find_instrument_files
-from afmconfocal.lateral import is_lateral_curve, lateral_record
-from afmconfocal.procpool import process_pool
+from afmconfocal.util.atomic import output_lock, write_text
+from afmconfocal.util.procpool import process_pool
+from afmconfocal.workflow.cache import AnalysisCache
 
 __all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "find_files", "classify",
            "run_batch", "probe_radius"]
@@ -377,7 +377,8 @@ def _indentation_map(curves, path: Path, root: Path, radius: float | None, plots
 def _scan_curve(scan: FileScan, curve: Curve, i: int, path: Path, root: Path, mu: float,
                 radius: float | None, speed: float | None, plots: Path, make_plots: bool,
                 indent: dict) -> dict:
-    from afmconfocal import plots as plotting
+    from afmconfocal.adhesion.plot import plot_adhesion_curve
+    from afmconfocal.lateral.plot import plot_calibration
 
     kind, extra = _classify(curve, indent.get("kind"))
     png = _plot_name(plots, i)
@@ -389,7 +390,7 @@ def _scan_curve(scan: FileScan, curve: Curve, i: int, path: Path, root: Path, mu
             warnings.simplefilter("ignore")
             cal = fit_lateral_calibration(L, W, mu=mu)
         if make_plots:
-            plotting.plot_calibration(cal, png, title=title)
+            plot_calibration(cal, png, title=title)
         return _row(path, i, kind, flags=";".join(cal.warnings))
     if kind == "lateral":
         scan.lateral[i] = lateral_record(curve, speed_m_per_s=speed)
@@ -416,7 +417,7 @@ def _scan_curve(scan: FileScan, curve: Curve, i: int, path: Path, root: Path, mu
         res = analyse_adhesion(curve, radius=radius)
         row = res.as_row()
         if make_plots:
-            plotting.plot_adhesion_curve(curve, png, title=title,
+            plot_adhesion_curve(curve, png, title=title,
                                          pull_off_N=row.get("F_pull_off_N"))
         flags = row.get("flags", "")
         if isinstance(flags, list | tuple):
@@ -465,7 +466,7 @@ def _finish(scan: FileScan, calibration: LateralCalibration | None, plots: Path,
             plotted: dict[str, str]) -> list[dict]:
     """The file's rows with its lateral tests analysed by ``calibration`` and plotted (unless
     ``plotted``, PNG name → key, says the PNG was drawn from the same file and calibration)."""
-    from afmconfocal import plots as plotting
+    from afmconfocal.lateral.plot import plot_lateral
 
     rows = []
     for row in scan.rows:
@@ -487,7 +488,7 @@ def _finish(scan: FileScan, calibration: LateralCalibration | None, plots: Path,
         png = _plot_name(plots, i)
         key = f"{scan.key}:{calibration.alpha_N_per_V!r}" if scan.key else None
         if make_plots and (key is None or plotted.get(png.name) != key or not png.is_file()):
-            plotting.plot_lateral(r, png, title=f"{path.name} [{i}]")
+            plot_lateral(r, png, title=f"{path.name} [{i}]")
             plotted[png.name] = key
         dR = r.depth_m / radius if (r.depth_m is not None and radius) else None
         rows.append(_row(path, i, "lateral", d_over_R=dR, v_m_per_s=r.speed_m_per_s,
@@ -531,7 +532,7 @@ def _to_cache(scan: FileScan) -> tuple[dict, dict[str, np.ndarray]]:
 
 
 def _from_cache(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> FileScan:
-    from afmconfocal.lateral import LateralRecord
+    from afmconfocal.lateral.analysis import LateralRecord
 
     rows = [_row(path, r.pop("curve"), r.pop("kind"), **r) for r in
             (dict(r) for r in meta["rows"])]
@@ -638,8 +639,8 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
         :class:`~afmconfocal.indentation.IndentationOptions` fields for the indentation
         fits (``model``, ``poisson_ratio``, ``max_depth_m``, …; the radius is ``radius``).
     cache : str or Path, optional
-        Folder of an :class:`~afmconfocal.cache.AnalysisCache`: files whose content and options
-        were analysed before are read from it, not analysed again.
+        Folder of an :class:`~afmconfocal.workflow.cache.AnalysisCache`: files whose content
+        and options were analysed before are read from it, not analysed again.
     """
     root, out = Path(root), Path(out)
     for name, v in (("radius", radius), ("lateral_speed", lateral_speed),

@@ -22,7 +22,7 @@ import numpy as np
 from scipy.signal import find_peaks
 
 from afmconfocal.io.records import Curve, Segment
-from afmconfocal.robust import robust_std
+from afmconfocal.util.robust import robust_std
 
 __all__ = ["LateralResult", "LateralRecord", "Drop", "analyse_lateral", "analyse_lateral_arrays",
            "is_lateral_curve", "lateral_record", "lateral_segment", "STAGE_CHANNELS"]
@@ -375,7 +375,7 @@ def analyse_lateral(curve: Curve, *, alpha_N_per_V: float,
     curve : Curve
         From :func:`afmconfocal.load`: indent, dwell, lateral move, retract.
     alpha_N_per_V : float
-        Lateral calibration factor, N/V (see :mod:`afmconfocal.calibrate`).
+        Lateral calibration factor, N/V (see :mod:`afmconfocal.lateral.calibration`).
     speed_m_per_s : float, optional
         Stage speed; overrides the segment's planned move. Needed when the file
         has neither a stage channel nor a planned move.

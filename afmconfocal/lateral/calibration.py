@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from afmconfocal.atomic import write_text
 from afmconfocal.io import LoaderError, load
 from afmconfocal.io.records import Curve
+from afmconfocal.util.atomic import write_text
 
 __all__ = [
     "LateralCalibration",
