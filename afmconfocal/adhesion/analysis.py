@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from afmconfocal.adhesion import jkr
-from afmconfocal.adhesion.baseline import correct_force_slope, fit_baseline, robust_noise
-from afmconfocal.adhesion.contact import find_contact, tip_position
+from afmconfocal.adhesion.baseline import correct_force_slope
+from afmconfocal.adhesion.contact import approach_contact, tip_position
 from afmconfocal.adhesion.fit import fit_jkr_retract
 from afmconfocal.adhesion.retract import find_pull_off, work_of_separation, zero_force_height
 
@@ -220,23 +220,11 @@ def analyse_adhesion_arrays(approach_height_m, approach_force_N, retract_height_
         spring_constant_N_m=k, z0_m=float(z0), poisson_ratio=float(poisson_ratio),
         height_channel=height_channel)
 
-    # baseline: pass 1 on the far 30 % of the approach, pass 2 up to 80 % of the contact index
-    n1 = max(int(0.3 * ha.size), 3)
-    base = fit_baseline(ha[:n1], fa[:n1])
-    noise = base.noise_N if base.noise_N > 0 else robust_noise(np.diff(fa)) / np.sqrt(2)
-    thr = threshold_sigma * max(noise, 1e-15)
-    ic = find_contact(correct_force_slope(ha, fa, base), threshold_N=thr)
-    if ic is not None:
-        n2 = int(0.8 * ic)
-        if n2 >= 20:
-            base = fit_baseline(ha[:n2], fa[:n2])
-        else:
-            flags.append("short_baseline")
-            base = fit_baseline(ha[: max(ic, 1)], fa[: max(ic, 1)], tilt=False)
-        noise = base.noise_N if base.noise_N > 0 else noise
-        thr = threshold_sigma * max(noise, 1e-15)
-    fa_c = correct_force_slope(ha, fa, base)
-    ic = find_contact(fa_c, threshold_N=thr)
+    # baseline and contact point of the approach (two passes, :func:`approach_contact`)
+    ac = approach_contact(ha, fa, threshold_sigma=threshold_sigma)
+    if ac.short_baseline:
+        flags.append("short_baseline")
+    base, noise, thr, fa_c, ic = ac.baseline, ac.noise_N, ac.threshold_N, ac.force_N, ac.index
     vals.update(baseline_slope_N_m=base.slope_N_per_m, baseline_noise_N=noise,
                 max_force_N=float(fa_c.max()))
     if ic is None:

@@ -13,10 +13,19 @@ Tip position (JPK convention, heights decrease towards the sample):
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["HEIGHT_PRIORITY", "select_height_channel", "tip_position", "find_contact"]
+from afmconfocal.adhesion.baseline import (
+    Baseline,
+    correct_force_slope,
+    fit_baseline,
+    robust_noise,
+)
+
+__all__ = ["HEIGHT_PRIORITY", "ApproachContact", "approach_contact", "select_height_channel",
+           "tip_position", "find_contact"]
 
 #: Height channels in order of preference.
 HEIGHT_PRIORITY = ("measuredHeight", "capacitiveSensorHeight", "strainGaugeHeight", "height")
@@ -81,3 +90,68 @@ def find_contact(force_N: np.ndarray, *, threshold_N: float, min_run: int = 5) -
         if count >= m:
             return int(i - m + 1)
     return i_max  # pragma: no cover - the maximum itself is outside the band
+
+
+@dataclass(frozen=True)
+class ApproachContact:
+    """The baseline and contact point of an approach (:func:`approach_contact`).
+
+    Attributes
+    ----------
+    baseline : Baseline
+        The line fitted to the free approach before the contact.
+    noise_N : float
+        Baseline noise, N.
+    threshold_N : float
+        Half-width of the baseline band, N.
+    force_N : ndarray
+        The approach force with the baseline subtracted, N.
+    index : int or None
+        Contact index (:func:`find_contact`), None when the force never leaves the band.
+    short_baseline : bool
+        Fewer than 20 free points before the contact: the baseline is a constant offset.
+    """
+
+    baseline: Baseline
+    noise_N: float
+    threshold_N: float
+    force_N: np.ndarray
+    index: int | None
+    short_baseline: bool
+
+
+def approach_contact(height_m: np.ndarray, force_N: np.ndarray, *,
+                     threshold_sigma: float = 5.0) -> ApproachContact:
+    """Baseline and contact point of an approach ordered far → near, in two passes.
+
+    Pass 1 fits the baseline line to the far 30 % of the approach and finds a first contact;
+    pass 2 refits it up to 80 % of that contact index (a constant offset when fewer than 20
+    points lie there) and finds the contact again in the corrected force.
+
+    Parameters
+    ----------
+    height_m, force_N : array
+        Measured height (m) and force (N) of the approach, finite values only.
+    threshold_sigma : float
+        Baseline band half-width in units of the baseline noise.
+    """
+    ha = np.asarray(height_m, dtype=float)
+    fa = np.asarray(force_N, dtype=float)
+    n1 = max(int(0.3 * ha.size), 3)
+    base = fit_baseline(ha[:n1], fa[:n1])
+    noise = base.noise_N if base.noise_N > 0 else robust_noise(np.diff(fa)) / np.sqrt(2)
+    thr = threshold_sigma * max(noise, 1e-15)
+    ic = find_contact(correct_force_slope(ha, fa, base), threshold_N=thr)
+    short = False
+    if ic is not None:
+        n2 = int(0.8 * ic)
+        if n2 >= 20:
+            base = fit_baseline(ha[:n2], fa[:n2])
+        else:
+            short = True
+            base = fit_baseline(ha[: max(ic, 1)], fa[: max(ic, 1)], tilt=False)
+        noise = base.noise_N if base.noise_N > 0 else noise
+        thr = threshold_sigma * max(noise, 1e-15)
+    fa_c = correct_force_slope(ha, fa, base)
+    return ApproachContact(base, float(noise), float(thr), fa_c,
+                           find_contact(fa_c, threshold_N=thr), short)

@@ -245,36 +245,35 @@ def is_lateral_curve(curve: Curve) -> bool:
 
 
 def _depth(curve: Curve) -> float | None:
-    """Indentation at the end of the indent: tip travel after the contact point, m."""
+    """Indentation at the end of the indent: tip travel after the contact point, m.
+
+    The baseline and contact point are the adhesion analysis's (:func:`approach_contact`),
+    refined back to the last zero crossing of the corrected force.
+    """
+    from afmconfocal.adhesion.contact import HEIGHT_PRIORITY, approach_contact, tip_position
+
     ext = next((s for s in curve.segments if s.kind == "extend"), None)
     k = curve.spring_constant
     if ext is None or k is None:
         return None
-    name = next((c for c in ("measuredHeight", "capacitiveSensorHeight", "strainGaugeHeight",
-                             "height") if c in ext.channel_names), None)
+    name = next((c for c in HEIGHT_PRIORITY if c in ext.channel_names), None)
     if name is None:
         return None
     h = ext.channels[name]
     f = ext.channels["vDeflection"]
-    n = len(f)
-    if n < 20:
+    ok = np.isfinite(h) & np.isfinite(f)
+    h, f = h[ok], f[ok]
+    if len(f) < 20:
         return None
-    head = slice(0, max(5, n // 10))
-    sigma = _noise(f[head]) or 1e-30
-    rough = f - np.median(f[head])
-    hit = np.flatnonzero(rough > 10 * sigma)
-    if hit.size == 0:
+    ac = approach_contact(h, f)
+    if ac.index is None:
         return None
-    free = max(5, int(0.9 * hit[0]))  # the free approach before the first clear contact
-    coef = np.polyfit(h[:free], f[:free], 1)
-    fc = f - np.polyval(coef, h)
-    above = np.flatnonzero(fc > 5 * sigma)
-    if above.size == 0:
-        return None
-    j = int(above[0])
-    while j > 0 and fc[j - 1] > 0:
+    # a gradual (Hertz-like) onset leaves the band after the contact: walk back from the band
+    # exit to where the corrected force last crossed zero
+    j = int(ac.index)
+    while j > 0 and ac.force_N[j - 1] > 0:
         j -= 1
-    tip = h + fc / k
+    tip = tip_position(h, ac.force_N, k)
     return float(tip[j] - tip[-1])
 
 
