@@ -31,6 +31,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from afmconfocal.indentation.models import MODELS, Geometry, shape_function
+from afmconfocal.util.robust import MAD_TO_SIGMA
 
 __all__ = ["IndentationOptions", "IndentationFit", "IndentationError", "FLAGS",
            "fit_indentation_arrays", "fit_approaches", "band_contact_points"]
@@ -252,7 +253,7 @@ def _line(h, f, sel, tilt):
     offset = np.where(use, fs.sum(1) / np.maximum(nw, 1), med)
     resid = np.where(sel, f - offset[:, None] - slope[:, None] * (h - ref[:, None]), np.nan)
     dev = np.abs(resid - _rowmedian(resid)[:, None])
-    noise = 1.4826 * _rowmedian(dev)
+    noise = MAD_TO_SIGMA * _rowmedian(dev)
     return slope, offset, ref, noise
 
 
@@ -283,7 +284,7 @@ def _baselines(h, f, valid, sigma):
     n1 = np.maximum((0.3 * nv).astype(int), 3)
     sel = valid & (idx < n1[:, None])
     slope, off, ref, noise = _line(h, f, sel, np.ones(n, bool))
-    dnoise = 1.4826 * _rowmedian(np.abs(np.diff(np.where(valid, f, np.nan), axis=1))) \
+    dnoise = MAD_TO_SIGMA * _rowmedian(np.abs(np.diff(np.where(valid, f, np.nan), axis=1))) \
         / np.sqrt(2)
     noise = np.where(noise > 0, noise, dnoise)
     fc = f - off[:, None] - slope[:, None] * (h - ref[:, None])

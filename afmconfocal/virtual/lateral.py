@@ -122,7 +122,7 @@ def lateral_test(result: FemResult, rng: np.random.Generator, lever: Lever = LEV
         "slide_travel_m": float(result.history["x_m"].iloc[-1]),
         "fold_detected": sm.get("fold_detected"), "fold_size_max_m": sm.get("fold_size_max_m"),
         "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
-        "W_ad_J_per_m2": result.W_ad_J_per_m2,
+        "W_ad_J_m2": result.W_ad_J_m2,
         "force_conversion": "F = line force x 2R (fem.post.output; the paper's 2D -> 3D)",
         "fem_time_zero_file_s": off, "segments": seg_truth,
         "lever": {"spring_constant_N_per_m": k, "sensitivity_m_per_V": s,

@@ -41,7 +41,7 @@ def normal_curve(result: FemResult, rng: np.random.Generator, lever: Lever = LEV
     gap_m : float
         Free approach before the surface, m (at least the travel in contact).
     """
-    W = result.W_ad_J_per_m2
+    W = result.W_ad_J_m2
     if W is None or W <= 0:
         return None
     R = result.radius_m
@@ -95,7 +95,7 @@ def normal_curve(result: FemResult, rng: np.random.Generator, lever: Lever = LEV
         clock += dur
     truth = {"kind": "virtual normal curve", "result": result.name, "model": "JKR sphere, "
              "lever in series (fem's pull-off is a plane-strain cylinder)",
-             "W_ad_J_per_m2": W, "sigma_max_Pa": float(result.scene["interface"]["sigma_max"]),
+             "W_ad_J_m2": W, "sigma_max_Pa": float(result.scene["interface"]["sigma_max"]),
              "delta_f_m": float(result.scene["interface"]["delta_f"]),
              "E_star_Pa": E_star, "radius_m": R, "pull_off_force_N": f_ad,
              "max_load_N": max_load_ratio * f_ad, "speed_m_per_s": speed_m_per_s,

@@ -139,7 +139,7 @@ class FemResult:
                           "found (relative to the result folder or the working folder)")
 
     @property
-    def W_ad_J_per_m2(self) -> float | None:
+    def W_ad_J_m2(self) -> float | None:
         """``σ_max δ_f / 2`` of the cohesive interface (None without one), J/m²."""
         itf = self.scene.get("interface") or {}
         if not itf:
