@@ -618,7 +618,8 @@ def _report_data(pl: Pipeline, batch, scenes, made_for, rep, store: SceneStore, 
 
 def _ok(table: pd.DataFrame) -> pd.Series:
     """Rows of the batch table without an error."""
-    return table.error.fillna("") == ""
+    # an all-empty column reads back as float NaN: compare as text, NaN meaning no error
+    return table.error.isna() | (table.error.astype(str) == "")
 
 
 def _prony_fit(rheology: Path, dest: Path) -> tuple[Path | None, Path | None]:
