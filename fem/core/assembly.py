@@ -39,6 +39,8 @@ class SparsePattern:
         nf = len(self.free_dofs)
         reduced = np.full(n_dofs, -1, dtype=np.int64)
         reduced[self.free_dofs] = np.arange(nf)
+        #: reduced index of each global DOF (-1: fixed)
+        self.reduced = reduced
         self.sizes = [len(r) for r, _ in blocks]
         rows = reduced[np.concatenate([r for r, _ in blocks])]
         cols = reduced[np.concatenate([c for _, c in blocks])]

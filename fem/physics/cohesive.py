@@ -45,7 +45,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item
 
 __all__ = ["DEFAULT_LAW", "CohesiveInterface", "MixedModeLaw", "bilinear_traction",
            "effective_stiffness"]
@@ -208,7 +208,7 @@ def bilinear_traction(dn, ds, dmax_n, D_n, Dv_n, sigma, delta_f, K, eta=0.0, dt=
     return Tn, Ts, psi, dmax, D, Dv
 
 
-class CohesiveInterface:
+class CohesiveInterface(Item):
     """Probe-substrate adhesion item (see the module docstring).
 
     Parameters
@@ -299,9 +299,6 @@ class CohesiveInterface:
             return "reject"
         self.D_ex = np.maximum(D, self.D)
         return "corrected"
-
-    def admissible(self, u: np.ndarray) -> bool:
-        return True
 
     def revert(self) -> None:
         self._trial = None

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item
 from fem.core.mesh import Mesh
 from fem.core.path import ProbePath
 
 __all__ = ["RigidCircleContact"]
 
 
-class RigidCircleContact:
+class RigidCircleContact(Item):
     """Rigid circular probe on a prescribed path, frictionless normal penalty contact.
 
     Parameters
@@ -60,12 +60,6 @@ class RigidCircleContact:
     def update(self, time: float) -> None:
         """Move the probe centre to its position at ``time`` (s)."""
         self.centre = self.path.position(time)
-
-    def admissible(self, u: np.ndarray) -> bool:
-        return True
-
-    def revert(self) -> None:
-        """Nothing to undo (the converged gaps change only in :meth:`commit`)."""
 
     def commit(self, u: np.ndarray) -> None:
         """Store the converged gaps (for the curvature term)."""

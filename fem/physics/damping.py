@@ -23,12 +23,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item
 
 __all__ = ["ViscousDamping"]
 
 
-class ViscousDamping:
+class ViscousDamping(Item):
     """Lumped viscous damping (see the module docstring).
 
     Parameters
@@ -63,12 +63,6 @@ class ViscousDamping:
 
     def update(self, time: float) -> None:
         self.time = float(time)
-
-    def admissible(self, u: np.ndarray) -> bool:
-        return True
-
-    def revert(self) -> None:
-        """History changes only in :meth:`commit`."""
 
     def adapt(self, harder: bool) -> None:
         """Double the damping (``harder``) or relax it by 0.8, within [1, max_scale]."""

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from fem.core.element import quad_geometry
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item
 from fem.physics.hourglass import HourglassControl
 from fem.physics.material import neo_hooke_isochoric
 
@@ -29,7 +29,7 @@ def layer_fraction(mesh, thickness: float) -> np.ndarray:
     return np.clip((hi - np.maximum(lo, -thickness)) / (hi - lo), 0.0, 1.0) * (hi > -thickness)
 
 
-class StiffLayer:
+class StiffLayer(Item):
     """Extra isochoric stiffness ``(ratio - 1) mu`` in the surface layer.
 
     Parameters
@@ -63,18 +63,6 @@ class StiffLayer:
         d = self.geometry.dofs
         return (np.repeat(d[:, :, None], 8, axis=2).ravel(),
                 np.repeat(d[:, None, :], 8, axis=1).ravel())
-
-    def update(self, time: float) -> None:
-        """Elastic, history-free."""
-
-    def admissible(self, u: np.ndarray) -> bool:
-        return True
-
-    def commit(self, u: np.ndarray) -> None:
-        """No history."""
-
-    def revert(self) -> None:
-        """No history."""
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         geo = self.geometry

@@ -27,24 +27,13 @@ destroy the band of the solid's tangent; it is returned as a low-rank term
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 from scipy.spatial import cKDTree
 
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item, LowRank
 
 __all__ = ["LowRank", "SelfContact", "closest_features", "closest_gap", "gap_gradient",
            "gap_hessian"]
-
-
-@dataclass
-class LowRank:
-    """Tangent term ``sum_p k_p v_p v_p^T``: ``dofs`` (p, 6), ``values`` (p, 6), ``k`` (p,)."""
-
-    dofs: np.ndarray
-    values: np.ndarray
-    k: np.ndarray
 
 
 def gap_gradient(xs, x1, x2):
@@ -188,7 +177,7 @@ def gap_hessian(xs, x1, x2, branch, sign):
     return H
 
 
-class SelfContact:
+class SelfContact(Item):
     """Node-to-segment self-contact of the top surface (see the module docstring).
 
     Parameters
@@ -325,12 +314,6 @@ class SelfContact:
         e = np.zeros(0, dtype=np.int64)
         return e, e
 
-    def update(self, time: float) -> None:
-        """No prescribed loading."""
-
-    def admissible(self, u: np.ndarray) -> bool:
-        return True
-
     def revert(self) -> None:
         """Discard a frozen selection (history changes only in :meth:`commit`)."""
         self._frozen = None
@@ -363,7 +346,6 @@ class SelfContact:
         dofs = self.dofs[nodes3].reshape(-1, 6)
         np.add.at(vector, dofs.ravel(), ((k * g)[:, None] * dg).ravel())
         ev = Evaluation(energy, vector, np.zeros(0) if matrix else None)
-        ev.lowrank = None
         if matrix:
             x = self.positions(u)
             sign = np.where(g < 0, -1.0, 1.0)

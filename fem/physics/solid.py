@@ -24,7 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from fem.core.element import QuadGeometry, quad_geometry
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item
 from fem.core.mesh import Mesh
 from fem.physics.hourglass import HourglassControl
 from fem.physics.material import (
@@ -45,7 +45,7 @@ ELEMENTS = {
 }
 
 
-class NearlyIncompressibleSolid:
+class NearlyIncompressibleSolid(Item):
     """Q1/P0 neo-Hookean substrate item.
 
     Parameters
@@ -81,9 +81,6 @@ class NearlyIncompressibleSolid:
         cols = np.repeat(d[:, None, :], 8, axis=1)
         return rows.ravel(), cols.ravel()
 
-    def update(self, time: float) -> None:
-        """No prescribed loading (elastic, history-free)."""
-
     def commit(self, u: np.ndarray) -> None:
         """Linearise the dilatation about the converged state."""
         if self._lin is None or self._lin_source is not u:
@@ -97,11 +94,6 @@ class NearlyIncompressibleSolid:
     def deformation_gradient(self, u: np.ndarray) -> np.ndarray:
         """Flattened F at all Gauss points, shape (n_cells, 4, 4)."""
         return self.geometry.deformation_gradient(u)
-
-    def admissible(self, u: np.ndarray) -> bool:
-        """Always True: the det F > 0 guard is inside :meth:`evaluate` (raises
-        ``FloatingPointError``), so it costs no extra pass over the elements."""
-        return True
 
     def min_det_F(self, u: np.ndarray) -> float:
         """Smallest det F over all Gauss points."""

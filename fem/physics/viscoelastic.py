@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item
 from fem.physics.material import neo_hooke_isochoric
 
 __all__ = ["PronyOverstress", "read_prony"]
@@ -68,7 +68,7 @@ def _S1(F, P1):
                     axis=-1)
 
 
-class PronyOverstress:
+class PronyOverstress(Item):
     """Viscous overstress of a Prony series on the substrate's Gauss points.
 
     Parameters
@@ -94,12 +94,6 @@ class PronyOverstress:
 
     def update(self, time: float) -> None:
         self.time = float(time)
-
-    def admissible(self, u: np.ndarray) -> bool:
-        return True
-
-    def revert(self) -> None:
-        """History changes only in :meth:`commit`."""
 
     def _weights(self):
         dt = self.time - self.t_n

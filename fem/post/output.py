@@ -249,7 +249,7 @@ def summary(built, result, recorder: Recorder) -> dict:
     out["items"] = sorted((built.extras or {}).keys()) if hasattr(built, "extras") else []
     u = result.u
     out["volume_error_max"] = float(np.abs(built.solid.fields(u)["Jbar"] - 1).max())
-    out["element"] = str(getattr(built.solid, "element", "q1p0"))
+    out["element"] = str(built.solid.element)
     if getattr(recorder, "energies", None):
         k_peak = k if out["x_peak_m"] is not None else None
         out.update(hourglass_summary(np.array(recorder.energies), k_peak))
@@ -261,7 +261,7 @@ def summary(built, result, recorder: Recorder) -> dict:
         relaxed_increments=int(getattr(result, "relaxed", 0)),
         final_time_s=float(result.time),
         wall_time_s=float(result.wall_time), linear_solver=built.model.linear.name,
-        linear_solver_threads=int(getattr(built.model.linear, "threads", 1)),
+        linear_solver_threads=int(built.model.linear.threads),
         timings_s={k: float(v) for k, v in vars(built.model.timings).items()},
     )
     return out

@@ -55,7 +55,7 @@ from scipy.linalg.lapack import (
 )
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["LinearSolver", "single_threaded_blas"]
+__all__ = ["LinearBackend", "LinearSolver", "single_threaded_blas"]
 
 
 _CONTROLS: list | None = None
@@ -100,7 +100,51 @@ def single_threaded_blas():
             set_(n)
 
 
-class LinearSolver:
+class LinearBackend:
+    """Interface of a linear-solver back end: everything a model calls on one.
+
+    A back end is set up for one CSR pattern and factors and solves matrices of it
+    (:meth:`solve`). The optional low-rank services of :mod:`fem.solve.lowrank` default
+    to "not offered": :meth:`resolve` and :meth:`capacitance` return None (the caller
+    solves with ``1 + p`` right-hand sides instead) and :meth:`capacitance_pays` is False.
+
+    Attributes
+    ----------
+    name : str
+        The back end's name (reported in summaries).
+    threads : int
+        Threads of its factorisations (1: single-threaded).
+    factor_time, solve_time : float
+        Accumulated wall times in s.
+    """
+
+    name = "backend"
+    threads = 1
+    factor_time = 0.0
+    solve_time = 0.0
+
+    def solve(self, K: sp.csr_matrix, b: np.ndarray,
+              require: str = "any") -> np.ndarray | None:
+        """``K^-1 b`` (``b`` one or more columns); ``require`` is ``"any"``,
+        ``"pinned"`` or ``"definite"`` (None where the matrix is not as required and the
+        back end can tell, see :meth:`LinearSolver.solve`)."""
+        raise NotImplementedError
+
+    def resolve(self, b: np.ndarray) -> np.ndarray | None:
+        """``A^-1 b`` with the last factorisation; default None (not kept)."""
+        return None
+
+    def capacitance_pays(self, p: int) -> bool:
+        """Whether the next solve with ``p`` low-rank columns should go by
+        :meth:`capacitance`; default False (one ``1 + p``-column solve)."""
+        return False
+
+    def capacitance(self, V: np.ndarray) -> np.ndarray | None:
+        """``V^T A^-1 V`` with the last factorisation; default None (not offered)."""
+        return None
+
+
+class LinearSolver(LinearBackend):
     """Banded or SuperLU factor-and-solve with timing (PARDISO: :mod:`fem.solve.backends`).
 
     Parameters

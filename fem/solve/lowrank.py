@@ -48,27 +48,19 @@ class CoupledModel(Model):
             self.timings.assembly += time.perf_counter() - t0
             return energy, r, None
         A = self.pattern.matrix([e.matrix for e in evs])
-        low = [lr for e in evs if (lr := getattr(e, "lowrank", None)) is not None
-               and len(lr.k)]
+        low = [e.lowrank for e in evs if e.lowrank is not None and len(e.lowrank.k)]
         V = k = None
         if low:
             dofs = np.concatenate([lr.dofs for lr in low])
             vals = np.concatenate([lr.values for lr in low])
             k = np.concatenate([lr.k for lr in low])
-            red = self._reduced_index()[dofs]
+            red = self.pattern.reduced[dofs]
             keep = red >= 0
             cols = np.repeat(np.arange(len(k)), dofs.shape[1]).reshape(dofs.shape)
             V = sp.csc_matrix((vals[keep], (red[keep], cols[keep])),
                               shape=(A.shape[0], len(k)))
         self.timings.assembly += time.perf_counter() - t0
         return energy, r, CoupledTangent(A, V, k)
-
-    def _reduced_index(self) -> np.ndarray:
-        if not hasattr(self, "_red"):
-            red = np.full(self.n_dofs, -1, dtype=np.int64)
-            red[self.pattern.free_dofs] = np.arange(len(self.pattern.free_dofs))
-            self._red = red
-        return self._red
 
     def shifted(self, K, s: float):
         if not isinstance(K, CoupledTangent):
@@ -83,8 +75,7 @@ class CoupledModel(Model):
         if K.V is None:
             return super().solve(K.A, b, require)
         Vd = K.V.toarray()
-        pays = getattr(self.linear, "capacitance_pays", None)
-        if pays is not None and pays(K.V.shape[1]):
+        if self.linear.capacitance_pays(K.V.shape[1]):
             y = super().solve(K.A, b, require)
             if y is None:
                 return None

@@ -39,6 +39,8 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from fem.solve.linsolve import LinearBackend
+
 __all__ = ["PardisoError", "PardisoSolver", "load_mkl"]
 
 _MKL = None
@@ -66,7 +68,7 @@ _I32 = ctypes.POINTER(ctypes.c_int32)
 _F64 = ctypes.POINTER(ctypes.c_double)
 
 
-class PardisoSolver:
+class PardisoSolver(LinearBackend):
     """Symmetric indefinite PARDISO on a fixed CSR pattern (same interface as
     :class:`fem.solve.linsolve.LinearSolver`).
 

@@ -18,10 +18,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fem.core.assembly import SparsePattern
-from fem.core.items import Item
+from fem.core.items import HOOKS, Item
 from fem.core.path import ProbePath
 from fem.solve.backends import BACKENDS, solver_factory
-from fem.solve.linsolve import single_threaded_blas
+from fem.solve.linsolve import LinearBackend, single_threaded_blas
 
 __all__ = ["Model", "NewtonResult", "RunResult", "SolverOptions", "extrapolated_predictor",
            "newton", "run", "tangent_predictor"]
@@ -179,6 +179,13 @@ class Model:
                  linear_solver: str | Callable = "auto",
                  ordering: np.ndarray | None = None):
         self.items = list(items)
+        for it in self.items:
+            if not isinstance(it, Item):
+                raise TypeError(f"a model's items must subclass fem.core.items.Item, not "
+                                f"{type(it).__name__}")
+        # the items that override each optional hook (the others' are no-ops): found once
+        self.hooked = {hook: [it for it in self.items if type(it).overrides(hook)]
+                       for hook in HOOKS}
         self.n_dofs = n_dofs
         free = np.ones(n_dofs, dtype=bool)
         free[np.asarray(fixed, dtype=np.int64)] = False
@@ -186,45 +193,48 @@ class Model:
         self.pattern = SparsePattern(n_dofs, free, [it.pattern() for it in self.items])
         factory = linear_solver if callable(linear_solver) else solver_factory(linear_solver)
         self.linear = factory(self.pattern.indptr, self.pattern.indices, ordering)
+        if not isinstance(self.linear, LinearBackend):
+            raise TypeError(f"a linear-solver factory must return a "
+                            f"fem.solve.linsolve.LinearBackend, not {type(self.linear).__name__}")
         self.timings = Timings()
         self.length_scale = 1.0
         self.reaction = 0.0
         self.shift = 0.0  # the last diagonal shift that made a tangent definite (relative)
 
     def update(self, t: float) -> None:
-        for it in self.items:
+        """Items' prescribed loading at the trial time ``t`` (s)."""
+        for it in self.hooked["update"]:
             it.update(t)
 
     def commit(self, u: np.ndarray) -> None:
-        for it in self.items:
+        """Items' history from the converged state ``u``."""
+        for it in self.hooked["commit"]:
             it.commit(u)
 
     def revert(self) -> None:
-        for it in self.items:
+        """Items' trial state back to the last commit."""
+        for it in self.hooked["revert"]:
             it.revert()
 
-
     def admissible(self, u: np.ndarray) -> bool:
-        return np.all(np.isfinite(u)) and all(it.admissible(u) for it in self.items)
+        return np.all(np.isfinite(u)) and all(it.admissible(u) for it in self.hooked["admissible"])
 
     def correct(self, u: np.ndarray, small_step: bool = False) -> str:
-        """Items' optional check of a converged state (an explicit law's history):
+        """Items' check of a converged state (an explicit law's history):
         ``"ok"``, ``"corrected"`` (solve the increment again) or ``"reject"`` (cut back)."""
-        out = [it.correct(u, small_step) for it in self.items if hasattr(it, "correct")]
+        out = [it.correct(u, small_step) for it in self.hooked["correct"]]
         return "reject" if "reject" in out else "corrected" if "corrected" in out else "ok"
 
     def adapt(self, harder: bool) -> None:
-        """Items' optional adaptive regularisation (see ``SolverOptions.adapt_below``)."""
-        for it in self.items:
-            if hasattr(it, "adapt"):
-                it.adapt(harder)
+        """Items' adaptive regularisation (see ``SolverOptions.adapt_below``)."""
+        for it in self.hooked["adapt"]:
+            it.adapt(harder)
 
     def freeze(self, u: np.ndarray) -> None:
-        """Items' optional fixing of discontinuous selections at ``u`` until the next
+        """Items' fixing of discontinuous selections at ``u`` until the next
         commit or revert (see ``SolverOptions.freeze_after``)."""
-        for it in self.items:
-            if hasattr(it, "freeze"):
-                it.freeze(u)
+        for it in self.hooked["freeze"]:
+            it.freeze(u)
 
     def evaluate(self, u: np.ndarray, matrix: bool = True):
         """Total energy, residual and (reduced CSR) tangent."""

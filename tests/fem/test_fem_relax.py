@@ -4,11 +4,11 @@ negative curvature where Newton stops at a saddle or diverges."""
 import numpy as np
 import pytest
 
-from fem.core.items import Evaluation
+from fem.core.items import Evaluation, Item
 from fem.solve.solver import Model, SolverOptions, newton, relax
 
 
-class DoubleWell:
+class DoubleWell(Item):
     """Two DOFs: ``a (u0^2 - 1)^2 / 4 + b (u1^2 - 1)^2 / 4 + k (u1 - u0)^2 / 2``. With
     ``b = 0`` minima at u0 = u1 = +-1 (m) and a saddle at 0 (energy a/4 above them);
     with ``b = a`` and a weak ``k`` the tangent at 0 has two negative eigenvalues."""

@@ -37,8 +37,9 @@ def test_fem_lowrank_woodbury_equals_direct_solve():
     model = CoupledModel.__new__(CoupledModel)
     model.solve_sparse = None
 
-    class Lin:
-        factor_time = solve_time = 0.0
+    from fem.solve.linsolve import LinearBackend
+
+    class Lin(LinearBackend):
 
         def solve(self, K, rhs):
             return sp.linalg.spsolve(K.tocsc(), rhs)
