@@ -92,6 +92,7 @@ class PardisoSolver(LinearBackend):
 
     max_pins = 1  # "pinned": at most this many negative eigenvalues
     residual_tol = 1e-8  # largest relative residual of an indefinite/perturbed solve
+    _analysed = False  # (a class default: __del__ of a half-built solver reads it)
 
     def __init__(self, indptr: np.ndarray, indices: np.ndarray,
                  ordering: np.ndarray | None = None, threads: int = 1,
@@ -147,7 +148,7 @@ class PardisoSolver(LinearBackend):
         self.pinned = self.lu = 0  # banded counters, for summaries
 
     def __del__(self):
-        if getattr(self, "_analysed", False):
+        if self._analysed:
             with contextlib.suppress(Exception):
                 self._call(-1, np.zeros(1), np.zeros(1))
 
