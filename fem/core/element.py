@@ -8,16 +8,28 @@ dilatation ``v/V`` of the full rule.
 
 Flattened 2 x 2 tensors use the index ``2 i + J`` (``F11, F12, F21, F22``).
 Element DOFs are node-major: ``[u1x, u1y, u2x, u2y, ...]``.
+
+:func:`element_response` is the one element kernel of the continuum items (substrate,
+layer, Prony overstress): ``F`` at every quadrature point of every element, a pointwise
+law's energy density, first Piola stress and tangent, and from those the energy, the
+element force vectors ``int G^T P dV`` and stiffness matrices ``int G^T A G dV``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CENTRE", "GAUSS_2X2", "QuadGeometry", "element_dofs", "quad_geometry",
-           "shape_gradients"]
+__all__ = ["CENTRE", "GAUSS_2X2", "ElementResponse", "PointLaw", "QuadGeometry",
+           "element_dofs", "element_response", "quad_geometry", "shape_gradients"]
+
+#: A pointwise material law: ``law(F, tangent) -> (psi, P, A)`` with the flattened
+#: deformation gradients ``F`` (n_cells, n_gauss, 4), the energy density ``psi`` (J/m^3,
+#: (n_cells, n_gauss)), the first Piola stress ``P`` (Pa, (..., 4)) and its tangent
+#: ``A = dP/dF`` (Pa, (..., 4, 4); None unless ``tangent``).
+PointLaw = Callable[[np.ndarray, bool], tuple[np.ndarray, np.ndarray, np.ndarray | None]]
 
 _g = 1.0 / np.sqrt(3.0)
 #: Gauss points (4, 2) in the reference square [-1, 1]^2 and unit weights.
@@ -79,9 +91,54 @@ class QuadGeometry:
         GT = np.swapaxes(self.G, -1, -2)
         return np.einsum("egia,ega->ei", GT, P * self.dV[..., None])
 
+    def element_stiffness(self, A: np.ndarray) -> np.ndarray:
+        """Element matrices ∫ Gᵀ A G dV, shape (n_cells, 8, 8), from the flattened
+        tangent ``A = dP/dF`` (n_cells, n_gauss, 4, 4) at the Gauss points."""
+        ne = len(self.dV)
+        AG = np.matmul(A * self.dV[..., None, None], self.G).reshape(ne, -1, 8)
+        return np.matmul(self.G.reshape(ne, -1, 8).transpose(0, 2, 1), AG)  # sum over g
+
     def assemble(self, fe: np.ndarray, n_dofs: int) -> np.ndarray:
         """Global vector from element vectors ``fe`` (n_cells, 8)."""
         return np.bincount(self.dofs.ravel(), fe.ravel(), minlength=n_dofs)
+
+
+@dataclass(frozen=True)
+class ElementResponse:
+    """What :func:`element_response` returns.
+
+    Attributes
+    ----------
+    F : (n_cells, n_gauss, 4) ndarray
+        Flattened deformation gradients at the Gauss points.
+    energy : float
+        ∫ psi dV over all elements, J/m.
+    forces : (n_cells, 8) ndarray
+        Element force vectors ∫ Gᵀ P dV, N/m.
+    stiffness : (n_cells, 8, 8) ndarray or None
+        Element matrices ∫ Gᵀ A G dV, N/m^2 (None unless asked for).
+    """
+
+    F: np.ndarray
+    energy: float
+    forces: np.ndarray
+    stiffness: np.ndarray | None
+
+
+def element_response(geo: QuadGeometry, u: np.ndarray, law: PointLaw,
+                     matrix: bool = True) -> ElementResponse:
+    """The element kernel: energy, element forces and (``matrix``) element stiffnesses of
+    a pointwise law over all elements and Gauss points of ``geo`` at nodal ``u`` (m).
+
+    ``law`` (:data:`PointLaw`) is the item's constitutive piece; it may raise
+    ``FloatingPointError`` (an inadmissible ``F``). An item with element-level terms
+    (the mean dilatation's pressure) adds them to the returned arrays.
+    """
+    F = geo.deformation_gradient(u)
+    psi, P, A = law(F, matrix)
+    energy = float((psi * geo.dV).sum())
+    forces = geo.element_forces(P)
+    return ElementResponse(F, energy, forces, geo.element_stiffness(A) if matrix else None)
 
 
 def quad_geometry(points: np.ndarray, cells: np.ndarray, rule: str = "2x2") -> QuadGeometry:

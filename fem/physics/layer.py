@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fem.core.element import quad_geometry
+from fem.core.element import element_response, quad_geometry
 from fem.core.items import Evaluation, Item
 from fem.physics.hourglass import HourglassControl
 from fem.physics.material import neo_hooke_isochoric
@@ -66,22 +66,18 @@ class StiffLayer(Item):
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         geo = self.geometry
-        F = geo.deformation_gradient(u)
-        psi, P, A = neo_hooke_isochoric(F, self.mu, tangent=matrix)
-        dV = geo.dV
-        fe = geo.element_forces(P)
-        energy = float((psi * dV).sum())
+        res = element_response(geo, u, self._law, matrix)
+        fe, energy, Ke = res.forces, res.energy, res.stiffness
         hg = self.hourglass
         if hg is not None:
-            e_hg, f_hg, K_hg = hg.evaluate(u, F[:, 0], geo.G[:, 0], matrix)
+            e_hg, f_hg, K_hg = hg.evaluate(u, res.F[:, 0], geo.G[:, 0], matrix)
             fe = fe + f_hg
             energy += float(e_hg.sum())
+            if matrix:
+                Ke = Ke + K_hg
         vector = geo.assemble(fe, self.n_dofs)
-        if not matrix:
-            return Evaluation(energy, vector)
-        ne = len(dV)
-        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, -1, 8)
-        Ke = np.matmul(geo.G.reshape(ne, -1, 8).transpose(0, 2, 1), AG)
-        if hg is not None:
-            Ke = Ke + K_hg
-        return Evaluation(energy, vector, Ke.ravel())
+        return Evaluation(energy, vector, Ke.ravel() if matrix else None)
+
+    def _law(self, F: np.ndarray, tangent: bool):
+        """The extra isochoric neo-Hooke modulus (:data:`fem.core.element.PointLaw`)."""
+        return neo_hooke_isochoric(F, self.mu, tangent=tangent)

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fem.core.element import QuadGeometry, quad_geometry
+from fem.core.element import QuadGeometry, element_response, quad_geometry
 from fem.core.items import Evaluation, Item
 from fem.core.mesh import Mesh
 from fem.physics.hourglass import HourglassControl
@@ -102,36 +102,48 @@ class NearlyIncompressibleSolid(Item):
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         """Energy, residual and tangent of the substrate, vectorised over all cells."""
         geo = self.geometry
-        F = self.deformation_gradient(u)
-        J = determinant(F)
-        if np.any(J <= 0) or not np.all(np.isfinite(J)):
-            raise FloatingPointError("det F <= 0 in the substrate")
-        psi, P, A = neo_hooke_isochoric(F, self.mu, tangent=matrix)
-        dV = geo.dV
-        Jbar = (J * dV).sum(axis=1) / geo.volume
-        U, p, dp = volumetric(Jbar, self.kappa)
-        cof = cofactor(F)
-        b = geo.element_forces(cof)  # dv/du
-        fe = geo.element_forces(P) + p[:, None] * b
-        energy = float((psi * dV).sum() + (U * geo.volume).sum())
+        vol: dict[str, np.ndarray] = {}  # the element-level (mean dilatation) terms
+        res = element_response(geo, u, self._law(u, vol), matrix)
+        b = vol["b"]
+        fe = res.forces + vol["p"][:, None] * b
+        energy = res.energy + float((vol["U"] * geo.volume).sum())
         vector = geo.assemble(fe, self.n_dofs)
         if not matrix:
             return Evaluation(energy, vector)
-        ue = u[geo.dofs]
-        if self._lin is None:
-            p_t = p
-        else:
-            ue0, v0, b0 = self._lin
-            dv = np.einsum("ei,ei->e", b0, ue - ue0)
-            p_t = volumetric((v0 + dv) / geo.volume, self.kappa)[1]
-        self._lin = (ue, Jbar * geo.volume, b)
-        self._lin_source = u
-        A = A + p_t[:, None, None, None] * CofactorDerivative
-        ne = len(dV)
-        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, -1, 8)
-        Ke = np.matmul(geo.G.reshape(ne, -1, 8).transpose(0, 2, 1), AG)  # sum over g
-        Ke += (dp / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]
+        Ke = res.stiffness
+        Ke += (vol["dp"] / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]
         return Evaluation(energy, vector, Ke.ravel())
+
+    def _law(self, u: np.ndarray, vol: dict):
+        """The substrate's pointwise law for :func:`fem.core.element.element_response`:
+        the isochoric neo-Hooke stress and, in the tangent, the geometric term
+        ``p_t d(cof F)/dF`` of the linearised pressure (module notes). It guards
+        det F > 0 and leaves the element terms ``U``, ``p``, ``dp`` (of ``J_bar``) and
+        ``b = dv/du`` in ``vol``; with the tangent it moves the linearisation to ``u``."""
+        geo = self.geometry
+
+        def law(F, tangent):
+            J = determinant(F)
+            if np.any(J <= 0) or not np.all(np.isfinite(J)):
+                raise FloatingPointError("det F <= 0 in the substrate")
+            psi, P, A = neo_hooke_isochoric(F, self.mu, tangent=tangent)
+            Jbar = (J * geo.dV).sum(axis=1) / geo.volume
+            vol["U"], vol["p"], vol["dp"] = volumetric(Jbar, self.kappa)
+            vol["b"] = b = geo.element_forces(cofactor(F))  # dv/du
+            if not tangent:
+                return psi, P, A
+            ue = u[geo.dofs]
+            if self._lin is None:
+                p_t = vol["p"]
+            else:
+                ue0, v0, b0 = self._lin
+                dv = np.einsum("ei,ei->e", b0, ue - ue0)
+                p_t = volumetric((v0 + dv) / geo.volume, self.kappa)[1]
+            self._lin = (ue, Jbar * geo.volume, b)
+            self._lin_source = u
+            return psi, P, A + p_t[:, None, None, None] * CofactorDerivative
+
+        return law
 
     # -- results ---------------------------------------------------------------------
     def energies(self, u: np.ndarray) -> dict[str, float]:

@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from fem.core.element import element_response
 from fem.core.items import Evaluation, Item
 from fem.physics.material import neo_hooke_isochoric
 
@@ -110,36 +111,44 @@ class PronyOverstress(Item):
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         geo = self.solid.geometry
-        F = self.solid.deformation_gradient(u)
-        psi1, P1, A1 = neo_hooke_isochoric(F, 1.0, tangent=matrix)
-        Sh, mu_g = self._history_stress()
-        # F S_hist (flattened 2 x 2 products) and the potential S_hist : (C - I) / 2
-        FS = np.stack([F[..., 0] * Sh[..., 0] + F[..., 1] * Sh[..., 2],
-                       F[..., 0] * Sh[..., 1] + F[..., 1] * Sh[..., 3],
-                       F[..., 2] * Sh[..., 0] + F[..., 3] * Sh[..., 2],
-                       F[..., 2] * Sh[..., 1] + F[..., 3] * Sh[..., 3]], axis=-1)
-        C = np.stack([F[..., 0]**2 + F[..., 2]**2, F[..., 0] * F[..., 1] + F[..., 2] * F[..., 3],
-                      F[..., 0] * F[..., 1] + F[..., 2] * F[..., 3],
-                      F[..., 1]**2 + F[..., 3]**2], axis=-1)
-        C[..., 0] -= 1.0
-        C[..., 3] -= 1.0
-        psi = 0.5 * (Sh * C).sum(-1) + mu_g * psi1
-        P = FS + mu_g * P1
-        dV = geo.dV
-        vector = geo.assemble(geo.element_forces(P), self.n_dofs)
-        energy = float((psi * dV).sum())
+        res = element_response(geo, u, self._law(), matrix)
+        vector = geo.assemble(res.forces, self.n_dofs)
         if not matrix:
-            return Evaluation(energy, vector)
-        A = mu_g * A1
-        # delta_ik S_LJ: A[2i+J, 2k+L] += delta_ik Sh[2L+J]
-        for i in range(2):
-            for J in range(2):
-                for L in range(2):
-                    A[..., 2 * i + J, 2 * i + L] += Sh[..., 2 * L + J]
-        ne = len(dV)
-        AG = np.matmul(A * dV[..., None, None], geo.G).reshape(ne, -1, 8)
-        Ke = np.matmul(geo.G.reshape(ne, -1, 8).transpose(0, 2, 1), AG)
-        return Evaluation(energy, vector, Ke.ravel())
+            return Evaluation(res.energy, vector)
+        return Evaluation(res.energy, vector, res.stiffness.ravel())
+
+    def _law(self):
+        """The incremental overstress law with the history frozen
+        (:data:`fem.core.element.PointLaw`): ``psi = S_hist : (C - I)/2 + mu_g psi1``,
+        ``P = F S_hist + mu_g P1``, ``A = delta_ik S_hist,LJ + mu_g A1``."""
+        Sh, mu_g = self._history_stress()
+
+        def law(F, tangent):
+            psi1, P1, A1 = neo_hooke_isochoric(F, 1.0, tangent=tangent)
+            # F S_hist (flattened 2 x 2 products) and the potential S_hist : (C - I) / 2
+            FS = np.stack([F[..., 0] * Sh[..., 0] + F[..., 1] * Sh[..., 2],
+                           F[..., 0] * Sh[..., 1] + F[..., 1] * Sh[..., 3],
+                           F[..., 2] * Sh[..., 0] + F[..., 3] * Sh[..., 2],
+                           F[..., 2] * Sh[..., 1] + F[..., 3] * Sh[..., 3]], axis=-1)
+            C = np.stack([F[..., 0]**2 + F[..., 2]**2,
+                          F[..., 0] * F[..., 1] + F[..., 2] * F[..., 3],
+                          F[..., 0] * F[..., 1] + F[..., 2] * F[..., 3],
+                          F[..., 1]**2 + F[..., 3]**2], axis=-1)
+            C[..., 0] -= 1.0
+            C[..., 3] -= 1.0
+            psi = 0.5 * (Sh * C).sum(-1) + mu_g * psi1
+            P = FS + mu_g * P1
+            if not tangent:
+                return psi, P, None
+            A = mu_g * A1
+            # delta_ik S_LJ: A[2i+J, 2k+L] += delta_ik Sh[2L+J]
+            for i in range(2):
+                for J in range(2):
+                    for L in range(2):
+                        A[..., 2 * i + J, 2 * i + L] += Sh[..., 2 * L + J]
+            return psi, P, A
+
+        return law
 
     def commit(self, u: np.ndarray) -> None:
         """h_i <- E_i h_i + gamma_i (S1 - S1_n); S1_n <- S1."""
