@@ -1,0 +1,93 @@
+"""The one element kernel (:func:`fem.core.element.element_response`) and the three continuum
+items that call it (substrate, stiff layer, Prony overstress), on both elements: the residual
+is the gradient of the energy and the tangent the gradient of the residual (central finite
+differences at a random deformed state of a distorted mesh), and the kernel of a linear law
+is exact (affine energy, ``K u = f``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from fem.core.element import element_response, quad_geometry
+from fem.core.mesh import Mesh, substrate_mesh
+from fem.physics.layer import StiffLayer
+from fem.physics.solid import make_solid
+from fem.physics.viscoelastic import PronyOverstress
+
+
+def _mesh() -> Mesh:
+    m = substrate_mesh(4.0, 2.0, 0.5, (-1.0, 1.0), 1.0, growth=1.3, h_max=1.0)
+    rng = np.random.default_rng(3)
+    pts = m.points.copy()
+    inner = (np.abs(pts[:, 0]) < 1.999) & (pts[:, 1] < -1e-9) & (pts[:, 1] > -1.999)
+    pts[inner] += 0.08 * rng.uniform(-1, 1, (inner.sum(), 2))
+    return Mesh(pts, m.cells, m.xs, m.ys)
+
+
+def _item(kind: str, element: str, mesh: Mesh, u_hist: np.ndarray):
+    solid = make_solid(mesh, 1.3, 150.0, element, 0.7)
+    if kind == "solid":
+        return solid  # fresh: its tangent's pressure is the exact one
+    if kind == "layer":
+        return StiffLayer(mesh, 1.3, 0.9, 5.0, element, 0.7)
+    prony = PronyOverstress(solid, [0.4, 0.9], [0.5, 3.0])
+    prony.update(0.3)
+    prony.commit(u_hist)  # a non-zero history stress S_hist
+    prony.update(0.7)
+    return prony
+
+
+@pytest.mark.parametrize("element", ["q1p0", "q1p0r"])
+@pytest.mark.parametrize("kind", ["solid", "layer", "prony"])
+def test_fem_kernel_items_residual_and_tangent_are_derivatives(kind, element):
+    m = _mesh()
+    rng = np.random.default_rng(11)
+    u_hist = 0.03 * rng.standard_normal(m.n_dofs)
+    u = u_hist + 0.02 * rng.standard_normal(m.n_dofs)
+    item = _item(kind, element, m, u_hist)
+    if kind == "prony":
+        S, _ = item._history_stress()
+        assert np.abs(S).max() > 1e-3  # the history term is exercised
+    ev = item.evaluate(u)
+    rows, cols = item.pattern()
+    K = sp.coo_matrix((ev.matrix, (rows, cols)), shape=(m.n_dofs,) * 2).tocsr()
+    assert abs(K - K.T).max() < 1e-10 * abs(K).max()
+    eps = 1e-6
+    for seed in (5, 6):
+        v = np.random.default_rng(seed).standard_normal(m.n_dofs)
+        ep, em = item.evaluate(u + eps * v, False), item.evaluate(u - eps * v, False)
+        assert (ep.energy - em.energy) / (2 * eps) == pytest.approx(ev.vector @ v, rel=1e-7)
+        Kv = K @ v
+        np.testing.assert_allclose((ep.vector - em.vector) / (2 * eps), Kv, rtol=1e-6,
+                                   atol=1e-7 * np.abs(Kv).max())
+
+
+@pytest.mark.parametrize("rule", ["2x2", "centre"])
+def test_fem_kernel_linear_law_is_exact(rule):
+    """``psi = c |F - I|^2 / 2`` (P = c (F - I), A = c I): for affine ``u`` the energy is
+    ``psi`` times the mesh area, and for any ``u`` the element forces are ``K_e u_e``."""
+    m = _mesh()
+    geo = quad_geometry(m.points, m.cells, rule)
+    c = 2.5
+
+    def law(F, tangent):
+        E = F.copy()
+        E[..., 0] -= 1.0
+        E[..., 3] -= 1.0
+        A = np.broadcast_to(c * np.eye(4), F.shape + (4,)) if tangent else None
+        return 0.5 * c * (E * E).sum(-1), c * E, A
+
+    H = np.array([[0.1, -0.3], [0.2, 0.05]])
+    res = element_response(geo, (m.points @ H.T).ravel(), law)
+    area = (m.xs[-1] - m.xs[0]) * (m.ys[-1] - m.ys[0])
+    assert res.energy == pytest.approx(0.5 * c * (H * H).sum() * area, rel=1e-12)
+    np.testing.assert_allclose(res.F, np.broadcast_to(np.eye(2) + H, res.F.shape[:2] + (2, 2))
+                               .reshape(res.F.shape), atol=1e-13)
+    u = np.random.default_rng(2).standard_normal(m.n_dofs)
+    res = element_response(geo, u, law)
+    ue = u[geo.dofs]
+    np.testing.assert_allclose(np.einsum("eij,ej->ei", res.stiffness, ue), res.forces,
+                               rtol=1e-12, atol=1e-12 * np.abs(res.forces).max())
+    assert element_response(geo, u, law, matrix=False).stiffness is None
