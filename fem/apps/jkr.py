@@ -51,7 +51,7 @@ def maugis_parameter(sigma_max: float, radius: float, W: float, mu: float) -> fl
 def jkr_pulloff_scene(radius: float, W: float, lam: float, mu: float = 1.89e3,
                       per_zone: float = 6.0, h: float | None = None,
                       stiffness_ratio: float = 200.0, tangent: str = "implex",
-                      ) -> tuple[Scene, dict]:
+                      contact: float = 1.6) -> tuple[Scene, dict]:
     """A pull-off scene whose interface has Maugis parameter ``lam``.
 
     Parameters
@@ -66,6 +66,9 @@ def jkr_pulloff_scene(radius: float, W: float, lam: float, mu: float = 1.89e3,
         Surface element in m.
     stiffness_ratio : float
         ``delta_f / delta_0``: the initial stiffness is ``K = ratio sigma_max / delta_f``.
+    contact : float
+        Intended bonded half-width at the deepest point over ``a_c`` (> 1: the
+        retraction peels the contact down through ``a_c``); it sets the depth.
 
     Returns
     -------
@@ -80,7 +83,9 @@ def jkr_pulloff_scene(radius: float, W: float, lam: float, mu: float = 1.89e3,
     zone = 9 * np.pi / 32 * E * W / sigma**2
     h = zone / per_zone if h is None else float(h)
     P_c, a_c = jkr_cylinder(radius, W, mu)
-    a_max = 1.6 * a_c  # bonded half-width before the pull-off
+    if not contact > 1.0:
+        raise ValueError(f"contact must exceed 1 (the pull-off is at a_c), not {contact!r}")
+    a_max = contact * a_c  # bonded half-width before the pull-off
     depth = 2.5 * a_max**2 / (2 * radius)  # a 2D layer indents deeper than sqrt(2 R d)
     H = 30 * a_c
     step = 0.01 * a_c  # probe travel per increment at most

@@ -163,7 +163,8 @@ class Model:
     Parameters
     ----------
     items : sequence of Item
-        The scene's physical effects.
+        The scene's physical effects (fixed at construction: the tangent's pattern and
+        the items with each optional hook, :attr:`hooked`, are found once).
     n_dofs : int
         Number of DOFs.
     fixed : ndarray of int
