@@ -29,6 +29,7 @@ from afmconfocal.confocal.sphere import (
     ransac_circle,
 )
 from afmconfocal.confocal.surface import (
+    FarField,
     column_surface,
     contour_surface,
     far_field_level,
@@ -157,7 +158,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                   lead_sign: int = 1, saturation: float | None = None,
                   min_depth_m: float = 0.1e-6, rng: np.random.Generator | None = None,
                   rim_thickness_m: float = 0.0, psf_sigma_x_m: float = 0.13e-6,
-                  fold_refine: bool = False) -> FrameResult:
+                  fold_refine: bool = False, reference_z_m: float | None = None
+                  ) -> FrameResult:
     """Analyse one x-z frame.
 
     Parameters
@@ -192,6 +194,10 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
         (:mod:`afmconfocal.confocal.fold_refine`). Off in both modes: since the mouth
         is placed on the undisturbed surface (:func:`.folds.detect_fold`) the fit
         sized fewer folds within 0.3 µm than the detector (docs/benchmarks.md).
+    reference_z_m : float, optional
+        Undeformed surface level from pre-contact frames (actual z downward, air on
+        top, m; :func:`afmconfocal.confocal.reference.reference_level`): the depth is
+        measured from it instead of the far-field fit of this frame.
 
     Returns
     -------
@@ -282,8 +288,12 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     a_geom = np.sqrt(max(2 * fit.radius * d0 - d0 * d0, 0.0)) if np.isfinite(d0) else 0.0
     a = max(0.5 * (xs[ir] - xs[il]), a_geom, 1e-6)
     a_h = np.sqrt(fit.radius * d0) if np.isfinite(d0) and d0 > 0 else None
-    ff = far_field_level(xs, zs, fit.xc, a, r_min_m=1.3 * a, hertz_a_m=a_h, radius_m=fit.radius)
-    if ff.method != "1/r":
+    if reference_z_m is not None:
+        ff = FarField(float(reference_z_m), 0.0, 0, "reference")
+    else:
+        ff = far_field_level(xs, zs, fit.xc, a, r_min_m=1.3 * a, hertz_a_m=a_h,
+                             radius_m=fit.radius)
+    if ff.method not in ("1/r", "reference"):
         flags.append("far_field_fallback")
     far = np.abs(xs - fit.xc) > max(2 * a, a + 2e-6)
     depth = fit.bottom_z - ff.z_inf_m

@@ -32,6 +32,7 @@ import pandas as pd
 
 from afmconfocal.confocal.axial import DEFAULT_AXIAL_SCALE, AxialCalibration, calibrate_axial_scale
 from afmconfocal.confocal.frames import FrameResult, analyse_frame
+from afmconfocal.confocal.reference import ReferenceLevel, reference_level
 from afmconfocal.confocal.track import DEFAULT_TRACK_LAMBDA, track_series
 from afmconfocal.io.stack import Stack, load_stack
 
@@ -56,6 +57,7 @@ class StackAnalysis:
     axial_scale: float
     lead_sign: int
     stack: Stack
+    reference: ReferenceLevel | None = None
 
 
 def _lead_sign(results: list[FrameResult], dx_m: float) -> int:
@@ -209,7 +211,8 @@ def apply_track(table: pd.DataFrame, radius_m: float | None, *,
 def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: float | None = None,
                    mode: str = "fast", lead_sign: int | None = None,
                    progress: Callable[[Iterable], Iterable] | None = None,
-                   track: str | None = None) -> StackAnalysis:
+                   track: str | None = None,
+                   reference: Stack | np.ndarray | float | None = None) -> StackAnalysis:
     """Analyse every frame of a loaded stack.
 
     Parameters
@@ -229,6 +232,13 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         Stack-level sphere tracking (:func:`apply_track`; ``"smooth+folds"`` also tracks
         the fold size through each fold episode, best on long stacks); default ``"smooth"`` in
         the precise mode, ``"none"`` in the fast mode.
+    reference : Stack, ndarray or float, optional
+        The undeformed surface the depth is measured from: pre-contact frames of the
+        same field of view and focus (a :class:`Stack` or a (n, z, x) / (z, x) array,
+        :func:`~afmconfocal.confocal.reference.reference_level`) or the level itself
+        (actual z downward from the first row centre, air on top, m). Default: each
+        frame's own far-field fit (``z∞ + C/r``, a 3D far field), which needs
+        undisturbed free surface in the field of view.
 
     Returns
     -------
@@ -241,12 +251,14 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         raise ValueError(f"track must be one of {TRACK_MODES}, not {track!r}")
     f = axial_scale if axial_scale is not None else float(
         stack.metadata.get("axial_scale", DEFAULT_AXIAL_SCALE))
+    ref = _reference(reference, stack, f)
     it: Iterable[int] = range(stack.n_frames)
     if progress is not None:
         it = progress(it)
     results = [analyse_frame(stack.frames[i], i, dx_m=stack.pixel_size_x_m,
                              dz_m=stack.pixel_size_z_m, axial_scale=f, radius_m=radius,
-                             mode=mode) for i in it]
+                             mode=mode, reference_z_m=None if ref is None else ref.z_m)
+               for i in it]
     sign = lead_sign if lead_sign is not None else _lead_sign(results, stack.pixel_size_x_m)
     if sign < 0:
         results = [_swap_sides(r) for r in results]
@@ -258,7 +270,29 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     table = results_table(results, stack.frame_times_s, radius, f, cal)
     if track in ("smooth", "smooth+folds"):
         table = apply_track(table, radius, track_folds=track == "smooth+folds")
-    return StackAnalysis(table, results, cal, f, sign, stack)
+    return StackAnalysis(table, results, cal, f, sign, stack, ref)
+
+
+def _reference(reference: Stack | np.ndarray | float | None, stack: Stack,
+               axial_scale: float) -> ReferenceLevel | None:
+    """The reference level of :func:`analyse_record` (None: far-field fits)."""
+    if reference is None:
+        return None
+    if isinstance(reference, Stack):
+        if not np.isclose(reference.pixel_size_z_m, stack.pixel_size_z_m, rtol=1e-6):
+            raise ValueError(f"reference stack: z step {reference.pixel_size_z_m!r} m differs "
+                             f"from the stack's {stack.pixel_size_z_m!r} m")
+        reference = reference.frames
+    if np.ndim(reference) == 0:
+        z = float(reference)
+        if not np.isfinite(z):
+            raise ValueError(f"reference level must be finite, got {reference!r}")
+        return ReferenceLevel(z, 0.0, 0, 0)
+    frames = np.asarray(reference)
+    if frames.shape[-2:] != stack.frames.shape[-2:]:
+        raise ValueError(f"reference frames: shape {frames.shape[-2:]} differs from the "
+                         f"stack's frames {stack.frames.shape[-2:]}")
+    return reference_level(frames, dz_m=stack.pixel_size_z_m, axial_scale=axial_scale)
 
 
 def analyse_stack(path: str | Path, *, radius: float | None = None,

@@ -44,11 +44,15 @@ from scipy.ndimage import gaussian_filter
 from afmconfocal.virtual.instruments import LEVER, MICROSCOPE, Lever, Microscope
 from afmconfocal.virtual.result import FemResult, Snapshot
 
-__all__ = ["render_stack", "render_frame", "frame_snapshots", "fold_truth", "photons_for_snr"]
+__all__ = ["render_stack", "render_frame", "render_reference", "frame_snapshots", "fold_truth",
+           "photons_for_snr", "PRE_CONTACT_GAP_M"]
 
 _SHIFT = 4  # cv2 fixed-point bits: 1/16 of a supersampled pixel
 #: Width of the frame-edge bands whose mean surface height is the visible reference, m.
 EDGE_BAND_M = 5e-6
+#: Height of the probe's lowest point above the undeformed surface in the pre-contact
+#: reference frames (:func:`render_reference`), m.
+PRE_CONTACT_GAP_M = 3e-6
 
 
 def photons_for_snr(snr: float, background: float, read_noise: float) -> float:
@@ -286,3 +290,35 @@ def render_stack(result: FemResult, rng: np.random.Generator,
     for row in truths:
         row["fold_threshold_m"] = fold_threshold
     return np.stack(frames), truths, dt
+
+
+def render_reference(result: FemResult, rng: np.random.Generator,
+                     microscope: Microscope = MICROSCOPE, lever: Lever = LEVER, *,
+                     n_frames: int = 2, gap_m: float = PRE_CONTACT_GAP_M
+                     ) -> tuple[np.ndarray, list[dict]]:
+    """Pre-contact reference frames: the substrate imaged before the probe touches it.
+
+    The recording protocol, not the substrate's physics: before the approach the lab
+    images the x-z section at the same focus and field of view, the probe ``gap_m``
+    above the surface (fem's undeformed mesh, no load). The undeformed surface lies at
+    the image row ``microscope.surface_row``, as in every frame of :func:`render_stack`
+    (the image follows the probe in x only), so these frames give the analysis the
+    level that fem's depth ``z_m`` is measured from
+    (:func:`afmconfocal.confocal.reference_level`). Returns frames (n, z, x) and one
+    truth row per frame (``far_field_z_m``: the undeformed surface, image z, m).
+    """
+    if n_frames < 1:
+        raise ValueError(f"n_frames must be >= 1, got {n_frames!r}")
+    if not (np.isfinite(gap_m) and gap_m > 0):
+        raise ValueError(f"gap_m must be a positive number, got {gap_m!r}")
+    snap = Snapshot(index=-1, time_s=0.0, x_m=0.0, z_m=-float(gap_m), label="pre-contact",
+                    displacement=np.zeros_like(result.points))
+    frames, rows = [], []
+    for k in range(n_frames):
+        frame, geo = render_frame(result, snap, 0.0, rng, microscope, lever)
+        frames.append(frame)
+        rows.append({"frame": k, "pre_contact": True, "gap_m": float(gap_m),
+                     "far_field_z_m": geo["far_field_z_m"],
+                     "center_x_m": float(geo["center"][0]),
+                     "center_z_m": float(geo["center"][1]), "photons": geo["photons"]})
+    return np.stack(frames), rows
