@@ -1,10 +1,13 @@
 """What the confocal estimator achieves on stacks rendered from fem results (the virtual lab).
 
     python benchmarks/bench_virtual_confocal.py RESULT_DIR [RESULT_DIR ...] [--snr 4 8 16]
-        [--seeds 2] [--mode fast]
+        [--seeds 2] [--mode fast] [--depth-from reference|fit]
 
 Each result is rendered (``afmconfocal.virtual.confocal``) at each SNR and noise seed and
-analysed by :func:`afmconfocal.confocal.analyse_stack` with only the probe radius given.
+analysed by :func:`afmconfocal.confocal.analyse_record` with only the probe radius given and,
+by default (``--depth-from reference``), two pre-contact reference frames of the same
+field of view (:func:`afmconfocal.virtual.confocal.render_reference`, the surface imaged
+before the probe touches it; ``--depth-from fit``: each frame's own far-field fit).
 Per SNR: fold recall (frames where fem has a counted fold of ≥ 1 µm, found by the
 estimator), false positives (frames without self-contact in fem, where the estimator reports
 a fold), the fold-size error on recalled frames (median |error| and share within 0.3 µm),
@@ -26,19 +29,23 @@ from _common import machine_line
 from afmconfocal.confocal import analyse_record
 from afmconfocal.io.stack import Stack
 from afmconfocal.virtual import MICROSCOPE, load_result
-from afmconfocal.virtual.confocal import render_stack
+from afmconfocal.virtual.confocal import render_reference, render_stack
 
 
-def measure(result, snr: float, seed: int, mode: str) -> pd.DataFrame:
+def measure(result, snr: float, seed: int, mode: str, depth_from: str = "reference"
+            ) -> pd.DataFrame:
     m = replace(MICROSCOPE, snr=snr)
-    frames, truth, dt = render_stack(result, np.random.default_rng(seed), m)
+    rng = np.random.default_rng(seed)
+    frames, truth, dt = render_stack(result, rng, m)
+    ref = render_reference(result, rng, m)[0] if depth_from == "reference" else None
     st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
                frame_times_s=np.arange(len(frames)) * dt)
-    est = analyse_record(st, radius=result.radius_m, mode=mode).table
+    est = analyse_record(st, radius=result.radius_m, mode=mode, reference=ref).table
     tr = pd.DataFrame(truth)
     return pd.DataFrame({
         "result": result.name, "snr": snr, "seed": seed, "frame": tr["frame"],
         "true_fold": tr["fold_detected"] & (tr["fold_size_m"] >= 1e-6),
+        "counted_fold": tr["fold_detected"],
         "self_contact": tr["self_contact"], "true_size_m": tr["fold_size_m"],
         "found": est["fold_detected"].to_numpy(bool),
         "size_m": est["fold_size_m"].to_numpy(float),
@@ -59,17 +66,24 @@ def main() -> None:
     ap.add_argument("--snr", type=float, nargs="+", default=[4.0, 8.0, 16.0])
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--mode", default="fast", choices=("fast", "precise"))
+    ap.add_argument("--seed0", type=int, default=0, help="first noise seed")
+    ap.add_argument("--depth-from", default="reference", choices=("reference", "fit"))
+    ap.add_argument("--csv", help="also write the per-frame rows here")
     a = ap.parse_args()
-    print(machine_line("bench_virtual_confocal", f"mode {a.mode}", f"seeds {a.seeds}"))
+    print(machine_line("bench_virtual_confocal", f"mode {a.mode}", f"seeds {a.seeds}",
+                       f"depth from {a.depth_from}"))
     results = [load_result(p) for p in a.results]
     t0 = time.perf_counter()
-    rows = pd.concat([measure(r, snr, seed, a.mode) for r in results for snr in a.snr
-                      for seed in range(a.seeds)], ignore_index=True)
+    rows = pd.concat([measure(r, snr, seed, a.mode, a.depth_from) for r in results
+                      for snr in a.snr for seed in range(a.seed0, a.seed0 + a.seeds)],
+                     ignore_index=True)
+    if a.csv:
+        rows.to_csv(a.csv, index=False)
     wall = time.perf_counter() - t0
     print("\n| result | frames | frames with fold ≥ 1 µm | fem fold size range (µm) |")
     print("|---|---|---|---|")
     for name, g in rows[rows.snr == a.snr[0]].groupby("result", sort=False):
-        g0 = g[g.seed == 0]
+        g0 = g[g.seed == a.seed0]
         sizes = g0.true_size_m[g0.true_fold] * 1e6
         span = f"{sizes.min():.2f}–{sizes.max():.2f}" if len(sizes) else "–"
         print(f"| {name} | {len(g0)} | {int(g0.true_fold.sum())} | {span} |")
