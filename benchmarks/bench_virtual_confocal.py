@@ -47,6 +47,7 @@ def measure(result, snr: float, seed: int, mode: str, depth_from: str = "referen
         "true_fold": tr["fold_detected"] & (tr["fold_size_m"] >= 1e-6),
         "counted_fold": tr["fold_detected"],
         "self_contact": tr["self_contact"], "true_size_m": tr["fold_size_m"],
+        "crease_m": tr["crease_size_m"],
         "found": est["fold_detected"].to_numpy(bool),
         "size_m": est["fold_size_m"].to_numpy(float),
         "depth_err_m": est["depth_m"].to_numpy(float) - tr["depth_m"],
@@ -69,7 +70,13 @@ def main() -> None:
     ap.add_argument("--seed0", type=int, default=0, help="first noise seed")
     ap.add_argument("--depth-from", default="reference", choices=("reference", "fit"))
     ap.add_argument("--csv", help="also write the per-frame rows here")
+    ap.add_argument("--from-csv", action="store_true",
+                    help="RESULTS are per-frame CSVs of earlier runs: only print the tables")
     a = ap.parse_args()
+    if a.from_csv:
+        rows = pd.concat([pd.read_csv(p) for p in a.results], ignore_index=True)
+        report(rows, float("nan"))
+        return
     print(machine_line("bench_virtual_confocal", f"mode {a.mode}", f"seeds {a.seeds}",
                        f"depth from {a.depth_from}"))
     results = [load_result(p) for p in a.results]
@@ -79,16 +86,21 @@ def main() -> None:
                      ignore_index=True)
     if a.csv:
         rows.to_csv(a.csv, index=False)
-    wall = time.perf_counter() - t0
+    report(rows, time.perf_counter() - t0)
+
+
+def report(rows: pd.DataFrame, wall: float) -> None:
+    """Print the tables of the module docstring from the per-frame rows."""
     print("\n| result | frames | frames with fold ≥ 1 µm | fem fold size range (µm) |")
     print("|---|---|---|---|")
-    for name, g in rows[rows.snr == a.snr[0]].groupby("result", sort=False):
-        g0 = g[g.seed == a.seed0]
+    for name, g in rows[rows.snr == rows.snr.iloc[0]].groupby("result", sort=False):
+        g0 = g[g.seed == g.seed.iloc[0]]
         sizes = g0.true_size_m[g0.true_fold] * 1e6
         span = f"{sizes.min():.2f}–{sizes.max():.2f}" if len(sizes) else "–"
         print(f"| {name} | {len(g0)} | {int(g0.true_fold.sum())} | {span} |")
     print("\n| SNR | fold recall (≥ 1 µm) | false positives (no self-contact) | "
-          "size error median (µm) | sizes within 0.3 µm | depth error vs fem median / p90 (µm) "
+          "size error median (µm) | sizes within 0.3 µm (of found; of all fold frames) | "
+          "depth error vs fem median / p90 (µm) "
           "| depth error vs frame edges median / p90 (µm) |")
     print("|---|---|---|---|---|---|---|")
     for snr, g in rows.groupby("snr"):
@@ -97,11 +109,13 @@ def main() -> None:
         fp = free.found.mean() if len(free) else np.nan
         hit = tf[tf.found]
         err = np.abs(hit.size_m - hit.true_size_m) * 1e6
+        within = np.abs(tf.size_m - tf.true_size_m) <= 0.3e-6   # over all fold frames
         d1 = np.abs(g.depth_err_m.dropna()) * 1e6
         d2 = np.abs(g.depth_edges_err_m.dropna()) * 1e6
         print(f"| {snr:g} | {rec:.0%} of {len(tf)} | {fp:.0%} of {len(free)} | "
               f"{np.median(err) if len(err) else np.nan:.2f} | "
-              f"{(err <= 0.3).mean() if len(err) else np.nan:.0%} | "
+              f"{(err <= 0.3).mean() if len(err) else np.nan:.0%} "
+              f"({within.mean() if len(tf) else np.nan:.0%} of all) | "
               f"{np.median(d1):.3f} / {np.percentile(d1, 90):.3f} | "
               f"{np.median(d2):.3f} / {np.percentile(d2, 90):.3f} |")
     print("\n| result | SNR | depth error vs fem median (µm) | vs frame edges median (µm) | "
@@ -117,7 +131,35 @@ def main() -> None:
               f"{np.nanmedian(np.abs(g.center_err_m)) * 1e6:.3f} | "
               f"{np.nanmedian(g.bottom_err_m) * 1e6:+.3f} | "
               f"{np.nanmedian(g.far_field_err_m) * 1e6:+.3f} | {rec} | {fp} |")
-    print(f"\n{len(rows)} frames rendered and analysed in {wall:.0f} s (shared machine)")
+    print("\nFalse positives split by fem's geometry (frames without self-contact; closed "
+          "crease: faces within 0.1 µm over the stated length, `crease_size`):\n")
+    print("| SNR | crease < 0.3 µm: FP | crease 0.3–1 µm: reported | crease ≥ 1 µm: reported "
+          "| crease ≥ 1 µm: size error median (µm) |")
+    print("|---|---|---|---|---|")
+    for snr, g in rows.groupby("snr"):
+        free = g[~g.self_contact]
+        cells = []
+        for lo, hi in ((0, 0.3e-6), (0.3e-6, 1e-6), (1e-6, np.inf)):
+            sub = free[(free.crease_m >= lo) & (free.crease_m < hi)]
+            cells.append(f"{sub.found.mean():.0%} of {len(sub)}" if len(sub) else "–")
+        big = free[(free.crease_m >= 1e-6) & free.found]
+        e = np.median(np.abs(big.size_m - big.crease_m)) * 1e6 if len(big) else np.nan
+        print(f"| {snr:g} | {' | '.join(cells)} | {e:.2f} |")
+    print("\nAgainst fem's surface geometry instead of its self-contact pairs (closed crease "
+          "`crease_size`, faces within 0.1 µm):\n")
+    print("| SNR | recall (crease ≥ 1 µm) | false positives (no self-contact, crease < 0.3 µm) "
+          "| size error vs crease median (µm) | sizes within 0.3 µm of the crease |")
+    print("|---|---|---|---|---|")
+    for snr, g in rows.groupby("snr"):
+        big = g[g.crease_m >= 1e-6]
+        free = g[~g.self_contact & (g.crease_m < 0.3e-6)]
+        e = np.abs(big.size_m - big.crease_m)[big.found] * 1e6
+        print(f"| {snr:g} | {big.found.mean():.0%} of {len(big)} | "
+              f"{free.found.mean():.0%} of {len(free)} | "
+              f"{np.median(e) if len(e) else np.nan:.2f} | "
+              f"{(e <= 0.3).mean() if len(e) else np.nan:.0%} |")
+    if np.isfinite(wall):
+        print(f"\n{len(rows)} frames rendered and analysed in {wall:.0f} s (shared machine)")
 
 
 if __name__ == "__main__":

@@ -32,7 +32,9 @@ probe displaces, which a 3D contact does not, so no undeformed surface is in vie
 fold size (half the contour length of the surface stretch enclosed by self-contact, as
 :mod:`fem.physics.folds`), the fold's mouth (midpoint of the stretch's two ends, where the
 surfaces part) and tip (the point half-way along the stretch), and whether the fold
-counts (size ≥ fem's threshold ``max(min_size, min_elements·h)``).
+counts (size ≥ fem's threshold ``max(min_size, min_elements·h)``); and the geometric
+crease size (:func:`crease_size`: faces closed to below 0.1 µm, with or without fem's
+contact pairs).
 """
 
 from __future__ import annotations
@@ -45,11 +47,15 @@ from afmconfocal.virtual.instruments import LEVER, MICROSCOPE, Lever, Microscope
 from afmconfocal.virtual.result import FemResult, Snapshot
 
 __all__ = ["render_stack", "render_frame", "render_reference", "frame_snapshots", "fold_truth",
-           "photons_for_snr", "PRE_CONTACT_GAP_M"]
+           "photons_for_snr", "PRE_CONTACT_GAP_M", "crease_size", "CREASE_GAP_M"]
 
 _SHIFT = 4  # cv2 fixed-point bits: 1/16 of a supersampled pixel
 #: Width of the frame-edge bands whose mean surface height is the visible reference, m.
 EDGE_BAND_M = 5e-6
+#: Face gap below which a stretch of the deformed surface counts as a closed crease in
+#: :func:`crease_size` (half the skin thickness of :data:`MICROSCOPE`: the two faces'
+#: skins overlap, so the image cannot tell it from a self-contact), m.
+CREASE_GAP_M = 0.1e-6
 #: Height of the probe's lowest point above the undeformed surface in the pre-contact
 #: reference frames (:func:`render_reference`), m.
 PRE_CONTACT_GAP_M = 3e-6
@@ -135,6 +141,37 @@ class _Folds:
             out.append({"size_m": float(size), "mouth": 0.5 * (x[a] + x[b]), "tip": tip,
                         "stretch": x[a:b + 1].copy()})
         return out
+
+
+def crease_size(top: np.ndarray, x_center_m: float, *, gap_m: float = CREASE_GAP_M,
+                half_width_m: float = 15e-6, step_m: float = 25e-9) -> float:
+    """Geometric crease size of a deformed surface polyline, m (truth, no fem item).
+
+    Half the contour length of the surface points (the polyline ``top`` (mesh x, y, m)
+    within ``half_width_m`` of ``x_center_m``, resampled every ``step_m``) that lie
+    within ``gap_m`` of a part of the surface more than ``2 (gap_m + step_m)`` away
+    along the contour (a smooth surface has no such pair: only a bend sharper than
+    a radius of about ``gap_m / 2`` makes one): the faces of a crease that are closed to below ``gap_m``,
+    whether or not fem's self-contact item counts them (a crease whose faces approach
+    to 0.01-0.05 µm without a contact pair is closed to the microscope). For one
+    closed slit it is the slit's length, like fem's half contour of the enclosed stretch.
+    """
+    from scipy.spatial import cKDTree
+
+    x = np.asarray(top, float)
+    x = x[np.abs(x[:, 0] - x_center_m) < half_width_m]
+    if len(x) < 3:
+        return 0.0
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(x, axis=0).T))])
+    ss = np.arange(0.0, s[-1], step_m)
+    p = np.column_stack([np.interp(ss, s, x[:, 0]), np.interp(ss, s, x[:, 1])])
+    pairs = cKDTree(p).query_pairs(gap_m, output_type="ndarray")
+    if len(pairs) == 0:
+        return 0.0
+    far = np.abs(ss[pairs[:, 0]] - ss[pairs[:, 1]]) > 2 * gap_m + 2 * step_m
+    hit = np.zeros(len(p), bool)
+    hit[pairs[far].ravel()] = True
+    return float(0.5 * hit.sum() * step_m)
 
 
 def fold_truth(result: FemResult) -> _Folds:
@@ -275,7 +312,9 @@ def render_stack(result: FemResult, rng: np.random.Generator,
                "self_contact": size > 0,
                "fold_detected": bool(folds.built is not None and size >= folds.threshold),
                "fold_size_m": size,
-               "fold_replay_size_m": big["size_m"] if big is not None else 0.0}
+               "fold_replay_size_m": big["size_m"] if big is not None else 0.0,
+               "crease_size_m": crease_size(result.points[result.top]
+                                            + sn.displacement[result.top], sn.x_m)}
         if big is not None:
             mo, tp = to_image(big["mouth"]), to_image(big["tip"])
             row.update(fold_mouth_x_m=float(mo[0]), fold_mouth_z_m=float(mo[1]),

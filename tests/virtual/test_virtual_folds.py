@@ -11,8 +11,16 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from afmconfocal.io.stack import Stack
 from afmconfocal.virtual import MICROSCOPE, load_result
-from afmconfocal.virtual.confocal import fold_truth, render_frame, render_stack
+from afmconfocal.virtual.confocal import (
+    PRE_CONTACT_GAP_M,
+    crease_size,
+    fold_truth,
+    render_frame,
+    render_reference,
+    render_stack,
+)
 
 FOLD = Path(__file__).resolve().parents[1] / "data" / "virtual_fold"
 
@@ -85,7 +93,6 @@ def test_virtual_self_contact_is_dark_by_its_two_skins(result):
 
 def test_virtual_stack_snr_and_probe_position(result, stack):
     from afmconfocal.confocal import analyse_record
-    from afmconfocal.io.stack import Stack
 
     frames, rows, dt = stack
     st = Stack(frames=frames, pixel_size_x_m=MICROSCOPE.dx_m, pixel_size_z_m=MICROSCOPE.dz_m,
@@ -98,31 +105,104 @@ def test_virtual_stack_snr_and_probe_position(result, stack):
     assert np.median(np.abs(bottom)) < 0.05e-6
 
 
-@pytest.mark.xfail(strict=True, reason="known: the estimator does not find fem's 1.0-1.3 um "
-                   "folds (closed slits at the meniscus) on rendered frames even at SNR 16; "
-                   "docs/notes/virtual.md")
-def test_virtual_fold_found_by_the_estimator(result, stack):
-    from afmconfocal.confocal import analyse_record
-    from afmconfocal.io.stack import Stack
-
-    frames, rows, dt = stack
-    st = Stack(frames=frames, pixel_size_x_m=MICROSCOPE.dx_m, pixel_size_z_m=MICROSCOPE.dz_m,
+@pytest.fixture(scope="module")
+def stack8(result):
+    """SNR 8 stack and two pre-contact reference frames (same noise stream)."""
+    m = replace(MICROSCOPE, snr=8)
+    rng = np.random.default_rng(1)
+    frames, rows, dt = render_stack(result, rng, m)
+    ref, ref_rows = render_reference(result, rng, m)
+    st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
                frame_times_s=np.arange(len(frames)) * dt)
-    est = analyse_record(st, radius=result.radius_m).table
+    return st, pd.DataFrame(rows), ref, ref_rows
+
+
+def test_virtual_reference_frames_show_the_undeformed_surface(result, stack8):
+    """The pre-contact frames: flat substrate at the image's undeformed-surface row, the
+    probe clear above it; their level is fem's undeformed surface (one skin down)."""
+    from afmconfocal.confocal.reference import reference_level
+
+    st, rows, ref, ref_rows = stack8
+    assert ref.shape == (2, *st.frames.shape[1:])
+    z_surf = MICROSCOPE.surface_row * MICROSCOPE.dz_m * MICROSCOPE.axial_scale
+    assert ref_rows[0]["far_field_z_m"] == pytest.approx(z_surf)
+    assert ref_rows[0]["far_field_z_m"] == pytest.approx(rows["far_field_z_m"].iloc[0])
+    # the probe's bottom PRE_CONTACT_GAP_M above the surface
+    assert (ref_rows[0]["center_z_m"] + result.radius_m
+            == pytest.approx(z_surf - PRE_CONTACT_GAP_M))
+    lev = reference_level(ref, dz_m=st.pixel_size_z_m, axial_scale=MICROSCOPE.axial_scale)
+    # the iso-level sits 0.06 µm below the dye boundary here (the sphere's fitted bottom
+    # 0.03-0.05 µm below it: the two cancel to -0.02 µm in the depth)
+    assert lev.z_m - MICROSCOPE.skin_thickness_m == pytest.approx(z_surf, abs=0.1e-6)
+    assert lev.spread_m < 0.1e-6
+
+
+def test_virtual_stack_depth_within_50nm(result, stack8):
+    """Depth below fem's undeformed surface within 0.05 µm at SNR 8 with the pre-contact
+    reference; the 1/r far-field fit of each frame (a 3D far field) is µm off on this
+    plane-strain substrate, whose free surface rises across the whole field of view."""
+    from afmconfocal.confocal import analyse_record
+
+    st, rows, ref, _ = stack8
+    est = analyse_record(st, radius=result.radius_m, reference=ref).table
+    err = np.abs(est["depth_m"] - rows["depth_m"])
+    assert np.median(err) < 0.05e-6          # 0.018 µm measured (seed 1)
+    assert np.percentile(err, 90) < 0.05e-6  # 0.035 µm
+    assert err.max() < 0.1e-6
+    fit = analyse_record(st, radius=result.radius_m).table
+    assert np.median(np.abs(fit["depth_m"] - rows["depth_m"])) > 1e-6
+
+
+@pytest.mark.xfail(strict=True, reason="known: fem's 1.0-1.3 um folds of this h = 0.5 um run "
+                   "are closed slits along the sphere's leading wall with a 0.2-0.3 um PDMS "
+                   "flap between slit and probe: 0 of 6 counted frames found at SNR 8 "
+                   "(0 % of 13 on the full run, SNR 4-16); docs/notes/confocal-fem.md")
+def test_virtual_fold_found_by_the_estimator(result, stack8):
+    from afmconfocal.confocal import analyse_record
+
+    st, rows, ref, _ = stack8
+    est = analyse_record(st, radius=result.radius_m, reference=ref).table
     counted = rows["fold_detected"].to_numpy(bool)
     assert est["fold_detected"].to_numpy(bool)[counted].mean() >= 0.95
 
 
-@pytest.mark.xfail(strict=True, reason="known: a plane-strain incompressible substrate lifts "
-                   "and piles up its free surface across the field of view (no undisturbed "
-                   "surface in view), so the 1/r far-field fit misplaces the reference; "
-                   "docs/notes/virtual.md")
-def test_virtual_stack_depth_within_50nm(result, stack):
+def test_virtual_no_fold_reported_on_non_folding_runs(fem_results):
+    """False positives at SNR 8 on fem runs without self-contact or closed crease (weak
+    interface, d/R 0.4 and 0.2): at most 5 % of frames (0 of 19 measured)."""
     from afmconfocal.confocal import analyse_record
-    from afmconfocal.io.stack import Stack
 
-    frames, rows, dt = stack
-    st = Stack(frames=frames, pixel_size_x_m=MICROSCOPE.dx_m, pixel_size_z_m=MICROSCOPE.dz_m,
-               frame_times_s=np.arange(len(frames)) * dt)
-    est = analyse_record(st, radius=result.radius_m).table
-    assert np.median(np.abs(est["depth_m"] - rows["depth_m"])) < 0.05e-6
+    found, free = [], []
+    m = replace(MICROSCOPE, snr=8)
+    for path in fem_results.values():
+        res = load_result(path)
+        rng = np.random.default_rng(2)
+        frames, rows, dt = render_stack(res, rng, m)
+        ref, _ = render_reference(res, rng, m)
+        rows = pd.DataFrame(rows)
+        st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
+                   frame_times_s=np.arange(len(frames)) * dt)
+        est = analyse_record(st, radius=res.radius_m, reference=ref).table
+        free.append(~rows["self_contact"].to_numpy(bool)
+                    & (rows["crease_size_m"].to_numpy() < 0.3e-6))
+        found.append(est["fold_detected"].to_numpy(bool))
+        err = np.abs(est["depth_m"] - rows["depth_m"])
+        assert np.median(err) < 0.05e-6
+    free, found = np.concatenate(free), np.concatenate(found)
+    assert free.sum() >= 15
+    assert found[free].mean() <= 0.05
+
+
+def test_crease_size_of_a_closed_slit():
+    """A flat surface with a closed slit of depth L (faces 0.02 µm apart) and an open
+    notch (faces 0.6 µm apart): the crease is the slit's length, the notch counts not."""
+    L, gap = 1.5e-6, 0.02e-6
+    x = np.concatenate([np.linspace(-10e-6, -gap / 2, 50),
+                        [-gap / 2, 0.0, gap / 2],          # down one face, up the other
+                        np.linspace(gap / 2, 10e-6, 50)])
+    y = np.concatenate([np.zeros(50), [-L, -L - 0.01e-6, -L], np.zeros(50)])
+    top = np.column_stack([x, y])
+    assert crease_size(top, 0.0) == pytest.approx(L, abs=0.1e-6)
+    wide = top.copy()
+    wide[:, 0] = np.where(wide[:, 0] < 0, wide[:, 0] - 0.3e-6, wide[:, 0] + 0.3e-6)
+    assert crease_size(wide, 0.0) == 0.0
+    assert crease_size(top, 0.0, gap_m=0.01e-6) == 0.0   # faces 0.02 µm apart
