@@ -100,9 +100,9 @@ def report(rows: pd.DataFrame, wall: float) -> None:
         print(f"| {name} | {len(g0)} | {int(g0.true_fold.sum())} | {span} |")
     print("\n| SNR | fold recall (≥ 1 µm) | false positives (no self-contact) | "
           "size error median (µm) | sizes within 0.3 µm (of found; of all fold frames) | "
-          "depth error vs fem median / p90 (µm) "
+          "depth error vs fem median / p90 (µm) | depth within 0.05 µm "
           "| depth error vs frame edges median / p90 (µm) |")
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|")
     for snr, g in rows.groupby("snr"):
         tf, free = g[g.true_fold], g[~g.self_contact]
         rec = tf.found.mean() if len(tf) else np.nan
@@ -116,7 +116,7 @@ def report(rows: pd.DataFrame, wall: float) -> None:
               f"{np.median(err) if len(err) else np.nan:.2f} | "
               f"{(err <= 0.3).mean() if len(err) else np.nan:.0%} "
               f"({within.mean() if len(tf) else np.nan:.0%} of all) | "
-              f"{np.median(d1):.3f} / {np.percentile(d1, 90):.3f} | "
+              f"{np.median(d1):.3f} / {np.percentile(d1, 90):.3f} | {(d1 <= 0.05).mean():.0%} | "
               f"{np.median(d2):.3f} / {np.percentile(d2, 90):.3f} |")
     print("\n| result | SNR | depth error vs fem median (µm) | vs frame edges median (µm) | "
           "centre x error median (µm) | sphere bottom error median (µm) | far-field level "

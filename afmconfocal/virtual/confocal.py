@@ -151,9 +151,10 @@ def crease_size(top: np.ndarray, x_center_m: float, *, gap_m: float = CREASE_GAP
     within ``half_width_m`` of ``x_center_m``, resampled every ``step_m``) that lie
     within ``gap_m`` of a part of the surface more than ``2 (gap_m + step_m)`` away
     along the contour (a smooth surface has no such pair: only a bend sharper than
-    a radius of about ``gap_m / 2`` makes one): the faces of a crease that are closed to below ``gap_m``,
-    whether or not fem's self-contact item counts them (a crease whose faces approach
-    to 0.01-0.05 µm without a contact pair is closed to the microscope). For one
+    a radius of about ``gap_m / 2`` makes one): the faces of a crease that are closed
+    to below ``gap_m``, whether or not fem's self-contact item counts them (a crease
+    whose faces approach to 0.01-0.05 µm without a contact pair is closed to the
+    microscope). For one
     closed slit it is the slit's length, like fem's half contour of the enclosed stretch.
     """
     from scipy.spatial import cKDTree
