@@ -32,15 +32,16 @@ from afmconfocal.virtual import MICROSCOPE, load_result
 from afmconfocal.virtual.confocal import render_reference, render_stack
 
 
-def measure(result, snr: float, seed: int, mode: str, depth_from: str = "reference"
-            ) -> pd.DataFrame:
+def measure(result, snr: float, seed: int, mode: str, depth_from: str = "reference",
+            track: str | None = None) -> pd.DataFrame:
     m = replace(MICROSCOPE, snr=snr)
     rng = np.random.default_rng(seed)
     frames, truth, dt = render_stack(result, rng, m)
     ref = render_reference(result, rng, m)[0] if depth_from == "reference" else None
     st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
                frame_times_s=np.arange(len(frames)) * dt)
-    est = analyse_record(st, radius=result.radius_m, mode=mode, reference=ref).table
+    est = analyse_record(st, radius=result.radius_m, mode=mode, reference=ref,
+                         track=track).table
     tr = pd.DataFrame(truth)
     return pd.DataFrame({
         "result": result.name, "snr": snr, "seed": seed, "frame": tr["frame"],
@@ -69,6 +70,8 @@ def main() -> None:
     ap.add_argument("--mode", default="fast", choices=("fast", "precise"))
     ap.add_argument("--seed0", type=int, default=0, help="first noise seed")
     ap.add_argument("--depth-from", default="reference", choices=("reference", "fit"))
+    ap.add_argument("--track", choices=("none", "smooth"),
+                    help="stack-level sphere track (default: the mode's)")
     ap.add_argument("--csv", help="also write the per-frame rows here")
     ap.add_argument("--from-csv", action="store_true",
                     help="RESULTS are per-frame CSVs of earlier runs: only print the tables")
@@ -78,10 +81,10 @@ def main() -> None:
         report(rows, float("nan"))
         return
     print(machine_line("bench_virtual_confocal", f"mode {a.mode}", f"seeds {a.seeds}",
-                       f"depth from {a.depth_from}"))
+                       f"depth from {a.depth_from}", f"track {a.track or 'default'}"))
     results = [load_result(p) for p in a.results]
     t0 = time.perf_counter()
-    rows = pd.concat([measure(r, snr, seed, a.mode, a.depth_from) for r in results
+    rows = pd.concat([measure(r, snr, seed, a.mode, a.depth_from, a.track) for r in results
                       for snr in a.snr for seed in range(a.seed0, a.seed0 + a.seeds)],
                      ignore_index=True)
     if a.csv:
