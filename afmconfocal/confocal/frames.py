@@ -8,8 +8,9 @@ surface, m (negative below it).
 Modes: ``"fast"`` (column-wise sub-pixel surface, 150 RANSAC trials, the fold
 detector's geometric estimate) and ``"precise"`` (the marching-squares contour,
 which follows overhangs and folds back on itself, for the sphere fit and in the
-result; 600 trials). The far field and the fold search use the column surface in
-both; the fold's mouth is placed on the undisturbed surface (the fitted sphere
+result; 600 trials). The far field (each frame's ``z∞ + C/r`` fit, or a given
+pre-contact reference level, :mod:`.reference`) and the fold search use the column
+surface in both; the fold's mouth is placed on the undisturbed surface (the fitted sphere
 inside the contact, the free surface extrapolated from beyond the mouth outside).
 Accuracy and timing in ``docs/benchmarks.md``.
 """
