@@ -297,7 +297,9 @@ def _reference(reference: Stack | np.ndarray | float | None, stack: Stack,
 
 def analyse_stack(path: str | Path, *, radius: float | None = None,
                   axial_scale: float | None = None, mode: str = "fast",
-                  track: str | None = None) -> pd.DataFrame:
+                  track: str | None = None,
+                  reference: str | Path | Stack | np.ndarray | float | None = None
+                  ) -> pd.DataFrame:
     """Load a stack file and return the per-frame table.
 
     Parameters
@@ -311,6 +313,9 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
     mode : {"fast", "precise"}
     track : {"none", "smooth"}, optional
         Stack-level sphere tracking (default ``"smooth"`` in the precise mode).
+    reference : path, Stack, ndarray or float, optional
+        Pre-contact reference frames (a stack file or as :func:`analyse_record` takes
+        them) or the undeformed surface level, m; default: far-field fits.
 
     Returns
     -------
@@ -322,5 +327,7 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
     afmconfocal.io.LoaderError
         Unreadable file, empty stack, missing pixel size.
     """
+    if isinstance(reference, (str, Path)):
+        reference = load_stack(reference)
     return analyse_record(load_stack(path), radius=radius, axial_scale=axial_scale,
-                          mode=mode, track=track).table
+                          mode=mode, track=track, reference=reference).table

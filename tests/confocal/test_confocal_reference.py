@@ -77,3 +77,22 @@ def test_bad_reference_is_a_clear_error():
                   frame_times_s=np.zeros(1))
     with pytest.raises(ValueError, match="z step"):
         analyse_record(st, radius=scene.radius_m, reference=other)
+
+
+def test_analyse_stack_reads_the_reference_file(tmp_path):
+    from afmconfocal.confocal import analyse_stack
+    from afmconfocal.synth.confocal_stacks import write_imagej_stack
+
+    scene = replace(Scene(), snr=8.0, axial_scale=1.642)
+    frames, truth = _frames(scene, [FrameState(depth_m=2.0e-6), FrameState(depth_m=3.0e-6)], 7)
+    ref, _ = _frames(scene, [FrameState(sphere=False)] * 2, 8)
+    write_imagej_stack(tmp_path / "stack.tif", frames, scene.dx_m, scene.dz_m, 1.0)
+    write_imagej_stack(tmp_path / "reference.tif", ref, scene.dx_m, scene.dz_m, 1.0)
+    df = analyse_stack(tmp_path / "stack.tif", radius=scene.radius_m,
+                       reference=tmp_path / "reference.tif")
+    err = df["depth_m"].to_numpy() - [t["depth_m"] for t in truth]
+    assert np.max(np.abs(err)) < 0.08e-6
+    lev = reference_level(ref, dz_m=scene.dz_m, axial_scale=1.642)
+    # the level of the reference file (its pixel sizes go through the TIFF's µm metadata)
+    np.testing.assert_allclose(df["far_field_z_m"], lev.z_m, atol=0.01e-6)
+    assert df["far_field_z_m"].nunique() == 1
