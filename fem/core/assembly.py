@@ -2,7 +2,8 @@
 
 All items declare the DOF pairs of their tangent values once; the pattern keeps the
 free-free pairs, builds the CSR structure with one ``np.unique`` and a slot map, so
-each Newton iteration only runs ``np.bincount`` on the concatenated values.
+each Newton iteration only runs ``np.bincount`` on the concatenated values: the values
+of fixed DOFs go to one extra slot past the end (dropped), so no mask copies them first.
 """
 
 from __future__ import annotations
@@ -44,8 +45,13 @@ class SparsePattern:
         cols = reduced[np.concatenate([c for _, c in blocks])]
         self.keep = (rows >= 0) & (cols >= 0)
         keys = rows[self.keep] * nf + cols[self.keep]
-        uniq, self.slot = np.unique(keys, return_inverse=True)
+        uniq, slot = np.unique(keys, return_inverse=True)
         self.nnz = len(uniq)
+        self.slot = slot
+        # every value's slot, those of fixed DOFs in the extra slot nnz (intp: bincount's own
+        # index type, no conversion per call)
+        self._slot_all = np.full(len(rows), self.nnz, dtype=np.intp)
+        self._slot_all[self.keep] = slot
         self.indices = (uniq % nf).astype(np.int32)
         counts = np.bincount(uniq // nf, minlength=nf)
         self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
@@ -57,6 +63,6 @@ class SparsePattern:
 
     def matrix(self, values: Sequence[np.ndarray]) -> sp.csr_matrix:
         """Reduced CSR tangent from the items' values (same order as ``blocks``)."""
-        v = np.concatenate(values)[self.keep]
-        data = np.bincount(self.slot, v, minlength=self.nnz)
+        v = np.concatenate(values)
+        data = np.bincount(self._slot_all, v, minlength=self.nnz + 1)[:self.nnz]
         return sp.csr_matrix((data, self.indices, self.indptr), shape=self.shape)

@@ -170,6 +170,8 @@ class LinearSolver:
         diag, off = np.flatnonzero(bi == bj), np.flatnonzero(bj == bi + 1)
         self._band = {"n": n, "w": w, "perm": ordering, "inv": inv, "up": up,
                       "chol": (w + rows[up] - cols[up], cols[up]),
+                      # the same positions in the Fortran-ordered (w + 1) x n band, flat
+                      "chol_flat": cols[up] * (w + 1) + (w + rows[up] - cols[up]),
                       "lu": (w + rows - cols, cols),
                       "blocks": {"bs": bs, "nb": -(-n // bs), "diag": (diag, flat[diag]),
                                  "off": (off, flat[off])}}
@@ -260,9 +262,16 @@ class LinearSolver:
         self._last = None  # set again by a factorisation that can be kept
         bp = b[perm]
         skip_cholesky = self._block_next and require == "any"
-        if not skip_cholesky:  # the upper band for dpbtrf
-            ab = np.zeros((w + 1, n))
-            ab[band["chol"]] = K.data[band["up"]]
+
+        def upper_band():
+            """The upper band for ``dpbtrf``, in Fortran order: factored in place, no
+            transposed copy of the ``(w + 1) x n`` array."""
+            abT = np.zeros((n, w + 1))
+            abT.ravel()[band["chol_flat"]] = K.data[band["up"]]
+            return abT.T
+
+        if not skip_cholesky:
+            ab = upper_band()
         if require == "definite":
             with single_threaded_blas():
                 c, info = dpbtrf(ab, lower=0, overwrite_ab=1)
@@ -277,7 +286,7 @@ class LinearSolver:
         with single_threaded_blas():
             y = None
             if not skip_cholesky:
-                y = self._pinned_cholesky(ab, bp)  # back-substitutions count as factor time
+                y = self._pinned_cholesky(ab, bp, upper_band)  # back-substitutions: factor time
                 self._was_indefinite = False
             t1 = time.perf_counter()
             if y is None and require == "pinned":
@@ -400,13 +409,18 @@ class LinearSolver:
 
         self._last = (lambda z: dpbtrs(c, z, lower=0)[0], capacitance)
 
-    def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray,
+                         remake=None) -> np.ndarray | None:
         """Solve with the upper banded matrix ``ab`` by Cholesky; where a pivot is not
         positive, pin that unknown (add ``pin_factor`` times its diagonal) and factor
         again, then undo the pins exactly by the Woodbury identity. Returns None after
-        ``max_pins`` pins (the caller falls back to LU)."""
+        ``max_pins`` pins (the caller falls back to LU).
+
+        With ``remake`` (a function giving ``ab`` anew) ``ab`` is factored in place and
+        remade for a pinned factorisation; without it ``ab`` is left as it was."""
         w = ab.shape[0] - 1
-        c, info = dpbtrf(ab, lower=0, overwrite_ab=0)
+        diagonal = ab[w].copy()
+        c, info = dpbtrf(ab, lower=0, overwrite_ab=int(remake is not None))
         if info < 0:
             raise ValueError(f"dpbtrf: illegal argument {-info}")
         pins: list[int] = []
@@ -418,8 +432,8 @@ class LinearSolver:
             if k in pins:
                 return None
             pins.append(k)
-            shifts.append(self.pin_factor * max(abs(ab[w, k]), 1e-300))
-            ab_p = ab.copy()
+            shifts.append(self.pin_factor * max(abs(diagonal[k]), 1e-300))
+            ab_p = remake() if remake is not None else ab.copy()
             ab_p[w, pins] += shifts
             c, info = dpbtrf(ab_p, lower=0, overwrite_ab=1)
         y, _ = dpbtrs(c, b, lower=0)
