@@ -91,8 +91,8 @@ def variants(K: sp.csr_matrix, perm: np.ndarray, orderings: list[str],
             else:
                 F = analyze(Kc, mode=mode, ordering_method=ordering)
             F.cholesky_inplace(P if ordering == "natural" else Kc)
-            nnz = F.L().nnz if mode == "simplicial" or True else 0
-            info[name] = (time.perf_counter() - t0, nnz)
+            t_analysis = time.perf_counter() - t0
+            info[name] = (t_analysis, F.L().nnz)
             if ordering == "natural":
                 def run(b, F=F):
                     P = Kc[perm][:, perm].tocsc()
