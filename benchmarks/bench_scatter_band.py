@@ -17,6 +17,10 @@ on both alike; single-threaded BLAS), this times:
   ``banded+pardiso`` takes this path for definite tangents);
 * ``Cholesky (any)``: ``LinearSolver("banded").solve(K, b)``, the pinned Cholesky's path
   (the banded solver's default for a definite tangent);
+* ``block LDL^T``: the same solve after an indefinite tangent (straight to the block
+  tridiagonal ``L D L^T``, the path of a fold's creep), on ``K`` (every block by Cholesky)
+  and on ``K`` with three surface diagonals lowered to -0.5 times themselves (three
+  negative eigenvalues near x = 10-16 um: LU blocks there);
 * for scale, the items' tangent evaluation (``Model.evaluate``, current code).
 
 ``--baseline`` (default: the merge base of ``HEAD`` and ``main``) is read with
@@ -81,12 +85,28 @@ def time_size(h: float, repeat: int, old_asm, old_lin) -> list[str]:
         s.setup(K.indptr, K.indices, band["perm"])
         solvers[key] = s
     b = np.random.default_rng(0).standard_normal(K.shape[0])
+    # an indefinite tangent as in a fold's creep: the vertical diagonals of the surface
+    # nodes at x = 10-16 um lowered to -0.5 times themselves (one negative mode each)
+    free = model.pattern.free_dofs
+    pts = built.mesh.points[free // 2]
+    soft = np.flatnonzero((pts[:, 1] == 0) & (free % 2 == 1) & (pts[:, 0] > 10e-6)
+                          & (pts[:, 0] < 16e-6))[::4][:3]
+    neg = len(soft)
+    Kneg = K.copy()
+    Kneg.data[new_p.diagonal[soft]] *= -0.5
+
+    def block(s, A):
+        s._was_indefinite = True  # straight to the block L D L^T, as in a fold's creep
+        return s.solve(A, b)
     steps = {
         "scatter": {"baseline": lambda: old_p.matrix(values).data,
                     "current": lambda: new_p.matrix(values).data},
         "Cholesky (definite)": {k: (lambda s=s: s.solve(K, b, require="definite"))
                                 for k, s in solvers.items()},
         "Cholesky (any)": {k: (lambda s=s: s.solve(K, b)) for k, s in solvers.items()},
+        "block LDL^T (definite)": {k: (lambda s=s: block(s, K)) for k, s in solvers.items()},
+        f"block LDL^T ({neg} negative)": {k: (lambda s=s: block(s, Kneg))
+                                         for k, s in solvers.items()},
         "tangent evaluation (for scale)": {
             "current": lambda: model.evaluate(u, matrix=True) and None},
     }

@@ -191,3 +191,27 @@ def test_fem_coupled_woodbury_solve_matches_the_assembled_matrix(shift):
         model.linear.setup(A.indptr, A.indices, _column_major(nx, ny))
         x = model.solve(CoupledTangent(A, V, k), b)
         np.testing.assert_allclose(x, reference, rtol=1e-9, atol=1e-11)
+
+
+@pytest.mark.parametrize("soft", [0.0, 10.0])
+def test_fem_banded_cholesky_in_place_keeps_the_matrix_and_the_factor(soft):
+    """The band is factored in place (Fortran order, no copy): the CSR values stay as
+    they were, a pinned tangent is rebuilt for its second factorisation, and the kept
+    factor solves further right-hand sides as the dense solve does."""
+    nx, ny = 30, 7
+    A = _grid_laplacian(nx, ny, 0.0) + 0.1 * sp.eye(nx * ny)
+    A = (A - soft * sp.coo_matrix(([1.0], ([100], [100])), shape=A.shape)).tocsr()
+    A.sort_indices()
+    data = A.data.copy()
+    rng = np.random.default_rng(3)
+    b, c = rng.standard_normal((2, nx * ny))
+    solver = LinearSolver("banded")
+    solver.setup(A.indptr, A.indices, _column_major(nx, ny))
+    dense = A.toarray()
+    for _ in range(2):
+        x = solver.solve(A, b)
+        np.testing.assert_allclose(dense @ x, b, rtol=0, atol=1e-10 * np.abs(b).max())
+        np.testing.assert_array_equal(A.data, data)
+        y = solver.resolve(c)
+        np.testing.assert_allclose(y, np.linalg.solve(dense, c), rtol=1e-9, atol=1e-12)
+    assert solver.pinned == (2 if soft else 0)
