@@ -115,7 +115,12 @@ def main(argv=None) -> int:
     p.add_argument("--orderings", nargs="*", default=["amd", "metis", "nesdis", "natural"])
     p.add_argument("--modes", nargs="*", default=["supernodal", "simplicial"])
     a = p.parse_args(argv)
-    import sksparse.cholmod  # noqa: F401  (loads CHOLMOD and its BLAS)
+    try:
+        import sksparse.cholmod  # noqa: F401  (loads CHOLMOD and its BLAS)
+    except ImportError:
+        print("bench_cholmod: scikit-sparse is not installed (pip install "
+              "'afmconfocal[cholmod]', which needs SuiteSparse's headers)", file=sys.stderr)
+        return 1
 
     print(machine_line("bench_cholmod", SCENE.name, f"CHOLMOD BLAS: {_blas()}",
                        f"load average {os.getloadavg()[0]:.1f}"))
