@@ -62,7 +62,8 @@ def _blas() -> str:
 
 def tangent(h_um: float) -> tuple[sp.csr_matrix, np.ndarray]:
     """The scene's tangent at rest with the probe half-way, and the band ordering."""
-    scene = load_scene(SCENE).updated({"mesh": {"surface_element": h_um * 1e-6}})
+    scene = load_scene(SCENE).updated({"mesh": {"surface_element": h_um * 1e-6},
+                                       "solver": {"linear_solver": "banded"}})
     built = build(scene)
     model = built.model
     model.update(float(built.path.t_end) * 0.5)

@@ -68,7 +68,8 @@ def old_module(rev: str, path: str, name: str, tmp: Path):
 
 def time_size(h: float, repeat: int, old_asm, old_lin) -> list[str]:
     """The table rows of surface element ``h`` (um)."""
-    scene = load_scene(SCENE).updated({"mesh": {"surface_element": h * 1e-6}})
+    scene = load_scene(SCENE).updated({"mesh": {"surface_element": h * 1e-6},
+                                       "solver": {"linear_solver": "banded"}})
     built = build(scene)
     model = built.model
     model.update(float(built.path.t_end) * 0.5)
