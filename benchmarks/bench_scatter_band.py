@@ -8,8 +8,8 @@ Usage::
 
 For each surface element ``--h`` (um) the tangent of ``fem/scenes/paper_fig5_sigma5p5.toml``
 (probe half-way along its path, substrate at rest) is assembled once; then, the two
-revisions taking turns within each of ``--repeat`` rounds (a shared machine's load falls
-on both alike; single-threaded BLAS), this times:
+revisions taking turns within each of ``--repeat`` rounds, in alternating order (a shared
+machine's load falls on both alike; single-threaded BLAS), this times:
 
 * ``scatter``: ``SparsePattern.matrix`` on the items' tangent values (``fem/core/assembly.py``);
 * ``Cholesky (definite)``: ``LinearSolver("banded").solve(K, b, require="definite")``, the
@@ -116,8 +116,8 @@ def time_size(h: float, repeat: int, old_asm, old_lin) -> list[str]:
         times = {k: [] for k in runs}
         out = {}
         with single_threaded_blas():
-            for _ in range(repeat):
-                for k, f in runs.items():
+            for i in range(repeat):  # the order alternates (caches warmed by the other)
+                for k, f in list(runs.items())[::1 if i % 2 else -1]:
                     t0 = time.perf_counter()
                     out[k] = f()
                     times[k].append(time.perf_counter() - t0)
