@@ -301,7 +301,8 @@ class LinearSolver:
                 self.indefinite += 1
                 self.lu += 1
                 self._was_indefinite = True
-                full = np.zeros((3 * w + 1, n))  # dgbtrf's layout: w more rows for fill
+                # dgbtrf's layout (w more rows for fill), in Fortran order: factored in place
+                full = np.zeros((n, 3 * w + 1)).T
                 full[w:][band["lu"]] = K.data
                 lu, piv, info = dgbtrf(full, w, w, overwrite_ab=1)
                 if info < 0:
