@@ -45,13 +45,12 @@ class SparsePattern:
         cols = reduced[np.concatenate([c for _, c in blocks])]
         self.keep = (rows >= 0) & (cols >= 0)
         keys = rows[self.keep] * nf + cols[self.keep]
-        uniq, slot = np.unique(keys, return_inverse=True)
+        uniq, self.slot = np.unique(keys, return_inverse=True)
         self.nnz = len(uniq)
-        self.slot = slot
         # every value's slot, those of fixed DOFs in the extra slot nnz (intp: bincount's own
         # index type, no conversion per call)
         self._slot_all = np.full(len(rows), self.nnz, dtype=np.intp)
-        self._slot_all[self.keep] = slot
+        self._slot_all[self.keep] = self.slot
         self.indices = (uniq % nf).astype(np.int32)
         counts = np.bincount(uniq // nf, minlength=nf)
         self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)

@@ -38,6 +38,7 @@ import contextlib
 import ctypes
 import re
 import time
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -411,7 +412,7 @@ class LinearSolver:
         self._last = (lambda z: dpbtrs(c, z, lower=0)[0], capacitance)
 
     def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray,
-                         remake=None) -> np.ndarray | None:
+                         remake: Callable[[], np.ndarray] | None = None) -> np.ndarray | None:
         """Solve with the upper banded matrix ``ab`` by Cholesky; where a pivot is not
         positive, pin that unknown (add ``pin_factor`` times its diagonal) and factor
         again, then undo the pins exactly by the Woodbury identity. Returns None after
