@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from afmconfocal.synth import GENERATOR_MODULES, run_generators
+from afmconfocal.synth import GENERATOR_MODULES, SAMPLE_GENERATORS, run_generators
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,7 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--only",
         action="append",
         choices=sorted(GENERATOR_MODULES),
-        help="run only this generator (repeatable); default: all",
+        help="run only this generator (repeatable); default: the sample_data set ("
+        + ", ".join(SAMPLE_GENERATORS) + "; 'lateral' writes the hand-made signatures)",
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.set_defaults(func=run)

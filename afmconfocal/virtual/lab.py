@@ -162,7 +162,7 @@ def write_virtual_lab(results: Sequence[str | Path | FemResult], out_dir: str | 
             p = write_text(out / f"{r.name}_rheometer.tsv", text)
             files["rheometer"] = [p.name]
             written += [p, _truth(p, t)]
-        entries.append({"result": r.name, "source": str(r.path), "files": files,
+        entries.append({"result": r.name, "source": r.name, "files": files,
                         "F_peak_N": r.summary.get("F_peak_N"),
                         "x_peak_m": r.summary.get("x_peak_m"), "peak_reached": r.peak_reached,
                         "fold_detected": r.summary.get("fold_detected")})

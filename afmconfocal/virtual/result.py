@@ -96,10 +96,12 @@ class FemResult:
         return self.path.name
 
     def fem_scene(self):
-        """The scene as a :class:`fem.problem.scene.Scene` (Prony path resolved)."""
+        """The scene as a :class:`fem.problem.scene.Scene` (Prony path resolved; a store
+        entry's ``meta`` table left out)."""
         from fem.problem.scene import Scene
 
-        return Scene.from_dict(self.scene, source=str(self.path / "scene.json"))
+        return Scene.from_dict({k: v for k, v in self.scene.items() if k != "meta"},
+                               source=str(self.path / "scene.json"))
 
     def phases(self) -> dict[str, tuple[float, float]]:
         """``{name: (t0, t1)}`` of the probe path's phases (approach, hold, slide, retract),
