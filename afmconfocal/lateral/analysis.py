@@ -178,7 +178,11 @@ def analyse_lateral_arrays(x_m: np.ndarray, force_N: np.ndarray, *, baseline_V: 
     F_peak, x_peak = _peak(x, f, fs, noise / np.sqrt(w))
     i_peak = int(np.argmax(fs))
     travel = float(x[-1] - x[0]) if n > 1 else 0.0
-    if i_peak >= n - max(3, n // 50) or fs[-1] >= fs[i_peak] - 3 * noise / np.sqrt(w):
+    # the record ends at its maximum, or the maximum lies in its last 2 % with no clear fall
+    # after it (a fall of 10 % of F_peak after the maximum shows the peak, however short)
+    fell = fs[i_peak:].min() < fs[i_peak] - max(3 * noise / np.sqrt(w), 0.1 * abs(fs[i_peak]))
+    if ((i_peak >= n - max(3, n // 50) and not fell)
+            or fs[-1] >= fs[i_peak] - 3 * noise / np.sqrt(w)):
         flags.append("ends_before_peak")
     # initial stiffness: line over 5-30 % of the peak before it
     rise = np.flatnonzero((fs[:i_peak + 1] >= 0.05 * F_peak) & (fs[:i_peak + 1] <= 0.3 * F_peak))

@@ -17,7 +17,12 @@ A pipeline file (paths relative to the file)::
     sigma_max = 5.5e3              # interface (Pa); omit for no adhesion
     delta_f = 2e-6
     max_scenes = 4
-    slide_distance = 6e-6
+    slide_distance = 6e-6          # omit: 2.5 x the measured x_peak (6-30 um)
+
+    [[simulate.interface]]         # another interface for some lab files (optional,
+    files = "strong_*"             # repeatable): a glob on the file name (relative to
+    sigma_max = 8e3                # `data`); the first match wins, others take the
+    delta_f = 2e-6                 # interface of [simulate]
 
     [[sweep]]                      # explicit grids (optional, repeatable)
     name = "fig5"
@@ -70,7 +75,8 @@ from afmconfocal.util.atomic import check_out_dir, output_lock, write_text
 from afmconfocal.workflow.cache import file_key, fresh, mark
 from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
-__all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "load_pipeline",
+__all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "interface_for",
+           "lateral_scenes", "load_pipeline",
            "run_pipeline"]
 
 
@@ -137,6 +143,10 @@ _TABLE_KEYS: dict[str, dict[str, Rule]] = {
                  "sigma_lo": Rule("float", gt=0), "sigma_hi": Rule("float", gt=0),
                  "steps": Rule("int", ge=0)},
 }
+#: Keys of a ``[[simulate.interface]]`` table (``files`` required, and a strength).
+_INTERFACE_RULES: dict[str, Rule] = {
+    "files": Rule("str"), "sigma_max": Rule("float", gt=0), "delta_f": Rule("float", gt=0),
+    "W_ad": Rule("float", gt=0)}
 #: Keys of a ``[[sweep]]`` table that take a number or a list (``*_AXES``) or one value.
 _SWEEP_RULES: dict[str, Rule] = {
     "d_over_R": Rule("float", gt=0, lt=1), "v": Rule("float", gt=0),
@@ -185,6 +195,9 @@ def _check_file(path: Path, d: dict) -> None:
             _check_list(values["W_ad"], rules["W_ad"], source=src, table=name, key="W_ad",
                         scalar=False)
             continue
+        if name == "simulate" and isinstance(values, dict) and "interface" in values:
+            _check_interfaces(values["interface"], src)
+            values = {k: v for k, v in values.items() if k != "interface"}
         check_keys(values, rules, source=src, table=name)
     if "scene" in d:
         check_tables(d["scene"], source=src, prefix="scene.")
@@ -214,6 +227,43 @@ def _check_file(path: Path, d: dict) -> None:
             raise SceneError("needs fold = true/false" + (
                 f"; unknown keys {sorted(bad)}" if bad else ""), source=src,
                 table=f"expect {i + 1}", key=sorted(bad)[0] if bad else "fold")
+
+
+def _check_interfaces(items, src: str) -> None:
+    """The ``[[simulate.interface]]`` tables: each a ``files`` glob and a strength."""
+    if not isinstance(items, list) or not all(isinstance(e, dict) for e in items):
+        raise SceneError("must be an array of tables ([[simulate.interface]])", source=src,
+                         table="simulate", key="interface")
+    for i, e in enumerate(items):
+        label = f"simulate.interface {i + 1}"
+        check_keys(e, _INTERFACE_RULES, source=src, table=label)
+        for key in ("files",):
+            if key not in e:
+                raise SceneError(f"missing required key {key}", source=src, table=label,
+                                 key=key)
+        if "sigma_max" not in e and "W_ad" not in e:
+            raise SceneError("needs sigma_max or W_ad", source=src, table=label,
+                             key="sigma_max")
+
+
+def interface_for(file: str | Path, sim: dict, data: Path | None) -> tuple[dict, str]:
+    """The ``[simulate]`` settings with the interface of the first
+    ``[[simulate.interface]]`` whose ``files`` glob matches ``file`` (its name relative to
+    the data folder ``data``, else its name), and that glob (``""``: none matched)."""
+    import fnmatch
+
+    p = Path(file)
+    try:
+        name = p.resolve().relative_to(data.resolve()).as_posix() if data else p.name
+    except ValueError:
+        name = p.name
+    base = {k: v for k, v in sim.items() if k != "interface"}
+    for e in sim.get("interface", []):
+        if fnmatch.fnmatch(name, e["files"]) or fnmatch.fnmatch(p.name, e["files"]):
+            for k in ("sigma_max", "delta_f", "W_ad"):
+                base.pop(k, None)
+            return {**base, **{k: v for k, v in e.items() if k != "files"}}, e["files"]
+    return base, ""
 
 
 def load_pipeline(path: str | Path) -> Pipeline:
@@ -446,17 +496,7 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
     made_for: list[str | None] = []
     sim = pl.simulate
     if sim and table is not None and sim.get("from", "lateral") == "lateral":
-        lat = table[(table.kind == "lateral") & _ok(table)].dropna(
-            subset=["d_over_R", "v_m_per_s"])
-        # distinct (d/R, v) first: the scenes the experiments call for, without repeats
-        key = lat.d_over_R.round(2).astype(str) + "@" + lat.v_m_per_s.map("{:.3g}".format)
-        lat = lat.assign(_key=key).drop_duplicates("_key")
-        lat = lat.head(int(sim.get("max_scenes", len(lat))))
-        eff = _effects(sim, prony_json)
-        for _, row in lat.iterrows():
-            scenes.append(scene_from_lateral(row.to_dict(), effects=eff, level=pl.level,
-                                             slide_distance=sim.get("slide_distance")))
-            made_for.append(Path(row.file).name)
+        scenes, made_for = lateral_scenes(pl, table, prony_json)
     for sw in pl.sweeps:
         new = expand_sweep(sw, prony=prony_json, level=pl.level, scene=pl.scene)
         scenes += new
@@ -513,6 +553,41 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
         {**{k: v for k, v in vars(summary).items() if k != "report"},
          "report": str(summary.report)}, indent=1) + "\n")
     return summary
+
+
+def lateral_scenes(pl: Pipeline, table: pd.DataFrame, prony_json: Path | None
+                   ) -> tuple[list[dict], list[str]]:
+    """The scenes ``[simulate] from = "lateral"`` calls for, and the file name of the
+    lateral test each is made for: one per distinct (interface, d/R, v) of the analysed
+    lateral tests (at most ``max_scenes``), the interface of each test's
+    ``[[simulate.interface]]`` (:func:`interface_for`), an elastic substrate with G∞ of the
+    Prony fit (when there is one), and the pipeline's ``[scene]`` tables merged in."""
+    sim = pl.simulate
+    scenes: list[dict] = []
+    made_for: list[str] = []
+    lat = table[(table.kind == "lateral") & _ok(table)].dropna(
+        subset=["d_over_R", "v_m_per_s"])
+    specs = [interface_for(f, sim, pl.data) for f in lat.file]
+    # distinct (interface, d/R, v) first: the scenes the experiments call for, without
+    # repeats
+    key = (pd.Series([g for _, g in specs], index=lat.index) + "@"
+           + lat.d_over_R.round(2).astype(str) + "@"
+           + lat.v_m_per_s.map("{:.3g}".format))
+    lat = lat.assign(_key=key).drop_duplicates("_key")
+    lat = lat.head(int(sim.get("max_scenes", len(lat))))
+    g_inf = _prony_g_inf(prony_json)
+    for _, row in lat.iterrows():
+        spec, files = interface_for(row.file, sim, pl.data)
+        eff = _effects(spec, prony_json)
+        sc = scene_from_lateral(row.to_dict(), effects=eff, level=pl.level,
+                                slide_distance=sim.get("slide_distance"))
+        if eff.prony is None and g_inf is not None:  # elastic: the measured G_inf
+            sc["material"]["shear_modulus"] = g_inf
+            sc["meta"]["shear_modulus_Pa"] = g_inf
+        sc["meta"]["interface_files"] = files
+        scenes.append(merge_scene(sc, pl.scene, source=f"{pl.path}: [scene]"))
+        made_for.append(Path(row.file).name)
+    return scenes, made_for
 
 
 def _indentation_section(data, table, batch_dir: Path, prony_json) -> None:
@@ -609,11 +684,41 @@ def _report_data(pl: Pipeline, batch, scenes, made_for, rep, store: SceneStore, 
         notes.append(f"expected outcomes reproduced: {int(judged.sum())} of {len(outcomes)} "
                      f"(fold at or before F_peak; {len(outcomes) - len(judged)} not simulated)")
         extra["Expected outcomes against the simulation (fold at or before F_peak)"] = outcomes
+    agreement = None
+    if batch is not None and simulated:
+        from afmconfocal.workflow.agreement import TOLERANCE, agreement_table
+
+        agreement = agreement_table(
+            batch.lateral, simulated,
+            {k: v.frames for k, v in batch.stacks.items() if v.frames is not None},
+            data=pl.data)
+        if agreement is not None:
+            judged = agreement.agrees.dropna()
+            notes.append(
+                f"measured against simulated: {int(judged.sum())} of {len(agreement)} lateral "
+                f"tests agree (F_peak within {100 * TOLERANCE.F_peak_rel:g} %, x_peak within "
+                f"{TOLERANCE.x_peak_m * 1e6:g} µm, the same fold outcome); "
+                f"{len(agreement) - len(judged)} not judged (a peak not reached)")
+    if table is not None and pl.data is not None:  # file names relative to the data folder
+        from afmconfocal.workflow.agreement import _rel
+
+        table = table.assign(file=[_rel(f, pl.data) for f in table.file])
     return ReportData(title=pl.report.get("title", f"afmconfocal: {pl.name}"), batch=table,
+                      agreement=agreement,
                       convergence=convergence,
                       measured=measured, simulated=simulated, prony_plot=prony_png,
                       fold_map=pd.DataFrame(fold_rows) if fold_rows else None,
                       notes=notes, extra_tables=extra)
+
+
+def _prony_g_inf(prony_json: Path | None) -> float | None:
+    """G∞ (Pa) of the pipeline's Prony fit (None without one)."""
+    if prony_json is None:
+        return None
+    try:
+        return float(json.loads(Path(prony_json).read_text())["G_inf_Pa"])
+    except (OSError, ValueError, KeyError):
+        return None
 
 
 def _ok(table: pd.DataFrame) -> pd.Series:

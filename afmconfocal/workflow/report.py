@@ -76,6 +76,15 @@ class ReportData:
     modulus_maps: Sequence[Path] = ()
     modulus_comparison: pd.DataFrame | None = None
     modulus_notes: Sequence[str] = ()
+    #: measured against simulated per lateral test (:mod:`afmconfocal.workflow.agreement`)
+    agreement: pd.DataFrame | None = None
+
+
+def _reached(s: SimulatedCurve) -> bool:
+    """The scene's slide passed its static-friction peak (else F_peak is no peak)."""
+    from afmconfocal.workflow.agreement import peak_reached
+
+    return s.summary.get("F_peak_N") is not None and peak_reached(s.x_m, s.force_N)
 
 
 def _fig_lateral(data: ReportData, path: Path) -> Path | None:
@@ -92,7 +101,8 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
         ax.plot(m.x_m * 1e6, m.force_N * 1e9, color="0.2", lw=0.8, label="measured")
         for s in ss:
             ax.plot(s.x_m * 1e6, s.force_N * 1e9, lw=1.2,
-                    label=f"simulated ({', '.join(s.meta.get('effects', [])) or 'fem'})")
+                    label=f"simulated ({', '.join(s.meta.get('effects', [])) or 'fem'})"
+                    + ("" if _reached(s) else ", peak not reached"))
         ax.set_title(m.label, fontsize=8)
         ax.set_xlabel("x (µm)")
         ax.set_ylabel("F_L (nN)")
@@ -105,7 +115,7 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
 
 def _fig_peaks(data: ReportData, path: Path) -> Path | None:
     meas = [m for m in data.measured if m.F_peak_N is not None and m.d_over_R is not None]
-    sims = [s for s in data.simulated if s.summary.get("F_peak_N") is not None]
+    sims = [s for s in data.simulated if _reached(s)]  # a slide's end is not a peak
     if not meas and not sims:
         return None
     plt = _pyplot()
@@ -236,11 +246,11 @@ def _img(path: Path | None, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def _table(df: pd.DataFrame | None, title: str) -> str:
+def _table(df: pd.DataFrame | None, title: str, table_id: str | None = None) -> str:
     if df is None or df.empty:
         return ""
-    return f"<h2>{html.escape(title)}</h2>" + df.to_html(index=False, float_format="%.4g",
-                                                         na_rep="", border=0)
+    return f"<h2>{html.escape(title)}</h2>" + df.to_html(
+        index=False, float_format="%.4g", na_rep="", border=0, table_id=table_id)
 
 
 def _sim_table(data: ReportData) -> pd.DataFrame | None:
@@ -253,11 +263,11 @@ def _sim_table(data: ReportData) -> pd.DataFrame | None:
                      "level": s.meta.get("level"), "d_over_R": s.meta.get("d_over_R"),
                      "v_m_per_s": s.meta.get("v_m_per_s"),
                      "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
-                     "W_ad_J_m2": s.meta.get("W_ad_J_m2"), "F_peak_N": sm.get("F_peak_N"),
-                     "x_peak_m": sm.get("x_peak_m"),
                      # a maximum at the end of the slide is a lower bound, not a peak
-                     "peak_reached": (sm.get("x_peak_m") is not None and len(s.x_m) > 0
-                                      and sm["x_peak_m"] < 0.95 * float(np.max(s.x_m))),
+                     "W_ad_J_m2": s.meta.get("W_ad_J_m2"),
+                     "F_peak_N": sm.get("F_peak_N") if _reached(s) else None,
+                     "x_peak_m": sm.get("x_peak_m") if _reached(s) else None,
+                     "peak_reached": _reached(s),
                      "fold_detected": sm.get("fold_detected"),
                      "fold_before_peak": sm.get("fold_before_peak"),
                      "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
@@ -322,6 +332,8 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
         parts += [_img(p, f"confocal: {p.parent.name}/{p.name}") for p in frames]
         parts += [_img(s.run_dir / "fig3.png", f"simulated: {s.label}") for s in sims_with_runs]
         parts.append("</div>")
+    parts.append(_table(data.agreement, "Measured against simulated, per lateral test "
+                        "(display units)", table_id="agreement"))
     parts.append(_table(_sim_table(data), "Simulated scenes"))
     parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():

@@ -79,3 +79,21 @@ def test_flat_noise_only_record():
     r = analyse_lateral_arrays(x, 1e-11 * rng.standard_normal(x.size))
     assert abs(r.F_peak_N) < 1e-10
     assert r.precipitous_drops == ()
+
+
+def test_a_record_that_ends_in_the_fall_after_the_peak_has_its_peak():
+    """A slide stopped just after a sudden fall (a fold collapsing; a simulation stopped 25 %
+    below its peak) shows its peak although the maximum lies in the last 2 % of the record;
+    a record still at its maximum at the end does not."""
+    rng = np.random.default_rng(1)
+    x = np.linspace(0, 10e-6, 5000)
+    f = 100e-9 * np.minimum(x / 9.95e-6, 1.0) ** 0.5
+    f[x > 9.97e-6] *= 0.7  # the fall, 0.03 um before the end (15 points)
+    r = analyse_lateral_arrays(x, f + 2e-10 * rng.standard_normal(x.size))
+    assert "ends_before_peak" not in r.flags
+    assert r.F_peak_N == pytest.approx(100e-9, rel=0.01)
+    assert r.x_peak_m == pytest.approx(9.96e-6, abs=0.05e-6)
+    g = 100e-9 * np.minimum(x / 9.95e-6, 1.0) ** 0.5  # no fall: the peak is not shown
+    g[x > 9.97e-6] *= 0.95
+    assert "ends_before_peak" in analyse_lateral_arrays(
+        x, g + 2e-10 * rng.standard_normal(x.size)).flags

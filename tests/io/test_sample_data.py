@@ -15,12 +15,26 @@ from afmconfocal.synth import run_generators
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 
 
-@pytest.mark.parametrize("generator", ["jpk", "lateral"])
+@pytest.mark.parametrize("generator", ["jpk", "virtual"])
 def test_generator_is_deterministic_and_committed(tmp_path, generator):
+    """``virtual``: the lateral tests, stacks, normal curves, rheometer tables and the
+    calibration recorded from the shipped fem results, without running fem."""
     written = run_generators(tmp_path, [generator], seed=0)
     assert written
     for path in written:
         assert_same_file(path, SAMPLE / path.name)
+
+
+def test_hand_made_lateral_signatures_are_deterministic_and_not_in_the_sample(tmp_path):
+    """The hand-made signatures stay for tests (``--only lateral``), outside sample_data."""
+    first = run_generators(tmp_path / "a", ["lateral"], seed=0)
+    again = run_generators(tmp_path / "b", ["lateral"], seed=0)
+    assert [p.name for p in first] == [p.name for p in again]
+    for a, b in zip(first, again, strict=True):
+        assert_same_file(b, a)
+    assert not [p for p in first if p.name.startswith("lateral_")
+                and (SAMPLE / p.name).exists()]
+    assert not (SAMPLE / "calibration_loops_glass.jpk-force").exists()
 
 
 def test_indentation_curve_against_truth():
