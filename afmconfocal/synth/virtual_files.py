@@ -40,7 +40,7 @@ SCENE: dict[str, dict] = {
     "loading": {"stop": "peak"},
     "mesh": {"surface_element": 1e-6, "growth": 1.25, "max_element": 3e-6,
              "fine_margin": 3e-6, "fine_depth": 5e-6},
-    "solver": {"initial_increment": 0.2, "max_increment": 0.1, "rtol": 1e-4,
+    "solver": {"initial_increment": 0.2, "max_increment": 0.025, "rtol": 1e-4,
                "min_increment": 1e-9, "max_iterations": 20},
     "interface": {"tangent": "implex"},
     "damping": {"max_scale": 64},

@@ -87,7 +87,9 @@ def match_key(path: str | Path) -> tuple[str, str]:
     """(folder, stem less instrument words) of a file: the key that pairs a stack with its
     lateral test (``a/X_confocal.tif`` and ``a/X_lateral.jpk-force`` give ``("a", "X")``)."""
     p = Path(path)
-    stem = p.name.split(".")[0]
+    low = p.name.lower()
+    stem = next((p.name[: -len(x)] for x in (".ome.tiff", ".ome.tif") if low.endswith(x)),
+                p.stem)  # names may hold dots (d/R 0.4)
     for w in _WORDS:
         if stem.endswith(w):
             stem = stem[: -len(w)]

@@ -50,8 +50,10 @@ A pipeline file (paths relative to the file)::
     title = "Sample data: measured and simulated"
 
 ``afmconfocal run PIPELINE --out DIR`` writes ``DIR/batch/``, ``DIR/prony/``,
-``DIR/store/`` (results by scene hash, reused on the next run) and
-``DIR/report/index.html``, and ends with a summary line.
+``DIR/store/`` (results by scene hash, reused on the next run),
+``DIR/agreement.csv`` (measured against simulated per lateral test,
+:mod:`afmconfocal.workflow.agreement`) and ``DIR/report/index.html``, and ends with a
+summary line.
 """
 
 from __future__ import annotations
@@ -546,6 +548,8 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
     _fem_snapshots(data.simulated, limit=int(pl.report.get("snapshots", 2)))
     if fold_df is not None:
         data.fold_map = fold_df
+    if data.agreement is not None:  # the report's agreement table (display units)
+        write_text(out / "agreement.csv", data.agreement.to_csv(index=False))
     summary.report = write_report(data, out / "report")
     summary.steps["report"] = time.perf_counter() - t
     summary.wall_time_s = time.perf_counter() - t0

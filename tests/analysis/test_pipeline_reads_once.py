@@ -56,10 +56,13 @@ def test_each_file_read_once_and_a_rerun_reads_nothing(tmp_path: Path, counted) 
     out = tmp_path / "out"
     files = {p.name for p, _ in find_instrument_files(SAMPLE)}
     stacks = {p.name for p, kind in find_instrument_files(SAMPLE) if kind == "stack"}
-    assert len(files) == 19 and stacks == {"confocal_folding.tif", "confocal_nonfolding.tif"}
+    assert len(files) == 23 and stacks == {"confocal_folding.tif", "confocal_nonfolding.tif",
+                                           *(f"{n}_confocal.tif" for n in (
+                                               "strong_dR0.2", "strong_dR0.4", "weak_dR0.2",
+                                               "weak_dR0.4"))}
 
     s1 = run_pipeline(toml, out, progress=False)
-    assert s1.files == 19 and s1.failures == 0
+    assert s1.files == 23 and s1.failures == 0
     assert counted["load"] == Counter(dict.fromkeys(files, 1))  # one read per file
     assert counted["stack"] == Counter(dict.fromkeys(stacks, 1))  # one analysis per stack
     assert counted["prony"]["fit"] == 1
@@ -69,7 +72,7 @@ def test_each_file_read_once_and_a_rerun_reads_nothing(tmp_path: Path, counted) 
     for c in counted.values():
         c.clear()
     s2 = run_pipeline(toml, out, progress=False)
-    assert s2.files == 19 and s2.failures == 0
+    assert s2.files == 23 and s2.failures == 0
     assert sum(counted["load"].values()) == 0 and sum(counted["stack"].values()) == 0
     assert counted["prony"]["fit"] == 0
     pd.testing.assert_frame_equal(pd.read_csv(out / "batch" / "curves.csv"), first)
@@ -91,8 +94,8 @@ def test_each_file_read_once_and_a_rerun_reads_nothing(tmp_path: Path, counted) 
         (SAMPLE / "indentation_hertz.jpk-force").read_bytes() + b"")
     run_pipeline(toml, out, progress=False)
     assert sum(counted["load"].values()) == 0  # same bytes, same options: still cached
-    lateral = data / "lateral_fold_dR0.4_v1um_s.jpk-force"
+    lateral = data / "strong_dR0.4_lateral.jpk-force"
     lateral.unlink()
-    lateral.write_bytes((SAMPLE / "lateral_nofold_dR0.4_v1um_s.jpk-force").read_bytes())
+    lateral.write_bytes((SAMPLE / "weak_dR0.4_lateral.jpk-force").read_bytes())
     run_pipeline(toml, out, progress=False)
     assert counted["load"] == Counter({lateral.name: 1})

@@ -43,6 +43,9 @@ def _expected(name: str) -> str | None:
                          ("map_", "indentation")):
         if name.startswith(prefix):
             return kind
+    for suffix, kind in (("_lateral.jpk-force", "lateral"), ("_normal.jpk-force", "adhesion")):
+        if name.endswith(suffix):  # the virtual lab's lateral tests and normal curves
+            return kind
     return None
 
 
@@ -54,7 +57,7 @@ def test_sample_kinds(sample_batch):
         want = _expected(Path(row.file).name)
         if want is not None:
             assert row.kind == want, row.file
-    assert s.kinds["indentation"] == 17 and s.kinds["adhesion"] == 6
+    assert s.kinds["indentation"] == 17 and s.kinds["adhesion"] == 6 + 4
 
 
 def test_sample_indentation_values(sample_batch):

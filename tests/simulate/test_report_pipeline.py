@@ -88,6 +88,22 @@ def test_report_in_headless_chromium(pipeline, tmp_path):
     m = re.search(r'data-images="(\d+)/(\d+)"', dom)
     assert m, "the page's load check did not run"
     assert m.group(1) == m.group(2) == str(n_img), f"images decoded: {m.group(0)}"
+    # the agreement table as the browser built it: the 2 µm slides of this pipeline end
+    # before their peaks, so they are marked and give no F_peak, x_peak or error
+    import pandas as pd
+
+    rows = _read_table(dom, "agreement")
+    want = pd.read_csv(out / "agreement.csv")
+    assert rows[0] == list(want.columns) and len(rows) == 1 + len(want) == 3
+    cells = [dict(zip(rows[0], r, strict=True)) for r in rows[1:]]
+    assert [c["file"] for c in cells] == list(want.file)
+    for c, (_, w) in zip(cells, want.iterrows(), strict=True):
+        assert c["status"] == "peak not reached (simulated)"
+        assert c["F_peak simulated (nN)"] == c["F_peak error (%)"] == ""
+        assert float(c["F_peak measured (nN)"]) == pytest.approx(w["F_peak measured (nN)"],
+                                                                 rel=1e-3)
+        assert float(c["RMS ΔF_L to the peak (nN)"]) == pytest.approx(
+            w["RMS ΔF_L to the peak (nN)"], rel=1e-3)
     shot = tmp_path / "report.png"
     subprocess.run([*common, "--window-size=1200,1400", f"--screenshot={shot}", page.as_uri()],
                    capture_output=True, timeout=120)
@@ -96,6 +112,15 @@ def test_report_in_headless_chromium(pipeline, tmp_path):
 
     img = np.asarray(Image.open(shot).convert("L"), dtype=float)
     assert img.std() > 10, "the page is blank"
+
+
+def _read_table(dom: str, table_id: str) -> list[list[str]]:
+    """Header and body rows (cell texts) of the page's table ``id=table_id``."""
+    m = re.search(rf'<table[^>]*id="{table_id}"[^>]*>(.*?)</table>', dom, re.S)
+    assert m, f"no table id={table_id} in the page"
+    return [[re.sub(r"<[^>]+>", "", c).strip()
+             for c in re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", tr, re.S)]
+            for tr in re.findall(r"<tr[^>]*>(.*?)</tr>", m.group(1), re.S)]
 
 
 def test_paper_fig5_pipeline_expands_to_the_fem_physics_points():
