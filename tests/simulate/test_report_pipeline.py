@@ -88,22 +88,22 @@ def test_report_in_headless_chromium(pipeline, tmp_path):
     m = re.search(r'data-images="(\d+)/(\d+)"', dom)
     assert m, "the page's load check did not run"
     assert m.group(1) == m.group(2) == str(n_img), f"images decoded: {m.group(0)}"
-    # the agreement table as the browser built it: the 2 µm slides of this pipeline end
-    # before their peaks, so they are marked and give no F_peak, x_peak or error
+    # the agreement table as the browser built it holds the numbers of agreement.csv
     import pandas as pd
 
     rows = _read_table(dom, "agreement")
-    want = pd.read_csv(out / "agreement.csv")
+    want = pd.read_csv(out / "agreement.csv", keep_default_na=False)
     assert rows[0] == list(want.columns) and len(rows) == 1 + len(want) == 3
     cells = [dict(zip(rows[0], r, strict=True)) for r in rows[1:]]
     assert [c["file"] for c in cells] == list(want.file)
     for c, (_, w) in zip(cells, want.iterrows(), strict=True):
-        assert c["status"] == "peak not reached (simulated)"
-        assert c["F_peak simulated (nN)"] == c["F_peak error (%)"] == ""
-        assert float(c["F_peak measured (nN)"]) == pytest.approx(w["F_peak measured (nN)"],
-                                                                 rel=1e-3)
-        assert float(c["RMS ΔF_L to the peak (nN)"]) == pytest.approx(
-            w["RMS ΔF_L to the peak (nN)"], rel=1e-3)
+        assert c["status"] == w["status"]
+        for col in ("F_peak measured (nN)", "F_peak simulated (nN)", "x_peak difference (µm)",
+                    "RMS ΔF_L to the peak (nN)"):
+            if w[col] == "":
+                assert c[col] == "", col
+            else:
+                assert float(c[col]) == pytest.approx(float(w[col]), rel=1e-3, abs=1e-9), col
     shot = tmp_path / "report.png"
     subprocess.run([*common, "--window-size=1200,1400", f"--screenshot={shot}", page.as_uri()],
                    capture_output=True, timeout=120)
