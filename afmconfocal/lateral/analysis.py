@@ -179,9 +179,10 @@ def analyse_lateral_arrays(x_m: np.ndarray, force_N: np.ndarray, *, baseline_V: 
     i_peak = int(np.argmax(fs))
     travel = float(x[-1] - x[0]) if n > 1 else 0.0
     # the record ends at its maximum, or the maximum lies in its last 2 % with no clear fall
-    # after it (3 raw points 10 % of F_peak below it show the peak, however short the fall;
-    # raw, since a fall shorter than the smoothing window barely moves the average)
-    fell = int(np.sum(f[i_peak:] < fs[i_peak] - max(5 * noise, 0.1 * abs(fs[i_peak])))) >= 3
+    # after it (a record that ends 10 % of F_peak and 5 noise sigma below its maximum shows
+    # the peak, however short the fall; raw, since a fall shorter than the smoothing window
+    # barely moves the average)
+    fell = bool(f[-1] < fs[i_peak] - max(5 * noise, 0.1 * abs(fs[i_peak])))
     if ((i_peak >= n - max(3, n // 50) and not fell)
             or fs[-1] >= fs[i_peak] - 3 * noise / np.sqrt(w)):
         flags.append("ends_before_peak")

@@ -132,7 +132,7 @@ def _golden_outputs(out: Path) -> dict[str, str]:
     for frames in sorted((out / "confocal").glob("*/frames.csv")):
         texts[f"frames_{frames.parent.name}.csv"] = frames.read_text()
     fit = json.loads((out / "prony" / "fit.json").read_text())
-    fit.pop("source", None)
+    fit.pop("provenance", None)  # the source path, program version and time
     texts["prony_fit.json"] = json.dumps(fit, indent=1, sort_keys=True)
     scenes = {}
     for sj in sorted((out / "store").glob("*/summary.json")):
@@ -174,7 +174,10 @@ def test_agreement_table_read_back_from_the_page(main_job, tmp_path):
         got = body[want.file]
         for col in ("F_peak measured (nN)", "F_peak simulated (nN)", "F_peak error (%)",
                     "x_peak difference (µm)"):
-            assert float(got[col]) == pytest.approx(want[col], rel=1e-3, abs=1e-3), col
+            if pd.isna(want[col]):
+                assert got[col] == "", col
+            else:
+                assert float(got[col]) == pytest.approx(want[col], rel=1e-3, abs=1e-3), col
         assert got["fold measured"] == str(bool(want["fold measured"]))
         assert got["status"] == "peak reached"
 

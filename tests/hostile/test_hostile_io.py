@@ -379,8 +379,8 @@ def test_every_file_the_generators_write_reads_back(tmp_path, capsys):
     for p in written:
         if p.suffix in (".tif", ".tiff", ".h5"):
             assert load_stack(p).n_frames >= 1
-        elif p.suffix in (".tsv", ".csv"):
-            assert read_rheology(p).n > 5
+        elif p.suffix == ".tsv" or (p.suffix == ".csv" and not p.name.endswith(".frames.csv")):
+            assert read_rheology(p).n > 5  # (a stack's frames.csv is its per-frame truth)
 
 
 def test_batch_goes_on_when_a_file_kills_its_worker(tmp_path, monkeypatch):
