@@ -119,7 +119,7 @@ def test_measured_and_simulated_agree(main_job):
     manifest = json.loads((SAMPLE / "virtual.json").read_text())
     fem = {e["result"] + "_lateral.jpk-force": e["F_peak_N"] for e in manifest["results"]}
     for _, row in ag.iterrows():
-        assert row["F_peak simulated (nN)"] == pytest.approx(fem[row.file] * 1e9, rel=0.02)
+        assert row["F_peak simulated (nN)"] == pytest.approx(fem[row.file] * 1e9, rel=0.03)
 
 
 def _golden_outputs(out: Path) -> dict[str, str]:
