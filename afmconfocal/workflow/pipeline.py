@@ -742,7 +742,7 @@ def _prony_fit(rheology: Path, dest: Path) -> tuple[Path | None, Path | None]:
         if fresh(dest, key, (fit_json, png)):
             return fit_json, png
         fit, obj = fit_file(rheology)
-        write_fit(fit, obj, json_path=fit_json, plot=png, title=str(rheology))
+        write_fit(fit, obj, json_path=fit_json, plot=png, title=rheology.name)
     except (RheologyTableError, PronyFitError, OSError) as exc:
         print(f"afmconfocal run: prony: {exc}", file=sys.stderr)
         return None, None

@@ -133,10 +133,16 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
             fp = [s.summary["F_peak_N"] for s in group]
         a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is sims else None,
                 label=label)
-        a2.semilogx(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
-                    mfc="none" if group is sims else None, label=label)
+        a2.plot(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
+                mfc="none" if group is sims else None, label=label)
     a1.set_xlabel("d/R")
     a2.set_xlabel("v (µm/s)")
+    speeds = [x for m in meas for x in [m.v_m_per_s] if x] + [
+        x for s in sims for x in [s.meta.get("v_m_per_s")] if x]
+    if speeds and max(speeds) > 3 * min(speeds):  # decades of speed: a log axis
+        a2.set_xscale("log")
+    else:  # one speed (measured within 0.1 %): plain numbers, no offset
+        a2.ticklabel_format(axis="x", style="plain", useOffset=False)
     for a in (a1, a2):
         a.set_ylabel("F_peak (nN)")
         a.legend(fontsize=7)
