@@ -260,25 +260,31 @@ def _table(df: pd.DataFrame | None, title: str, table_id: str | None = None) -> 
 
 
 def _sim_table(data: ReportData) -> pd.DataFrame | None:
+    """The simulated scenes in display units (the unit in each header); F_peak and x_peak
+    only for a scene that reached its peak."""
     if not data.simulated:
         return None
+
+    def scaled(v, k):
+        return None if v is None else float(v) * k
+
     rows = []
     for s in data.simulated:
-        sm = s.summary
-        rows.append({"scene": s.label, "effects": ", ".join(s.meta.get("effects", [])),
-                     "level": s.meta.get("level"), "d_over_R": s.meta.get("d_over_R"),
-                     "v_m_per_s": s.meta.get("v_m_per_s"),
-                     "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
-                     # a maximum at the end of the slide is a lower bound, not a peak
-                     "W_ad_J_m2": s.meta.get("W_ad_J_m2"),
-                     "F_peak_N": sm.get("F_peak_N") if _reached(s) else None,
-                     "x_peak_m": sm.get("x_peak_m") if _reached(s) else None,
-                     "peak_reached": _reached(s),
-                     "fold_detected": sm.get("fold_detected"),
-                     "fold_before_peak": sm.get("fold_before_peak"),
-                     "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
-                     "fold_size_max_m": sm.get("fold_size_max_m"), "dofs": sm.get("dofs"),
-                     "wall_time_s": sm.get("wall_time_s")})
+        sm, me = s.summary, s.meta
+        peak = _reached(s)  # a maximum at the end of the slide is a lower bound, not a peak
+        rows.append({"scene": s.label, "effects": ", ".join(me.get("effects", [])),
+                     "level": me.get("level"), "d/R": me.get("d_over_R"),
+                     "v (µm/s)": scaled(me.get("v_m_per_s"), 1e6),
+                     "σ_max (kPa)": scaled(me.get("sigma_max_Pa"), 1e-3),
+                     "W_ad (mJ/m²)": scaled(me.get("W_ad_J_m2"), 1e3),
+                     "F_peak (nN)": scaled(sm.get("F_peak_N"), 1e9) if peak else None,
+                     "x_peak (µm)": scaled(sm.get("x_peak_m"), 1e6) if peak else None,
+                     "peak reached": peak,
+                     "fold detected": sm.get("fold_detected"),
+                     "fold before peak": sm.get("fold_before_peak"),
+                     "fold size at peak (µm)": scaled(sm.get("fold_size_at_peak_m"), 1e6),
+                     "fold size max (µm)": scaled(sm.get("fold_size_max_m"), 1e6),
+                     "DOFs": sm.get("dofs"), "wall time (s)": sm.get("wall_time_s")})
     return pd.DataFrame(rows)
 
 

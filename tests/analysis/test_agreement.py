@@ -73,7 +73,7 @@ def test_a_scene_that_did_not_peak_is_marked_and_gives_no_F_peak(tmp_path):
     assert pd.isna(row["F_peak simulated (nN)"]) and pd.isna(row["F_peak error (%)"])
     assert pd.isna(row["x_peak simulated (µm)"]) and row.agrees is None
     tab = _sim_table(ReportData(simulated=[short]))
-    assert pd.isna(tab.F_peak_N.iloc[0]) and not tab.peak_reached.iloc[0]
+    assert pd.isna(tab["F_peak (nN)"].iloc[0]) and not tab["peak reached"].iloc[0]
     page = write_report(ReportData(title="t", simulated=[short]), tmp_path).read_text()
     assert not (tmp_path / "peak_force.png").exists()  # nothing drawn as F_peak
     assert "Simulated scenes" in page
