@@ -251,7 +251,9 @@ def _check_interfaces(items, src: str) -> None:
 def interface_for(file: str | Path, sim: dict, data: Path | None) -> tuple[dict, str]:
     """The ``[simulate]`` settings with the interface of the first
     ``[[simulate.interface]]`` whose ``files`` glob matches ``file`` (its name relative to
-    the data folder ``data``, else its name), and that glob (``""``: none matched)."""
+    the data folder ``data``, else its name), and that glob (``""``: none matched). The
+    entry's ``sigma_max`` / ``W_ad`` replace ``[simulate]``'s; ``delta_f`` is the entry's,
+    else ``[simulate]``'s."""
     import fnmatch
 
     p = Path(file)
@@ -262,8 +264,8 @@ def interface_for(file: str | Path, sim: dict, data: Path | None) -> tuple[dict,
     base = {k: v for k, v in sim.items() if k != "interface"}
     for e in sim.get("interface", []):
         if fnmatch.fnmatch(name, e["files"]) or fnmatch.fnmatch(p.name, e["files"]):
-            for k in ("sigma_max", "delta_f", "W_ad"):
-                base.pop(k, None)
+            for k in ("sigma_max", "W_ad"):  # its strength; delta_f: its own, else
+                base.pop(k, None)             # [simulate]'s
             return {**base, **{k: v for k, v in e.items() if k != "files"}}, e["files"]
     return base, ""
 

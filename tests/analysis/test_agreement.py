@@ -109,3 +109,29 @@ def test_measured_fold_uses_the_frames_up_to_the_peak():
     miss = agreement_table(lat, [_sim(500e-9, 7.5e-6, fold=False)],
                            {"/lab/a_confocal.tif": frames}).iloc[0]
     assert not miss["fold outcome agrees"] and not miss.agrees
+
+
+def test_interface_per_file_glob(tmp_path):
+    """``[[simulate.interface]]``: the first glob matching a file's name (relative to the
+    data folder) gives its interface; other files take ``[simulate]``'s; a misspelt or
+    missing key is an error naming the table and the key."""
+    from afmconfocal.workflow.pipeline import interface_for, load_pipeline
+
+    (tmp_path / "lab" / "day2").mkdir(parents=True)
+    head = '[pipeline]\ndata = "lab"\n[simulate]\nsigma_max = 2.5e3\ndelta_f = 2e-6\n'
+    p = tmp_path / "p.toml"
+    p.write_text(head + '[[simulate.interface]]\nfiles = "day2/strong_*"\nsigma_max = 8e3\n'
+                 '[[simulate.interface]]\nfiles = "*strong*"\nW_ad = 1e-3\n')
+    pl = load_pipeline(p)
+    lab = tmp_path / "lab"
+    spec, glob = interface_for(lab / "day2" / "strong_a.jpk-force", pl.simulate, pl.data)
+    assert glob == "day2/strong_*" and spec["sigma_max"] == 8e3 and spec["delta_f"] == 2e-6
+    spec, glob = interface_for(lab / "strong_b.jpk-force", pl.simulate, pl.data)
+    assert glob == "*strong*" and spec["W_ad"] == 1e-3 and "sigma_max" not in spec
+    spec, glob = interface_for(lab / "weak.jpk-force", pl.simulate, pl.data)
+    assert glob == "" and spec["sigma_max"] == 2.5e3 and "interface" not in spec
+    for body, key in (('files = "a*"\nsigma_maxx = 8e3\n', "sigma_maxx"),
+                      ('sigma_max = 8e3\n', "files"), ('files = "a*"\n', "sigma_max")):
+        p.write_text(head + "[[simulate.interface]]\n" + body)
+        with pytest.raises(ValueError, match=rf"\[simulate.interface 1\] {key}"):
+            load_pipeline(p)
