@@ -133,6 +133,7 @@ def _golden_outputs(out: Path) -> dict[str, str]:
         texts[f"frames_{frames.parent.name}.csv"] = frames.read_text()
     fit = json.loads((out / "prony" / "fit.json").read_text())
     fit.pop("provenance", None)  # the source path, program version and time
+    fit.get("fit", {}).pop("elapsed_s", None)  # the fit's wall time
     texts["prony_fit.json"] = json.dumps(fit, indent=1, sort_keys=True)
     scenes = {}
     for sj in sorted((out / "store").glob("*/summary.json")):
