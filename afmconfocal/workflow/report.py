@@ -76,6 +76,15 @@ class ReportData:
     modulus_maps: Sequence[Path] = ()
     modulus_comparison: pd.DataFrame | None = None
     modulus_notes: Sequence[str] = ()
+    #: measured against simulated per lateral test (:mod:`afmconfocal.workflow.agreement`)
+    agreement: pd.DataFrame | None = None
+
+
+def _reached(s: SimulatedCurve) -> bool:
+    """The scene's slide passed its static-friction peak (else F_peak is no peak)."""
+    from afmconfocal.workflow.agreement import peak_reached
+
+    return s.summary.get("F_peak_N") is not None and peak_reached(s.x_m, s.force_N)
 
 
 def _fig_lateral(data: ReportData, path: Path) -> Path | None:
@@ -92,7 +101,8 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
         ax.plot(m.x_m * 1e6, m.force_N * 1e9, color="0.2", lw=0.8, label="measured")
         for s in ss:
             ax.plot(s.x_m * 1e6, s.force_N * 1e9, lw=1.2,
-                    label=f"simulated ({', '.join(s.meta.get('effects', [])) or 'fem'})")
+                    label=f"simulated ({', '.join(s.meta.get('effects', [])) or 'fem'})"
+                    + ("" if _reached(s) else ", peak not reached"))
         ax.set_title(m.label, fontsize=8)
         ax.set_xlabel("x (µm)")
         ax.set_ylabel("F_L (nN)")
@@ -105,7 +115,7 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
 
 def _fig_peaks(data: ReportData, path: Path) -> Path | None:
     meas = [m for m in data.measured if m.F_peak_N is not None and m.d_over_R is not None]
-    sims = [s for s in data.simulated if s.summary.get("F_peak_N") is not None]
+    sims = [s for s in data.simulated if _reached(s)]  # a slide's end is not a peak
     if not meas and not sims:
         return None
     plt = _pyplot()
@@ -123,10 +133,16 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
             fp = [s.summary["F_peak_N"] for s in group]
         a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is sims else None,
                 label=label)
-        a2.semilogx(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
-                    mfc="none" if group is sims else None, label=label)
+        a2.plot(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
+                mfc="none" if group is sims else None, label=label)
     a1.set_xlabel("d/R")
     a2.set_xlabel("v (µm/s)")
+    speeds = [x for m in meas for x in [m.v_m_per_s] if x] + [
+        x for s in sims for x in [s.meta.get("v_m_per_s")] if x]
+    if speeds and max(speeds) > 3 * min(speeds):  # decades of speed: a log axis
+        a2.set_xscale("log")
+    else:  # one speed (measured within 0.1 %): plain numbers, no offset
+        a2.ticklabel_format(axis="x", style="plain", useOffset=False)
     for a in (a1, a2):
         a.set_ylabel("F_peak (nN)")
         a.legend(fontsize=7)
@@ -236,33 +252,39 @@ def _img(path: Path | None, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def _table(df: pd.DataFrame | None, title: str) -> str:
+def _table(df: pd.DataFrame | None, title: str, table_id: str | None = None) -> str:
     if df is None or df.empty:
         return ""
-    return f"<h2>{html.escape(title)}</h2>" + df.to_html(index=False, float_format="%.4g",
-                                                         na_rep="", border=0)
+    return f"<h2>{html.escape(title)}</h2>" + df.to_html(
+        index=False, float_format="%.4g", na_rep="", border=0, table_id=table_id)
 
 
 def _sim_table(data: ReportData) -> pd.DataFrame | None:
+    """The simulated scenes in display units (the unit in each header); F_peak and x_peak
+    only for a scene that reached its peak."""
     if not data.simulated:
         return None
+
+    def scaled(v, k):
+        return None if v is None else float(v) * k
+
     rows = []
     for s in data.simulated:
-        sm = s.summary
-        rows.append({"scene": s.label, "effects": ", ".join(s.meta.get("effects", [])),
-                     "level": s.meta.get("level"), "d_over_R": s.meta.get("d_over_R"),
-                     "v_m_per_s": s.meta.get("v_m_per_s"),
-                     "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
-                     "W_ad_J_m2": s.meta.get("W_ad_J_m2"), "F_peak_N": sm.get("F_peak_N"),
-                     "x_peak_m": sm.get("x_peak_m"),
-                     # a maximum at the end of the slide is a lower bound, not a peak
-                     "peak_reached": (sm.get("x_peak_m") is not None and len(s.x_m) > 0
-                                      and sm["x_peak_m"] < 0.95 * float(np.max(s.x_m))),
-                     "fold_detected": sm.get("fold_detected"),
-                     "fold_before_peak": sm.get("fold_before_peak"),
-                     "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
-                     "fold_size_max_m": sm.get("fold_size_max_m"), "dofs": sm.get("dofs"),
-                     "wall_time_s": sm.get("wall_time_s")})
+        sm, me = s.summary, s.meta
+        peak = _reached(s)  # a maximum at the end of the slide is a lower bound, not a peak
+        rows.append({"scene": s.label, "effects": ", ".join(me.get("effects", [])),
+                     "level": me.get("level"), "d/R": me.get("d_over_R"),
+                     "v (µm/s)": scaled(me.get("v_m_per_s"), 1e6),
+                     "σ_max (kPa)": scaled(me.get("sigma_max_Pa"), 1e-3),
+                     "W_ad (mJ/m²)": scaled(me.get("W_ad_J_m2"), 1e3),
+                     "F_peak (nN)": scaled(sm.get("F_peak_N"), 1e9) if peak else None,
+                     "x_peak (µm)": scaled(sm.get("x_peak_m"), 1e6) if peak else None,
+                     "peak reached": peak,
+                     "fold detected": sm.get("fold_detected"),
+                     "fold before peak": sm.get("fold_before_peak"),
+                     "fold size at peak (µm)": scaled(sm.get("fold_size_at_peak_m"), 1e6),
+                     "fold size max (µm)": scaled(sm.get("fold_size_max_m"), 1e6),
+                     "DOFs": sm.get("dofs"), "wall time (s)": sm.get("wall_time_s")})
     return pd.DataFrame(rows)
 
 
@@ -322,6 +344,8 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
         parts += [_img(p, f"confocal: {p.parent.name}/{p.name}") for p in frames]
         parts += [_img(s.run_dir / "fig3.png", f"simulated: {s.label}") for s in sims_with_runs]
         parts.append("</div>")
+    parts.append(_table(data.agreement, "Measured against simulated, per lateral test "
+                        "(display units)", table_id="agreement"))
     parts.append(_table(_sim_table(data), "Simulated scenes"))
     parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
