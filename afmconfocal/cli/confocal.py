@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from afmconfocal.io import LoaderError, load_stack
+from afmconfocal.io.registry import reference_stack
 from afmconfocal.util.atomic import check_out_dir
 
 __all__ = ["register", "run"]
@@ -50,6 +51,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pixel-size-x", type=float, metavar="M", help="lateral pixel size in m")
     p.add_argument("--pixel-size-z", type=float, metavar="M", help="nominal z step in m")
     p.add_argument("--frame-interval", type=float, metavar="S", help="frame interval in s")
+    p.add_argument("--reference", type=Path, metavar="STACK",
+                   help="pre-contact reference stack (the surface imaged before the probe "
+                        "touched), the level the depth is measured from; default: "
+                        "STACK's X.reference.tif beside it, if any, else far-field fits")
     p.add_argument("--no-overlay", action="store_true", help="skip the PNG/GIF overlays")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -91,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         stack = load_stack(args.stack, pixel_size_x_m=args.pixel_size_x,
                            pixel_size_z_m=args.pixel_size_z, frame_interval_s=args.frame_interval)
+        ref_path = args.reference or reference_stack(args.stack)
+        reference = None if ref_path is None else load_stack(
+            ref_path, pixel_size_x_m=args.pixel_size_x, pixel_size_z_m=args.pixel_size_z)
     except (LoaderError, ImportError) as exc:
         print(f"afmconfocal confocal: error: {exc}", file=sys.stderr)
         return 2
@@ -101,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         res = analyse_record(stack, radius=args.radius, axial_scale=args.axial_scale,
-                             mode=args.mode, progress=progress, track=args.track)
+                             mode=args.mode, progress=progress, track=args.track,
+                             reference=reference)
     except (ValueError, IndexError, ArithmeticError, MemoryError) as exc:
         # what the checks above did not foresee: still one line naming the file
         print(f"afmconfocal confocal: error: {args.stack}: analysis failed "

@@ -17,8 +17,8 @@ from pathlib import Path
 
 from afmconfocal.io.errors import LoaderError, UnknownFormatError
 
-__all__ = ["FormatSpec", "FORMATS", "KINDS", "detect_format", "find_instrument_files",
-           "formats", "sniff"]
+__all__ = ["FormatSpec", "FORMATS", "KINDS", "REFERENCE_TAG", "detect_format",
+           "find_instrument_files", "formats", "reference_stack", "sniff"]
 
 #: What a format holds: force curves (:func:`afmconfocal.load`) or a confocal stack
 #: (:func:`afmconfocal.io.load_stack`).
@@ -206,6 +206,26 @@ def _walk(root: Path, skipped: list[Path] | None = None) -> Iterator[Path]:
                 yield p
 
 
+#: The name tag of a pre-contact reference stack: ``X.reference.tif`` is the surface imaged
+#: before the probe touched, for the stack ``X.tif`` beside it (the depth's reference level).
+REFERENCE_TAG = ".reference"
+
+
+def reference_stack(path: str | Path) -> Path | None:
+    """The pre-contact reference stack of the stack ``path`` (``X.reference.tif`` beside
+    ``X.tif``), or None when there is none."""
+    p = Path(path)
+    ref = p.with_name(p.stem + REFERENCE_TAG + p.suffix)
+    return ref if ref.is_file() else None
+
+
+def _is_reference(path: Path) -> bool:
+    """``X.reference.tif`` with its stack ``X.tif`` beside it."""
+    stem = path.stem
+    return (stem.endswith(REFERENCE_TAG) and
+            path.with_name(stem[: -len(REFERENCE_TAG)] + path.suffix).is_file())
+
+
 def find_instrument_files(root: str | Path, exclude: str | Path | None = None,
                           skipped: list[Path] | None = None) -> list[tuple[Path, str]]:
     """Every instrument file under ``root`` (recursive, sorted) with its kind.
@@ -222,7 +242,9 @@ def find_instrument_files(root: str | Path, exclude: str | Path | None = None,
     Returns
     -------
     list of (Path, str)
-        Each file and its kind, ``"curves"`` or ``"stack"``.
+        Each file and its kind, ``"curves"`` or ``"stack"``; a pre-contact reference stack
+        (:func:`reference_stack`) is ``"reference"``: it belongs to its stack, not a file of
+        its own.
     """
     root = Path(root)
     single = root.is_file()
@@ -239,7 +261,10 @@ def find_instrument_files(root: str | Path, exclude: str | Path | None = None,
             head = b""
         matched = next((s for s in FORMATS if s.detect(head)), None) if head else None
         if matched is not None:  # the content decides
-            found.append((p, matched.kind))
+            kind = matched.kind
+            if kind == "stack" and not single and _is_reference(p):
+                kind = "reference"
+            found.append((p, kind))
         elif single or spec.suffix_claims:
             found.append((p, "curves" if spec is None else spec.kind))
     return found

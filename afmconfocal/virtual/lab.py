@@ -31,7 +31,7 @@ import pandas as pd
 from afmconfocal.io.jpk.writer import write_jpk_force
 from afmconfocal.util.atomic import write_text
 from afmconfocal.virtual.calibration import calibration_loops
-from afmconfocal.virtual.confocal import render_stack
+from afmconfocal.virtual.confocal import render_reference, render_stack
 from afmconfocal.virtual.instruments import LEVER, MICROSCOPE, Lever, Microscope
 from afmconfocal.virtual.lateral import file_clock_offset_s, lateral_test
 from afmconfocal.virtual.normal import normal_curve
@@ -72,6 +72,11 @@ def _stack(out: Path, name: str, result: FemResult, rng: np.random.Generator,
                              microscope.dz_m, dt)
     csv = write_text(out / f"{name}_confocal.frames.csv",
                      pd.DataFrame(rows).to_csv(index=False, float_format="%.9g"))
+    # the surface imaged before the probe touched (the depth's reference level), with noise
+    # of its own stream so that the stack and every file after it keep their bytes
+    ref_frames, ref_rows = render_reference(result, rng.spawn(1)[0], microscope, lever)
+    ref = write_imagej_stack(out / f"{name}_confocal.reference.tif", ref_frames,
+                             microscope.dx_m, microscope.dz_m, dt)
     settings = asdict(microscope)
     settings.update(axial_scale=microscope.axial_scale, psf_sigma_x_m=microscope.psf_sigma_x_m,
                     psf_sigma_z_nominal_m=microscope.psf_sigma_z_nominal_m)
@@ -83,7 +88,13 @@ def _stack(out: Path, name: str, result: FemResult, rng: np.random.Generator,
                             "file's clock",
              "fold_size": "half the contour length of the surface stretch enclosed by "
                           "self-contact (fem.physics.folds)"}
-    return [tif, csv, _truth(tif, truth)]
+    ref_truth = {"kind": "virtual pre-contact reference stack", "result": result.name,
+                 "stack": tif.name, "frames": len(ref_rows), "rows": ref_rows,
+                 "protocol": "the x-z section imaged before the approach, probe "
+                             f"{ref_rows[0]['gap_m'] * 1e6:g} um above the undeformed surface, "
+                             "same focus, field of view and microscope as the stack"}
+    truth["reference_stack"] = ref.name
+    return [tif, csv, _truth(tif, truth), ref, _truth(ref, ref_truth)]
 
 
 def write_virtual_lab(results: Sequence[str | Path | FemResult], out_dir: str | Path, *,

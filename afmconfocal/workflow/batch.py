@@ -43,7 +43,7 @@ import pandas as pd
 
 from afmconfocal.io import LoaderError, load
 from afmconfocal.io.records import Curve
-from afmconfocal.io.registry import find_instrument_files
+from afmconfocal.io.registry import find_instrument_files, reference_stack
 from afmconfocal.lateral.analysis import is_lateral_curve, lateral_record
 from afmconfocal.lateral.calibration import (
     LateralCalibration,
@@ -54,7 +54,7 @@ from afmconfocal.lateral.calibration import (
 )
 from afmconfocal.util.atomic import output_lock, write_text
 from afmconfocal.util.procpool import process_pool
-from afmconfocal.workflow.cache import AnalysisCache
+from afmconfocal.workflow.cache import AnalysisCache, file_digest
 
 __all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "find_files", "classify",
            "run_batch", "probe_radius"]
@@ -446,11 +446,15 @@ def _jkr_approach_columns(curve: Curve, radius: float, indent: dict) -> dict:
 
 
 def _scan_stack(path: Path, radius: float | None) -> FileScan:
+    """A stack's analysis; its depth from the pre-contact reference stack beside it
+    (:func:`~afmconfocal.io.registry.reference_stack`) when there is one."""
     from afmconfocal.confocal import analyse_record
     from afmconfocal.io import load_stack
 
+    ref = reference_stack(path)
     try:
-        res = analyse_record(load_stack(path), radius=radius)
+        reference = None if ref is None else load_stack(ref)
+        res = analyse_record(load_stack(path), radius=radius, reference=reference)
     except (LoaderError, ValueError) as exc:
         return FileScan(path, [_row(path, None, "confocal", error=str(exc))])
     return FileScan(path, [_stack_row(path, res.table)], stack=res, frames=res.table)
@@ -550,9 +554,11 @@ def _cache_options(task: tuple) -> dict:
     """What a file's analysis depends on besides its bytes (not where it lies, so that a moved
     data folder is not analysed again; its plots, if any, are named as before)."""
     path, kind, root, mu, radius, speed, plots, make_plots, load_opts, indent = task
+    ref = reference_stack(path) if kind == "stack" else None
     return {"kind": kind, "mu": mu, "radius_m": radius, "speed_m_per_s": speed,
             "load": load_opts, "indentation": indent,
-            "plots": str(plots) if make_plots else None}
+            "plots": str(plots) if make_plots else None,
+            "reference": None if ref is None else file_digest(ref)}
 
 
 def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progress: bool
@@ -666,7 +672,9 @@ def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, 
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
                                    ("sensitivity", sensitivity)) if v is not None}
     skipped: list[Path] = []
-    found = find_instrument_files(root, exclude=out, skipped=skipped)
+    # a pre-contact reference stack is read with its stack (:func:`_scan_stack`)
+    found = [(f, k) for f, k in find_instrument_files(root, exclude=out, skipped=skipped)
+             if k != "reference"]
     stems = _plot_stems([f for f, _ in found], root)
     summary = BatchSummary(files=len(found), skipped_outputs=[str(p) for p in skipped])
     given = load_calibration(calibration) if calibration is not None else None

@@ -74,7 +74,7 @@ from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lat
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
 from afmconfocal.util.atomic import check_out_dir, output_lock, write_text
-from afmconfocal.workflow.cache import file_key, fresh, mark
+from afmconfocal.workflow.cache import file_digest, file_key, fresh, mark
 from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
 __all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "interface_for",
@@ -759,6 +759,7 @@ def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
     from afmconfocal.confocal import analyse_record
     from afmconfocal.confocal.outputs import write_stack_outputs
     from afmconfocal.io import LoaderError, load_stack
+    from afmconfocal.io.registry import reference_stack
 
     if batch is None:
         return []
@@ -766,12 +767,15 @@ def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
     for name, scan in batch.stacks.items():
         dest = out / Path(name).stem
         radius = scan.radius_m
-        key = file_key(name, {"confocal": "fast", "radius_m": radius})
+        ref = reference_stack(name)
+        key = file_key(name, {"confocal": "fast", "radius_m": radius,
+                              "reference": None if ref is None else file_digest(ref)})
         if not fresh(dest, key, (dest / "frames.csv",)):
             res = scan.stack
             if res is None:  # the batch read it from its cache: analyse it again
                 try:
-                    res = analyse_record(load_stack(name), radius=radius)
+                    res = analyse_record(load_stack(name), radius=radius,
+                                         reference=None if ref is None else load_stack(ref))
                 except (LoaderError, ValueError) as exc:
                     print(f"afmconfocal run: confocal: {exc}", file=sys.stderr)
                     continue
