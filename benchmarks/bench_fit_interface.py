@@ -88,10 +88,16 @@ def main() -> int:
     if a.step in ("fit", "all"):
         from afmconfocal.fit import FitConfig, fit_interface
 
-        cfg = FitConfig(level=a.level, budget=a.budget, jobs=a.jobs, scene=SCENE)
+        scene = {**SCENE, "solver": {**SCENE["solver"], "max_wall_time": 300.0}}
+        cfg = FitConfig(level=a.level, budget=a.budget, jobs=a.jobs, scene=scene,
+                        sigma_max=(1.5e3, 15e3), delta_f=(0.5e-6, 4e-6))
         t = time.perf_counter()
         res = fit_interface(a.work / "lab", a.work / "fit", cfg)
         wall = time.perf_counter() - t
+        from afmconfocal.fit.report_section import write_section
+
+        write_section(res, a.work / "fit", a.work / "fit" / "store",
+                      truth=(a.sigma, a.delta_f))
         W_true = a.sigma * a.delta_f / 2
         b = res.best
         print(machine_line("bench_fit_interface", "machine shared by other sessions"))

@@ -50,10 +50,13 @@ class FitConfig:
     x_peak_sigma : float
         Uncertainty of x_peak, m (the analysis' and the mesh's), besides 5 % of x_peak.
     fold_size_sigma : float
-        Uncertainty of the fold size at the peak, m: the simulation's mesh-shift spread.
+        The simulation's uncertainty of the fold size at the peak, m: its mesh-shift spread.
+    fold_size_error : float
+        The confocal analysis' error of a fold size, m (docs/notes/virtual.md: 2.4–2.6 µm
+        median on fem-rendered stacks); in quadrature with ``fold_size_sigma``.
     fold_penalty : float
         Misfit of a fold outcome (fold or none at the peak) that the simulation does not
-        reproduce.
+        reproduce (4: as a 2σ residual; the confocal fold detector has false positives).
     W_ad_error : float
         Relative uncertainty of the pull-off W_ad.
     weights : dict
@@ -79,7 +82,8 @@ class FitConfig:
     model_error: float = 0.03
     x_peak_sigma: float = 0.3e-6
     fold_size_sigma: float = 1e-6
-    fold_penalty: float = 9.0
+    fold_size_error: float = 2.5e-6
+    fold_penalty: float = 4.0
     W_ad_error: float = 0.05
     weights: dict = field(default_factory=lambda: dict.fromkeys(TERMS, 1.0))
     scene: dict = field(default_factory=dict)
@@ -111,6 +115,7 @@ FIT_RULES: dict[str, Rule] = {
     "sigma_max": Rule("pair"), "delta_f": Rule("pair"),
     "confidence": Rule("float", gt=0, lt=1), "model_error": Rule("float", ge=0),
     "x_peak_sigma": Rule("float", gt=0), "fold_size_sigma": Rule("float", gt=0),
+    "fold_size_error": Rule("float", ge=0),
     "fold_penalty": Rule("float", ge=0), "W_ad_error": Rule("float", gt=0),
     "simulator": Rule("str", choices=("fem", "standin")), "max_points": Rule("int", ge=5),
 }

@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["LateralMeasurement", "PullOff", "Measurements", "measurements_from_batch",
-           "load_measurements", "MEASUREMENTS_SCHEMA", "bin_curve", "pair_key"]
+           "load_measurements", "MEASUREMENTS_SCHEMA", "bin_curve", "pair_key", "peak_passed",
+           "fold_at_peak"]
 
 MEASUREMENTS_SCHEMA = "afmconfocal.fit-measurements/1"
 
@@ -164,14 +165,23 @@ def pair_key(path: str | Path) -> tuple[str, str]:
     """(folder, stem without a trailing ``_lateral`` / ``_confocal`` / ``_normal``): a
     lateral test and a confocal stack of the same experiment share it."""
     p = Path(path)
-    stem = p.name.split(".")[0]
+    stem = p.stem.removesuffix(".ome")
     head, _, tail = stem.rpartition("_")
     if head and tail in ("lateral", "confocal", "stack", "normal", "pulloff"):
         stem = head
     return str(p.parent), stem
 
 
-def fold_at_peak(frames, x_peak_m: float, v_m_per_s: float, tol_m: float = 0.5e-6
+def peak_passed(x: np.ndarray, f: np.ndarray, F_peak: float, x_peak: float, noise: float
+                ) -> bool:
+    """True when F_L falls, after x_peak, 10 % (and 5 noise) below F_peak: the record went
+    past its peak (the analysis' ``ends_before_peak`` also fires on a record that stops
+    within a few points of a steep drop, as a run stopped after the peak does)."""
+    after = np.isfinite(f) & (x > x_peak)
+    return bool(after.any() and np.min(f[after]) < min(0.9 * F_peak, F_peak - 5 * noise))
+
+
+def fold_at_peak(frames, x_peak_m: float, v_m_per_s: float, tol_m: float = 0.0
                  ) -> tuple[bool | None, float | None]:
     """The fold outcome and size at the peak from a stack's per-frame table.
 
@@ -211,9 +221,9 @@ def measurements_from_batch(batch, *, max_points: int = 100, radius_m: float | N
         if r is None or not np.isfinite(row.d_over_R if row.d_over_R is not None else np.nan):
             notes.append(f"{name}: left out (no d/R)")
             continue
-        reached = "ends_before_peak" not in r.flags
         x = np.asarray(r.x_m, float)
         f = np.asarray(r.force_N, float)
+        reached = peak_passed(x, f, float(r.F_peak_N), float(r.x_peak_m), float(r.noise_N))
         x_end = float(r.x_peak_m) if reached else float(np.nanmax(x))
         bx, bf, bs = bin_curve(x, f, float(r.noise_N), x_end, max_points)
         scan = stacks.get(pair_key(row.file))
@@ -231,8 +241,8 @@ def measurements_from_batch(batch, *, max_points: int = 100, radius_m: float | N
         raise ValueError(f"{source or 'batch'}: no analysed lateral test to fit"
                          + (f" ({'; '.join(notes)})" if notes else ""))
     adh = table[(table.kind == "adhesion") & ok]
-    W = adh.W_ad_J_m2.astype(float)
-    flags = adh.flags.fillna("").astype(str)
+    W = adh["W_ad_J_m2"].astype(float)
+    flags = adh["flags"].fillna("").astype(str)
     detached = W.notna() & ~flags.str.contains("pull_off_not_reached")
     pull = None
     if detached.any():

@@ -12,7 +12,9 @@ Per lateral test *i* (each term a squared, normalised residual, so that the sum 
   when the record ends before the peak, F_peak and x_peak are lower bounds and the two
   terms count only where the simulation's peak is lower / earlier;
 * ``fold`` (a confocal stack only): :attr:`FitConfig.fold_penalty` when the fold outcome at
-  the peak differs, else, both folded, ((s_meas − s_sim) / fold_size_sigma)²;
+  the peak differs, else, both folded, ((s_meas − s_sim) / σ_s)², σ_s² =
+  fold_size_sigma² (the simulation's mesh-shift spread) + fold_size_error² (the confocal
+  analysis');
   (a surrogate's fold prediction p between 0 and 1 blends the two cases linearly);
 
 and once for the interface:
@@ -101,8 +103,8 @@ def misfit_features(meas: Measurements, feats: np.ndarray, sigma_max: np.ndarray
         if m.fold is not None:
             p = np.clip(fold, 0.0, 1.0)
             if m.fold:
-                size_t = (0.0 if m.fold_size_m is None else
-                          ((m.fold_size_m - size) / cfg.fold_size_sigma) ** 2)
+                ss = np.hypot(cfg.fold_size_sigma, cfg.fold_size_error)
+                size_t = 0.0 if m.fold_size_m is None else ((m.fold_size_m - size) / ss) ** 2
                 terms["fold"] += (1 - p) * cfg.fold_penalty + p * size_t
             else:
                 terms["fold"] += p * cfg.fold_penalty
