@@ -18,7 +18,7 @@ __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 #: Modules of :mod:`afmconfocal.cli` that each register one subcommand.
 SUBCOMMANDS: tuple[str, ...] = ("info", "synth", "prony", "batch", "run", "confocal",
-                                 "virtual")
+                                 "virtual", "fit_interface")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -29,7 +29,8 @@ from afmconfocal.fit.result import FitResult, make_result
 from afmconfocal.fit.search import SearchLog, search
 from afmconfocal.util.atomic import output_lock, write_text
 
-__all__ = ["fit_interface", "fit_measurements", "measurements_from_folder", "from_pipeline"]
+__all__ = ["fit_interface", "fit_measurements", "measurements_from_folder", "from_pipeline",
+           "pipeline_config", "fit_for_pipeline"]
 
 
 def _is_measurements(path: Path) -> bool:
@@ -50,25 +51,18 @@ def measurements_from_folder(data: Path, out: Path, cfg: FitConfig) -> Measureme
         return load_measurements(data / "measurements.json")
     if not data.exists():
         raise ValueError(f"{data}: no such file or folder")
-    from afmconfocal.workflow.batch import probe_radius, run_batch
+    from afmconfocal.workflow.batch import run_batch
 
     b = run_batch(data, out / "batch", jobs=cfg.jobs, plots=False, progress=False,
                   cache=out / "cache" / "analysis")
-    lat = b.result.table[b.result.table.kind == "lateral"]
-    radius = probe_radius(Path(lat.file.iloc[0]), data, None) if len(lat) else None
-    return measurements_from_batch(b.result, max_points=cfg.max_points, radius_m=radius,
-                                   source=str(data))
+    return measurements_from_batch(b.result, max_points=cfg.max_points,
+                                   radius_m=_radius(b.result, data), source=str(data))
 
 
-def from_pipeline(path: Path, **override) -> tuple[Path, FitConfig]:
-    """The lab folder and the :class:`FitConfig` of a pipeline's ``[fit_interface]`` (its
-    ``[pipeline]`` level and jobs, and its ``[scene]`` tables under the fit's own)."""
-    from afmconfocal.simulate.scenes import merge_scene  # noqa: F401  (validated on use)
-    from afmconfocal.workflow.pipeline import load_pipeline
-
-    pl = load_pipeline(path)
-    if pl.data is None:
-        raise ValueError(f"{path}: [pipeline] data is needed to fit the interface")
+def pipeline_config(pl, **override) -> FitConfig:
+    """The :class:`FitConfig` of a loaded pipeline's ``[fit_interface]``: its ``[pipeline]``
+    level and jobs unless the table sets them, its ``[scene]`` tables under the fit's own
+    ``scene``, then ``override``."""
     table = dict(pl.fit_interface)
     scene = {k: dict(v) for k, v in pl.scene.items()}
     for k, v in table.get("scene", {}).items():
@@ -76,7 +70,43 @@ def from_pipeline(path: Path, **override) -> tuple[Path, FitConfig]:
     table["scene"] = scene
     table.setdefault("level", pl.level)
     table.setdefault("jobs", pl.jobs)
-    return pl.data, fit_config(table, source=str(path), **override)
+    return fit_config(table, source=str(pl.path), **override)
+
+
+def from_pipeline(path: Path, **override) -> tuple[Path, FitConfig]:
+    """The lab folder and the :class:`FitConfig` of a pipeline file (:func:`pipeline_config`).
+    """
+    from afmconfocal.workflow.pipeline import load_pipeline
+
+    pl = load_pipeline(path)
+    if pl.data is None:
+        raise ValueError(f"{path}: [pipeline] data is needed to fit the interface")
+    return pl.data, pipeline_config(pl, **override)
+
+
+def fit_for_pipeline(pl, batch, out: Path, report_dir: Path) -> tuple[FitResult, str]:
+    """The pipeline's fit step: the batch's measurements fitted with the pipeline's store
+    (``out/store``), outputs in ``out/fit_interface/``; returns the result and the report
+    section (its figures drawn into ``report_dir``)."""
+    from afmconfocal.fit.report_section import section_html, write_section
+
+    cfg = pipeline_config(pl)
+    dest = out / "fit_interface"
+    dest.mkdir(parents=True, exist_ok=True)
+    meas = measurements_from_batch(batch, max_points=cfg.max_points, source=str(pl.data),
+                                   radius_m=_radius(batch, pl.data))
+    meas.save(dest / "measurements.json")
+    res = fit_measurements(meas, out / "store", cfg, state=dest / "fit_state.json")
+    res.save(dest / "fit_interface.json")
+    write_section(res, dest, out / "store")
+    return res, section_html(res, report_dir, out / "store")
+
+
+def _radius(batch, data: Path) -> float | None:
+    from afmconfocal.workflow.batch import probe_radius
+
+    lat = batch.table[batch.table.kind == "lateral"]
+    return probe_radius(Path(lat.file.iloc[0]), data, None) if len(lat) else None
 
 
 def fit_measurements(meas: Measurements, store: str | Path, cfg: FitConfig, *,
@@ -96,20 +126,24 @@ def fit_measurements(meas: Measurements, store: str | Path, cfg: FitConfig, *,
 
 
 def fit_interface(source: str | Path, out: str | Path, cfg: FitConfig | None = None, *,
-                  store: str | Path | None = None, plots: bool = True) -> FitResult:
+                  store: str | Path | None = None, plots: bool = True,
+                  override: dict | None = None) -> FitResult:
     """Fit (σ_max, δ_f) to a lab folder, a ``measurements.json`` or a pipeline file.
 
     Parameters
     ----------
     source : str or Path
-        A pipeline TOML (its ``[fit_interface]`` table and data folder; ``cfg`` then
-        overrides nothing), a lab folder, or a ``measurements.json`` (or a folder with one).
+        A pipeline TOML (its ``[fit_interface]`` table and data folder; ``cfg`` is then
+        not used), a lab folder, or a ``measurements.json`` (or a folder with one).
     out : str or Path
         Output folder (locked while the fit writes it).
     cfg : FitConfig, optional
         Settings (default :class:`FitConfig`).
     store : str or Path, optional
         Scene store (default ``out/store``).
+    override : dict, optional
+        :class:`FitConfig` fields that replace those of ``cfg`` or of the pipeline's table
+        (None values ignored; checked as the table's keys are).
 
     Raises
     ------
@@ -118,10 +152,14 @@ def fit_interface(source: str | Path, out: str | Path, cfg: FitConfig | None = N
         table and key), or every simulation failed.
     """
     source, out = Path(source), Path(out)
+    override = {k: v for k, v in (override or {}).items() if v is not None}
     if source.suffix == ".toml" and source.is_file():
-        data, cfg = from_pipeline(source)
+        data, cfg = from_pipeline(source, **override)
     else:
-        data, cfg = source, cfg or FitConfig()
+        base = (cfg or FitConfig()).to_dict()
+        data, cfg = source, fit_config({k: v for k, v in {**base, **override}.items()
+                                        if k not in ("initial",) or v is not None},
+                                       source="fit-interface options")
     out.mkdir(parents=True, exist_ok=True)
     with output_lock(out):
         meas = measurements_from_folder(data, out, cfg)

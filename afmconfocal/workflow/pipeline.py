@@ -41,6 +41,11 @@ A pipeline file (paths relative to the file)::
     fold = false                   # fold at or before F_peak expected?
     source = "Fig. 5c"             # shown in the report's outcome table
 
+    [fit_interface]                # fit sigma_max, delta_f to the lateral tests (optional;
+    budget = 40                    # keys: afmconfocal.fit.config.FitConfig, docs/fit_interface.md)
+    sigma_max = [1e3, 20e3]
+    delta_f = [0.5e-6, 5e-6]
+
     [report]
     title = "Sample data: measured and simulated"
 
@@ -92,6 +97,7 @@ class Pipeline:
     prony: Path | None = None
     scene: dict = field(default_factory=dict)
     expect: list[dict] = field(default_factory=list)
+    fit_interface: dict = field(default_factory=dict)
 
 
 # [[expect]] keys matched against a scene's meta (value within 1e-6 relative)
@@ -165,7 +171,8 @@ def _check_list(value, rule: Rule, *, source: str, table: str, key: str, scalar:
 def _check_file(path: Path, d: dict) -> None:
     """Every table and key of a parsed pipeline file (raises :class:`SceneError`)."""
     src = str(path)
-    tables = {"pipeline", "simulate", "sweep", "fold_map", "report", "scene", "expect"}
+    tables = {"pipeline", "simulate", "sweep", "fold_map", "report", "scene", "expect",
+              "fit_interface"}
     for name in d:
         if name not in tables:
             near = difflib.get_close_matches(str(name), sorted(tables), n=1, cutoff=0.5)
@@ -188,6 +195,10 @@ def _check_file(path: Path, d: dict) -> None:
         check_keys(values, rules, source=src, table=name)
     if "scene" in d:
         check_tables(d["scene"], source=src, prefix="scene.")
+    if "fit_interface" in d:
+        from afmconfocal.fit.config import fit_config
+
+        fit_config(d["fit_interface"], source=src)
     sweeps = d.get("sweep", [])
     if not isinstance(sweeps, list):
         raise SceneError("must be an array of tables ([[sweep]])", source=src, table="sweep")
@@ -255,7 +266,7 @@ def load_pipeline(path: str | Path) -> Pipeline:
                   simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
                   report=d.get("report", {}), fold_map=d.get("fold_map", {}),
                   prony=rel("prony"), scene=d.get("scene", {}),
-                  expect=list(d.get("expect", [])))
+                  expect=list(d.get("expect", [])), fit_interface=d.get("fit_interface", {}))
     _check_scenes(pl)
     return pl
 
@@ -506,6 +517,16 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
     _fem_snapshots(data.simulated, limit=int(pl.report.get("snapshots", 2)))
     if fold_df is not None:
         data.fold_map = fold_df
+    if pl.fit_interface and batch is not None:  # the interface fit and its report section
+        from afmconfocal.fit.run import fit_for_pipeline
+
+        t_fit = time.perf_counter()
+        try:
+            data.sections = [fit_for_pipeline(pl, batch, out, out / "report")[1]]
+        except ValueError as exc:  # e.g. no lateral test: the rest of the report stands
+            print(f"afmconfocal run: fit_interface: {exc}", file=sys.stderr)
+            summary.failures += 1
+        summary.steps["fit_interface"] = time.perf_counter() - t_fit
     summary.report = write_report(data, out / "report")
     summary.steps["report"] = time.perf_counter() - t
     summary.wall_time_s = time.perf_counter() - t0

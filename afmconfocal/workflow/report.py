@@ -76,6 +76,8 @@ class ReportData:
     modulus_maps: Sequence[Path] = ()
     modulus_comparison: pd.DataFrame | None = None
     modulus_notes: Sequence[str] = ()
+    #: HTML sections of other packages (e.g. :mod:`afmconfocal.fit.report_section`)
+    sections: Sequence[str] = ()
 
 
 def _fig_lateral(data: ReportData, path: Path) -> Path | None:
@@ -326,6 +328,7 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
     parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
         parts.append(_table(df, title))
+    parts += list(data.sections)
     parts.append(_table(data.batch, "Analysed files"))
     page = (f"<!doctype html><html><head><meta charset='utf-8'><title>"
             f"{html.escape(data.title)}</title><style>{_CSS}</style></head><body>"
