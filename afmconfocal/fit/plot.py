@@ -80,7 +80,7 @@ def plot_best_fit(res: FitResult, store: str | Path, path: str | Path) -> Path:
             ax.plot([o.x_peak_m * 1e6], [o.F_peak_N * 1e9], "r^")
         ax.plot([m.x_peak_m * 1e6], [m.F_peak_N * 1e9], "kv")
         ax.set_xlim(0, 1.3 * max(m.x_peak_m, o.x_peak_m if o.ok else 0) * 1e6)
-        fold = {None: "no stack", True: "fold", False: "no fold"}[m.fold]
+        fold = {None: "no stack", True: "measured: fold", False: "measured: no fold"}[m.fold]
         ax.set_title(f"{m.name} (d/R {m.d_over_R:.2f}, {fold})", fontsize=8)
         ax.set_xlabel("x (µm)")
         ax.set_ylabel("F_L (nN)")
