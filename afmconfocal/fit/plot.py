@@ -49,8 +49,14 @@ def plot_misfit_map(res: FitResult, path: str | Path, *, truth: tuple[float, flo
     if truth is not None:
         ax.scatter([truth[0] / 1e3], [truth[1] * 1e6], marker="x", s=80, c="m",
                    label="truth", zorder=6)
+    from matplotlib.ticker import FormatStrFormatter
+
     ax.set_xscale("log")
     ax.set_yscale("log")
+    for axis in (ax.xaxis, ax.yaxis):  # plain numbers on the log axes
+        axis.set_major_formatter(FormatStrFormatter("%g"))
+        axis.set_minor_formatter(FormatStrFormatter("%g"))
+    ax.tick_params(which="minor", labelsize=6)
     ax.set_xlabel("σ_max (kPa)")
     ax.set_ylabel("δ_f (µm)")
     ax.set_title(f"misfit; white: {100 * res.config.confidence:.0f} % region"
