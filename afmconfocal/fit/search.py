@@ -222,11 +222,15 @@ def search(meas: Measurements, store_root: str | Path, cfg: FitConfig, *,
         return len(todo)
 
     n0 = min(cfg.n_initial, n_total)
-    evaluate(qmc.Halton(2, scramble=True, seed=cfg.seed).random(n0), "initial")
+    halton = qmc.Halton(2, scramble=True, seed=cfg.seed)
+    evaluate(halton.random(n0), "initial")
     stalls = 0
     while len(log.evaluations) < n_total:
         q = min(cfg.batch, n_total - len(log.evaluations))
-        got = evaluate(_propose(space, log.evaluations, q, meas, cfg), "sequential")
+        if not any(np.isfinite(e.misfit) for e in log.evaluations):  # nothing to model yet
+            got = evaluate(halton.random(q), "initial")
+        else:
+            got = evaluate(_propose(space, log.evaluations, q, meas, cfg), "sequential")
         stalls = 0 if got else stalls + 1
         if stalls >= 3:
             log.stopped = "no new interface to propose"

@@ -205,3 +205,26 @@ def test_measurements_round_trip(tmp_path):
     (tmp_path / "bad.json").write_text('{"schema": "other"}')
     with pytest.raises(ValueError, match="bad.json: not afmconfocal.fit-measurements/1"):
         load_measurements(tmp_path / "bad.json")
+
+
+def test_failed_simulations_are_the_worst_points_and_the_fit_goes_on(tmp_path, monkeypatch):
+    """Scenes whose simulation fails (here: every σ_max above 12 kPa) get a NaN misfit, are
+    left out of the surrogate, and the fit still finds the interface."""
+    import afmconfocal.fit.simulator as simulator
+    from afmconfocal.fit.objective import SimOutcome
+
+    real = simulator.outcome
+
+    def failing(store, scene):
+        if scene["interface"]["sigma_max"] > 12e3:
+            nan = float("nan")
+            return SimOutcome(np.zeros(0), np.zeros(0), nan, nan, False, nan, ok=False)
+        return real(store, scene)
+
+    monkeypatch.setattr("afmconfocal.fit.search.outcome", failing)
+    meas = standin_measurements(5.0e3, 1.5e-6, seed=8)
+    res = fit_measurements(meas, tmp_path / "store", CFG)
+    bad = [e for e in res.evaluations if e.sigma_max_Pa > 12e3]
+    assert bad and all(np.isnan(e.misfit) for e in bad)
+    assert abs(res.best.sigma_max_Pa / 5.0e3 - 1) < 0.1
+    assert res.to_dict()["evaluations"][bad[0].index]["misfit"] is None
