@@ -1,7 +1,9 @@
 """A real interface fit on virtual-lab files: truth runs, virtual instruments, batch, fit.
 
 ``python benchmarks/bench_fit_interface.py WORK --sigma 4.5e3 --delta-f 1.5e-6
---d-over-R 0.4 0.25 [--budget 40] [--jobs 2] [--step truth|lab|fit|all]``
+--d-over-R 0.4 0.25 [--budget 40] [--initial N] [--jobs 2] [--step truth|lab|fit|all]``
+
+Run again after a kill, it resumes the fit from ``WORK/fit/store``.
 
 1. ``truth``: one fem run per d/R of the truth interface (the fit's own scene settings,
    :data:`SCENE`, stop after the peak), into ``WORK/truth_store``;
@@ -72,6 +74,7 @@ def main() -> int:
     ap.add_argument("--delta-f", type=float, default=1.5e-6)
     ap.add_argument("--d-over-R", type=float, nargs="+", default=[0.4, 0.25])
     ap.add_argument("--budget", type=int, default=40)
+    ap.add_argument("--initial", type=int, help="start interfaces (default: the FitConfig's)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--level", default="fast")
     ap.add_argument("--step", choices=("truth", "lab", "fit", "all"), default="all")
@@ -90,6 +93,7 @@ def main() -> int:
 
         scene = {**SCENE, "solver": {**SCENE["solver"], "max_wall_time": 300.0}}
         cfg = FitConfig(level=a.level, budget=a.budget, jobs=a.jobs, scene=scene,
+                        initial=a.initial,
                         sigma_max=(1.5e3, 15e3), delta_f=(0.5e-6, 4e-6))
         t = time.perf_counter()
         res = fit_interface(a.work / "lab", a.work / "fit", cfg)
