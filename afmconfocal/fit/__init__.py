@@ -18,7 +18,8 @@ from afmconfocal.fit.measurement import (
     measurements_from_batch,
 )
 from afmconfocal.fit.result import RESULT_SCHEMA, FitResult
-from afmconfocal.fit.run import fit_interface, fit_measurements
+from afmconfocal.fit.run import fit_interface
+from afmconfocal.fit.step import fit_measurements
 
 __all__ = ["FitConfig", "fit_config", "FIT_RULES", "LateralMeasurement", "Measurements",
            "PullOff", "load_measurements", "measurements_from_batch", "FitResult",

@@ -25,12 +25,12 @@ from afmconfocal.fit.measurement import (
     load_measurements,
     measurements_from_batch,
 )
-from afmconfocal.fit.result import FitResult, make_result
-from afmconfocal.fit.search import SearchLog, search
-from afmconfocal.util.atomic import output_lock, write_text
+from afmconfocal.fit.result import FitResult
+from afmconfocal.fit.step import batch_radius, fit_measurements, pipeline_config
+from afmconfocal.util.atomic import output_lock
 
 __all__ = ["fit_interface", "fit_measurements", "measurements_from_folder", "from_pipeline",
-           "pipeline_config", "fit_for_pipeline"]
+           "pipeline_config"]
 
 
 def _is_measurements(path: Path) -> bool:
@@ -56,21 +56,7 @@ def measurements_from_folder(data: Path, out: Path, cfg: FitConfig) -> Measureme
     b = run_batch(data, out / "batch", jobs=cfg.jobs, plots=False, progress=False,
                   cache=out / "cache" / "analysis")
     return measurements_from_batch(b.result, max_points=cfg.max_points,
-                                   radius_m=_radius(b.result, data), source=str(data))
-
-
-def pipeline_config(pl, **override) -> FitConfig:
-    """The :class:`FitConfig` of a loaded pipeline's ``[fit_interface]``: its ``[pipeline]``
-    level and jobs unless the table sets them, its ``[scene]`` tables under the fit's own
-    ``scene``, then ``override``."""
-    table = dict(pl.fit_interface)
-    scene = {k: dict(v) for k, v in pl.scene.items()}
-    for k, v in table.get("scene", {}).items():
-        scene[k] = {**scene.get(k, {}), **v}
-    table["scene"] = scene
-    table.setdefault("level", pl.level)
-    table.setdefault("jobs", pl.jobs)
-    return fit_config(table, source=str(pl.path), **override)
+                                   radius_m=batch_radius(b.result, data), source=str(data))
 
 
 def from_pipeline(path: Path, **override) -> tuple[Path, FitConfig]:
@@ -82,47 +68,6 @@ def from_pipeline(path: Path, **override) -> tuple[Path, FitConfig]:
     if pl.data is None:
         raise ValueError(f"{path}: [pipeline] data is needed to fit the interface")
     return pl.data, pipeline_config(pl, **override)
-
-
-def fit_for_pipeline(pl, batch, out: Path, report_dir: Path) -> tuple[FitResult, str]:
-    """The pipeline's fit step: the batch's measurements fitted with the pipeline's store
-    (``out/store``), outputs in ``out/fit_interface/``; returns the result and the report
-    section (its figures drawn into ``report_dir``)."""
-    from afmconfocal.fit.report_section import section_html, write_section
-
-    cfg = pipeline_config(pl)
-    dest = out / "fit_interface"
-    dest.mkdir(parents=True, exist_ok=True)
-    meas = measurements_from_batch(batch, max_points=cfg.max_points, source=str(pl.data),
-                                   radius_m=_radius(batch, pl.data))
-    meas.save(dest / "measurements.json")
-    res = fit_measurements(meas, out / "store", cfg, state=dest / "fit_state.json")
-    res.save(dest / "fit_interface.json")
-    write_section(res, dest, out / "store")
-    return res, section_html(res, report_dir, out / "store")
-
-
-def _radius(batch, data: Path) -> float | None:
-    from afmconfocal.workflow.batch import probe_radius
-
-    lat = batch.table[batch.table.kind == "lateral"]
-    return probe_radius(Path(lat.file.iloc[0]), data, None) if len(lat) else None
-
-
-def fit_measurements(meas: Measurements, store: str | Path, cfg: FitConfig, *,
-                     state: Path | None = None, on_step=None) -> FitResult:
-    """Search and answer for measurements in memory (the library's core call)."""
-
-    def step(log: SearchLog) -> None:
-        if state is not None:
-            write_text(state, json.dumps({"evaluations": [e.to_dict() for e in
-                                                          log.evaluations],
-                                          "simulated": log.simulated}, indent=1) + "\n")
-        if on_step is not None:
-            on_step(log)
-
-    log = search(meas, store, cfg, on_step=step)
-    return make_result(meas, cfg, log)
 
 
 def fit_interface(source: str | Path, out: str | Path, cfg: FitConfig | None = None, *,

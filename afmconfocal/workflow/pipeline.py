@@ -518,7 +518,7 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
     if fold_df is not None:
         data.fold_map = fold_df
     if pl.fit_interface and batch is not None:  # the interface fit and its report section
-        from afmconfocal.fit.run import fit_for_pipeline
+        from afmconfocal.fit.step import fit_for_pipeline
 
         t_fit = time.perf_counter()
         try:
