@@ -136,3 +136,19 @@ def test_pipeline_fits_the_interface_into_the_report(tmp_path):
     if CHROMIUM:
         ok, total, tags = images_decoded(page, tmp_path)
         assert ok == total == tags >= 2
+
+
+def test_cli_fits_a_pipeline_with_overrides(tmp_path, capsys):
+    from afmconfocal.synth.lateral_files import generate_set
+
+    generate_set(tmp_path / "lab", seed=4, speeds=(1e-6,), ratios=(0.4,), points=1200)
+    (tmp_path / "lab" / "probe.json").write_text('{"radius_m": 8.5e-6}')
+    p = tmp_path / "fit.toml"
+    p.write_text(PIPELINE)
+    out = tmp_path / "fit"
+    assert main(["fit-interface", str(p), "--out", str(out), "--budget", "10"]) == 0
+    assert "10 simulations (10 run now)" in capsys.readouterr().out
+    d = json.loads((out / "fit_interface.json").read_text())
+    assert d["config"]["budget"] == 10 and d["config"]["simulator"] == "standin"
+    assert d["config"]["level"] == "fast" and d["config"]["sigma_max"] == [1e3, 20e3]
+    assert (out / "batch" / "curves.csv").is_file()
