@@ -77,6 +77,10 @@ def main() -> int:
     ap.add_argument("--initial", type=int, help="start interfaces (default: the FitConfig's)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--level", default="fast")
+    ap.add_argument("--model-error", type=float, default=0.03,
+                    help="relative model error of a simulated force (FitConfig.model_error)")
+    ap.add_argument("--fit-dir", default="fit", help="output folder of the fit in WORK; the "
+                    "scenes are stored in WORK/fit/store whatever it is")
     ap.add_argument("--step", choices=("truth", "lab", "fit", "all"), default="all")
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)
@@ -93,14 +97,15 @@ def main() -> int:
 
         scene = {**SCENE, "solver": {**SCENE["solver"], "max_wall_time": 300.0}}
         cfg = FitConfig(level=a.level, budget=a.budget, jobs=a.jobs, scene=scene,
-                        initial=a.initial,
+                        initial=a.initial, model_error=a.model_error,
                         sigma_max=(1.5e3, 15e3), delta_f=(0.5e-6, 4e-6))
         t = time.perf_counter()
-        res = fit_interface(a.work / "lab", a.work / "fit", cfg)
+        res = fit_interface(a.work / "lab", a.work / a.fit_dir, cfg,
+                            store=a.work / "fit" / "store")
         wall = time.perf_counter() - t
         from afmconfocal.fit.report_section import write_section
 
-        write_section(res, a.work / "fit", a.work / "fit" / "store",
+        write_section(res, a.work / a.fit_dir, a.work / "fit" / "store",
                       truth=(a.sigma, a.delta_f))
         W_true = a.sigma * a.delta_f / 2
         b = res.best
