@@ -44,6 +44,10 @@ class FitConfig:
         Search range of δ_f, m (searched in log δ_f).
     confidence : float
         Confidence of the reported region: misfit ≤ minimum + χ²(confidence, 2).
+    scale_region : bool
+        Widen the region by the misfit per degree of freedom when it exceeds 1 (the
+        residuals larger than their stated uncertainties: the model errors were
+        underestimated, e.g. a coarse mesh's scatter of F_peak).
     model_error : float
         Relative model error of a simulated force (of F_peak), added in quadrature to the
         measured noise.
@@ -79,6 +83,7 @@ class FitConfig:
     sigma_max: tuple[float, float] = (1e3, 20e3)
     delta_f: tuple[float, float] = (0.5e-6, 5e-6)
     confidence: float = 0.95
+    scale_region: bool = True
     model_error: float = 0.03
     x_peak_sigma: float = 0.3e-6
     fold_size_sigma: float = 1e-6
@@ -113,7 +118,8 @@ FIT_RULES: dict[str, Rule] = {
     "level": Rule("str"), "budget": Rule("int", ge=1), "initial": Rule("int", ge=2),
     "batch": Rule("int", ge=1), "jobs": Rule("int", ge=1), "seed": Rule("int", ge=0),
     "sigma_max": Rule("pair"), "delta_f": Rule("pair"),
-    "confidence": Rule("float", gt=0, lt=1), "model_error": Rule("float", ge=0),
+    "confidence": Rule("float", gt=0, lt=1), "scale_region": Rule("bool"),
+    "model_error": Rule("float", ge=0),
     "x_peak_sigma": Rule("float", gt=0), "fold_size_sigma": Rule("float", gt=0),
     "fold_size_error": Rule("float", ge=0),
     "fold_penalty": Rule("float", ge=0), "W_ad_error": Rule("float", gt=0),

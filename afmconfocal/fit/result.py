@@ -6,7 +6,11 @@ observables) on a 121 × 121 grid of the log square; the region is {J ≤ J_min 
 the smallest
 misfit of an evaluated interface and Δ = χ²₂(confidence) (5.99 at 95 %): J is a sum of
 squared normalised residuals, so this is the likelihood-ratio region of the two
-parameters. Each parameter's interval is the region's extent along it (its profile);
+parameters. When J_min exceeds its degrees of freedom ν (the residuals: per test the curve,
+F_peak, x_peak and, with a stack, the fold; the pull-off; less the 2 parameters), the
+residuals are larger than their stated uncertainties, and Δ is scaled by J_min / ν (the
+Birge ratio of least squares; ``scale_region``), said in the statements. Each
+parameter's interval is the region's extent along it (its profile);
 W_ad = σ_max δ_f / 2 likewise.
 
 **Identification.** A parameter whose region reaches an edge of the search range is bounded
@@ -20,7 +24,7 @@ high edge) or not at all (both edges: ``not identified``); otherwise ``point``. 
     {"schema": "afmconfocal.fit-interface/1",
      "best": {"sigma_max_Pa", "delta_f_m", "W_ad_J_m2", "misfit", "terms", "index"},
      "surrogate_minimum": {"sigma_max_Pa", "delta_f_m", "W_ad_J_m2", "misfit"},
-     "region": {"confidence", "delta_misfit", "threshold",
+     "region": {"confidence", "delta_misfit", "threshold", "scale", "dof",
                 "sigma_max_Pa": [lo, hi], "delta_f_m": [lo, hi], "W_ad_J_m2": [lo, hi]},
      "identified": {"sigma_max": "point" | "upper bound" | "lower bound" | "not identified",
                     "delta_f": ..., "W_ad": ...},
@@ -53,7 +57,7 @@ from afmconfocal.fit.config import FitConfig
 from afmconfocal.fit.measurement import Measurements
 from afmconfocal.fit.search import Evaluation, SearchLog, Space, surrogate
 
-__all__ = ["FitResult", "make_result", "RESULT_SCHEMA", "load_result_json"]
+__all__ = ["FitResult", "make_result", "RESULT_SCHEMA", "load_result_json", "dof"]
 
 RESULT_SCHEMA = "afmconfocal.fit-interface/1"
 GRID = 121
@@ -93,6 +97,8 @@ class FitResult:
     failed: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
     stopped: str = ""
+    scale: float = 1.0
+    dof: int = 0
 
     @property
     def simulations(self) -> int:
@@ -117,7 +123,7 @@ class FitResult:
                      "index": b.index},
             "surrogate_minimum": self.surrogate_minimum,
             "region": {"confidence": self.config.confidence, "delta_misfit": self.delta_misfit,
-                       "threshold": self.threshold,
+                       "threshold": self.threshold, "scale": self.scale, "dof": self.dof,
                        **{k: list(v) for k, v in self.intervals.items()}},
             "identified": self.identified, "statements": self.statements,
             "evaluations": [e.to_dict() for e in self.evaluations],
@@ -170,7 +176,9 @@ def make_result(meas: Measurements, cfg: FitConfig, log: SearchLog) -> FitResult
     J = f(np.column_stack([U.ravel(), V.ravel()])).reshape(GRID, GRID)
     sig_ax = space.to_params(np.column_stack([u, np.zeros(GRID)]))[:, 0]
     del_ax = space.to_params(np.column_stack([np.zeros(GRID), u]))[:, 1]
-    dm = float(chi2.ppf(cfg.confidence, 2))
+    nu = dof(meas, cfg)
+    scale = max(1.0, best.misfit / nu) if cfg.scale_region and nu > 0 else 1.0
+    dm = float(chi2.ppf(cfg.confidence, 2)) * scale
     thr = best.misfit + dm
     region = J <= thr
     i, j = np.unravel_index(int(np.argmin(J)), J.shape)
@@ -189,9 +197,24 @@ def make_result(meas: Measurements, cfg: FitConfig, log: SearchLog) -> FitResult
     W_hi_edge = bool(region[-1, -1])
     ident["W_ad"] = _kind(np.array([W_lo_edge, W_hi_edge]))
     st = _statements(meas, iv, ident, cfg)
+    if scale > 1:
+        st.append(f"the least misfit {best.misfit:.3g} exceeds its {nu} degrees of freedom: "
+                  f"the residuals are larger than their stated uncertainties (model error "
+                  f"underestimated?); the region is widened {scale:.2f}×")
     return FitResult(best, list(evals), cfg, meas, sig_ax, del_ax, J, thr, dm, iv, ident, st,
                      smin, log.simulated, log.reused, dict(log.failed), log.wall_time_s,
-                     log.stopped)
+                     log.stopped, scale, nu)
+
+
+def dof(meas: Measurements, cfg: FitConfig) -> int:
+    """Residuals of the misfit with a weight, less the 2 parameters."""
+    w = cfg.weights
+    n = 0
+    for m in meas.lateral:
+        n += sum(w.get(k, 1.0) > 0 for k in ("curve", "peak", "x_peak"))
+        n += int(m.fold is not None and w.get("fold", 1.0) > 0)
+    n += int(meas.pull_off is not None and w.get("W_ad", 1.0) > 0)
+    return max(n - 2, 0)
 
 
 def _span(iv: tuple[float, float]) -> float:
