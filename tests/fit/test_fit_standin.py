@@ -228,3 +228,26 @@ def test_failed_simulations_are_the_worst_points_and_the_fit_goes_on(tmp_path, m
     assert bad and all(np.isnan(e.misfit) for e in bad)
     assert abs(res.best.sigma_max_Pa / 5.0e3 - 1) < 0.1
     assert res.to_dict()["evaluations"][bad[0].index]["misfit"] is None
+
+
+def test_region_widens_when_the_residuals_exceed_their_uncertainties(tmp_path):
+    """One test's F_peak 25 % off the model (a model error the stated 3 % does not cover):
+    the least misfit exceeds its degrees of freedom and the region is widened by the ratio."""
+    from dataclasses import replace
+
+    from afmconfocal.fit.result import dof
+
+    meas = standin_measurements(4.0e3, 2.0e-6, seed=9)
+    bad = replace(meas.lateral[0], F_peak_N=1.25 * meas.lateral[0].F_peak_N)
+    meas = replace(meas, lateral=(bad, meas.lateral[1]))
+    res = fit_measurements(meas, tmp_path / "store", CFG)
+    assert dof(meas, CFG) == 2 * 4 + 1 - 2
+    assert res.best.misfit > res.dof
+    assert res.scale == pytest.approx(res.best.misfit / res.dof)
+    assert res.delta_misfit == pytest.approx(5.991464547 * res.scale, rel=1e-6)
+    assert any("region is widened" in s for s in res.statements)
+    plain = fit_measurements(meas, tmp_path / "store", replace(CFG, scale_region=False))
+    assert plain.scale == 1.0
+    lo, hi = res.intervals["sigma_max_Pa"]
+    plo, phi = plain.intervals["sigma_max_Pa"]
+    assert lo <= plo and hi >= phi and (hi / lo) > (phi / plo)
