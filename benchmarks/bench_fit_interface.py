@@ -77,8 +77,9 @@ def main() -> int:
     ap.add_argument("--initial", type=int, help="start interfaces (default: the FitConfig's)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--level", default="fast")
-    ap.add_argument("--model-error", type=float, default=0.03,
-                    help="relative model error of a simulated force (FitConfig.model_error)")
+    ap.add_argument("--model-error", type=float,
+                    help="relative model error of a simulated force (default: the level's, "
+                    "FitConfig.model_error)")
     ap.add_argument("--fit-dir", default="fit", help="output folder of the fit in WORK; the "
                     "scenes are stored in WORK/fit/store whatever it is")
     ap.add_argument("--step", choices=("truth", "lab", "fit", "all"), default="all")

@@ -12,10 +12,14 @@ from dataclasses import dataclass, field, fields
 
 from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
-__all__ = ["FitConfig", "fit_config", "FIT_RULES", "TERMS"]
+__all__ = ["FitConfig", "fit_config", "FIT_RULES", "TERMS", "MODEL_ERROR"]
 
 #: The misfit's terms (see :mod:`afmconfocal.fit.objective`).
 TERMS = ("curve", "peak", "x_peak", "fold", "W_ad")
+#: Default relative model error of a simulated force per accuracy level (``fast``: F_peak
+#: scatters by ±3–4 % between neighbouring interfaces on its 1 µm mesh,
+#: docs/notes/fit-interface.md); other levels 0.03.
+MODEL_ERROR = {"fast": 0.06}
 
 
 @dataclass(frozen=True)
@@ -48,9 +52,10 @@ class FitConfig:
         Widen the region by the misfit per degree of freedom when it exceeds 1 (the
         residuals larger than their stated uncertainties: the model errors were
         underestimated, e.g. a coarse mesh's scatter of F_peak).
-    model_error : float
+    model_error : float or None
         Relative model error of a simulated force (of F_peak), added in quadrature to the
-        measured noise.
+        measured noise; default :data:`MODEL_ERROR` of the level (``fast``: 0.06, the
+        scatter of F_peak between neighbouring interfaces on its 1 µm mesh), else 0.03.
     x_peak_sigma : float
         Uncertainty of x_peak, m (the analysis' and the mesh's), besides 5 % of x_peak.
     fold_size_sigma : float
@@ -84,7 +89,7 @@ class FitConfig:
     delta_f: tuple[float, float] = (0.5e-6, 5e-6)
     confidence: float = 0.95
     scale_region: bool = True
-    model_error: float = 0.03
+    model_error: float | None = None
     x_peak_sigma: float = 0.3e-6
     fold_size_sigma: float = 1e-6
     fold_size_error: float = 2.5e-6
@@ -102,6 +107,8 @@ class FitConfig:
                 raise SceneError(f"must be [low, high] with 0 < low < high, not {[lo, hi]}",
                                  source="FitConfig", table="fit_interface", key=key)
         object.__setattr__(self, "weights", {**dict.fromkeys(TERMS, 1.0), **self.weights})
+        if self.model_error is None:
+            object.__setattr__(self, "model_error", MODEL_ERROR.get(self.level, 0.03))
 
     @property
     def n_initial(self) -> int:

@@ -152,3 +152,12 @@ def test_cli_fits_a_pipeline_with_overrides(tmp_path, capsys):
     assert d["config"]["budget"] == 10 and d["config"]["simulator"] == "standin"
     assert d["config"]["level"] == "fast" and d["config"]["sigma_max"] == [1e3, 20e3]
     assert (out / "batch" / "curves.csv").is_file()
+
+
+def test_model_error_defaults_by_level():
+    from afmconfocal.fit import FitConfig
+
+    assert FitConfig().model_error == 0.06  # fast: the 1 um mesh's F_peak scatter
+    assert FitConfig(level="standard").model_error == 0.03
+    assert FitConfig(level="fast", model_error=0.02).model_error == 0.02
+    assert fit_config({"model_error": 0.1}).model_error == 0.1

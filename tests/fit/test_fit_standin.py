@@ -182,8 +182,8 @@ def test_misfit_terms_at_known_residuals():
         outs.append(SimOutcome(o["x_m"], o["F_lateral_N"], o["F_peak_N"] * 1.1,
                                o["x_peak_m"], bool(o["fold_before_peak"]), 0.0))
     J, terms, _ = misfit(meas, outs, 4.0e3, 2.0e-6, CFG)
-    # F_peak 10 % high against σ_P = sqrt(noise² + (3 % F_peak)²) in each test
-    want = sum((0.1 * m.F_peak_N) ** 2 / (m.noise_N ** 2 + (0.03 * m.F_peak_N) ** 2)
+    # F_peak 10 % high against σ_P = sqrt(noise² + (6 % F_peak)²) in each test (fast level)
+    want = sum((0.1 * m.F_peak_N) ** 2 / (m.noise_N ** 2 + (0.06 * m.F_peak_N) ** 2)
                for m in meas.lateral)
     assert terms["peak"] == pytest.approx(want, rel=1e-9)
     assert terms["x_peak"] == pytest.approx(0.0, abs=1e-20)
