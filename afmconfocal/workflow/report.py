@@ -79,6 +79,9 @@ class ReportData:
     #: measured against simulated per lateral test (:mod:`afmconfocal.workflow.agreement`)
     agreement: pd.DataFrame | None = None
 
+    #: HTML sections of other packages (e.g. :mod:`afmconfocal.fit.report_section`)
+    sections: Sequence[str] = ()
+
 
 def _reached(s: SimulatedCurve) -> bool:
     """The scene's slide passed its static-friction peak (else F_peak is no peak)."""
@@ -350,6 +353,7 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
     parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
         parts.append(_table(df, title))
+    parts += list(data.sections)
     parts.append(_table(data.batch, "Analysed files"))
     page = (f"<!doctype html><html><head><meta charset='utf-8'><title>"
             f"{html.escape(data.title)}</title><style>{_CSS}</style></head><body>"
