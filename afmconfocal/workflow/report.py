@@ -78,7 +78,6 @@ class ReportData:
     modulus_notes: Sequence[str] = ()
     #: measured against simulated per lateral test (:mod:`afmconfocal.workflow.agreement`)
     agreement: pd.DataFrame | None = None
-
     #: HTML sections of other packages (e.g. :mod:`afmconfocal.fit.report_section`)
     sections: Sequence[str] = ()
 
