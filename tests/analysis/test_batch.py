@@ -90,8 +90,8 @@ def test_batch_on_sample_data(tmp_path):
             assert row.x_peak_m == pytest.approx(t["x_peak_m"], abs=0.3e-6), row.file
             assert row.d_over_R == pytest.approx(t["d_over_R"], abs=0.01), row.file
             assert "ends_before_peak" not in str(row.flags), row.file
-        elif row.kind == "adhesion" and "W_ad_J_per_m2" in t:  # virtual normal curves
-            assert row.W_ad_J_m2 == pytest.approx(t["W_ad_J_per_m2"], rel=0.05), row.file
+        elif row.kind == "adhesion" and "W_ad_J_m2" in t:  # virtual normal curves
+            assert row.W_ad_J_m2 == pytest.approx(t["W_ad_J_m2"], rel=0.05), row.file
         elif row.kind == "adhesion" and "W_J_m2" in t:
             flags = row["flags"] if isinstance(row["flags"], str) else ""
             attached = "pull_off_not_reached" in flags

@@ -54,8 +54,13 @@ def test_each_file_read_once_and_a_rerun_reads_nothing(tmp_path: Path, counted) 
     toml.write_text(f'[pipeline]\nname = "once"\ndata = "{SAMPLE}"\n'
                     f'rheology = "{SAMPLE / "rheology_sylgard60.tsv"}"\njobs = 1\n')
     out = tmp_path / "out"
-    files = {p.name for p, _ in find_instrument_files(SAMPLE)}
-    stacks = {p.name for p, kind in find_instrument_files(SAMPLE) if kind == "stack"}
+    found = find_instrument_files(SAMPLE)
+    files = {p.name for p, kind in found if kind != "reference"}
+    stacks = {p.name for p, kind in found if kind == "stack"}
+    # each virtual stack's pre-contact reference is read with its stack, not as a file
+    refs = {p.name for p, kind in found if kind == "reference"}
+    assert refs == {n.replace(".tif", ".reference.tif") for n in stacks if "_confocal" in n}
+    assert len(refs) == 4
     assert len(files) == 23 and stacks == {"confocal_folding.tif", "confocal_nonfolding.tif",
                                            *(f"{n}_confocal.tif" for n in (
                                                "strong_dR0.2", "strong_dR0.4", "weak_dR0.2",
@@ -63,7 +68,7 @@ def test_each_file_read_once_and_a_rerun_reads_nothing(tmp_path: Path, counted) 
 
     s1 = run_pipeline(toml, out, progress=False)
     assert s1.files == 23 and s1.failures == 0
-    assert counted["load"] == Counter(dict.fromkeys(files, 1))  # one read per file
+    assert counted["load"] == Counter(dict.fromkeys(files | refs, 1))  # one read per file
     assert counted["stack"] == Counter(dict.fromkeys(stacks, 1))  # one analysis per stack
     assert counted["prony"]["fit"] == 1
     first = pd.read_csv(out / "batch" / "curves.csv")

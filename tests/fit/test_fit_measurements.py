@@ -35,7 +35,7 @@ def test_measurements_from_the_batch_of_virtual_lab_files(tmp_path):
     assert max(m.x_m) <= m.x_peak_m and len(m.x_m) <= 100
     assert meas.radius_m == pytest.approx(truth.radius_m)
     assert meas.pull_off is not None and meas.pull_off.reached
-    assert meas.pull_off.W_ad_J_m2 == pytest.approx(truth.W_ad_J_per_m2, rel=0.05)
+    assert meas.pull_off.W_ad_J_m2 == pytest.approx(truth.W_ad_J_m2, rel=0.05)
 
 
 def frames(sizes: list[float], dt: float = 0.5) -> pd.DataFrame:
