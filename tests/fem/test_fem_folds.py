@@ -205,8 +205,9 @@ def test_fem_folds_fold_before_the_peak_then_released_by_the_slip():
     """Hard case: a fold that forms at the leading edge, carries F_L to its peak and opens
     when the interface slips (the paper's release at F_peak), followed through its
     release without NaN or inverted elements. The paper's 5.5 kPa scene at 0.4 um on a
-    120 x 40 um substrate (measured: nucleation 8.85 um, F_peak 838 nN at 11.3 um with a
-    2.9 um fold, release 11.9 um; docs/benchmarks.md)."""
+    120 x 40 um substrate (measured with the code of issue 19: nucleation 8.87 um, F_peak
+    802 nN at 10.97 um with a 2.96 um fold, opened by slip at 11.12 um, the run stopped at
+    11.92 um once the release was confirmed; 941 increments, 3762 Newton iterations)."""
     from pathlib import Path
 
     from fem.problem.scene import load_scene
