@@ -3,15 +3,11 @@
 A scene is a plain mapping of TOML tables (SI units) that ``fem`` reads. It
 states its *effects* — viscoelastic or elastic substrate, adhesion (a cohesive
 interface) or none, self-contact, a stiff surface layer, damping — and an
-*accuracy level* that sets the mesh and the solver tolerance:
-
-==========  ====================  ===================  ======================
-level       surface element (m)   Newton rtol          use
-==========  ====================  ===================  ======================
-fast        1.0e-6                1e-6                 pipelines, quick looks
-standard    0.4e-6                1e-8                 comparisons
-converged   0.2e-6                1e-9                 the paper's mesh
-==========  ====================  ===================  ======================
+*accuracy level* that sets the mesh and the solver tolerance (``fast``: 1 µm surface
+elements, ``standard``: 0.4 µm, ``converged``: 0.2 µm, and the levels of
+:mod:`afmconfocal.simulate.levels`, whose ``levels.json`` states what each costs, what its
+errors against a converged reference are and whether it classifies folds), or ``"auto"``
+with a ``tolerance``: the cheapest level whose measured errors meet it.
 
 ``fem`` assembles only the items of the enabled effects; an effect that is off
 is simply absent from the scene. Every scene made here is validated by
@@ -29,17 +25,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from afmconfocal.simulate.levels import LevelTable, choose_level
 from fem.problem.spec import SceneError, SceneSpec, default
 
 __all__ = ["LEVELS", "Effects", "make_scene", "scene_from_lateral", "load_scene_file",
            "with_level", "merge_scene", "check_scene", "PAPER", "SLIDE_DISTANCE"]
 
-#: Mesh and solver settings of each accuracy level.
-LEVELS: dict[str, dict[str, float]] = {
-    "fast": {"surface_element": 1.0e-6, "rtol": 1e-6},
-    "standard": {"surface_element": 0.4e-6, "rtol": 1e-8},
-    "converged": {"surface_element": 0.2e-6, "rtol": 1e-9},
-}
+#: Mesh and solver settings of each accuracy level (``name → {surface_element, rtol}``),
+#: read from :mod:`afmconfocal.simulate.levels` (``levels.json``, with what each level
+#: resolves and its measured errors) on first use.
+LEVELS: Mapping[str, dict[str, float]] = LevelTable()
 
 #: The paper's model (Methods, Supplementary Note 2): geometry, substrate, loading
 #: (indented to d/R = 0.4 at 1 um/s, held 17 s, slid at 1 um/s), interface; SI units.
@@ -146,7 +141,7 @@ def make_scene(*, d_over_R: float = PAPER["d_over_R"], v: float = PAPER["slide_s
                substrate_width: float = PAPER["substrate_width"],
                substrate_thickness: float = PAPER["substrate_thickness"],
                hold: float = PAPER["hold"], approach_speed: float = PAPER["approach_speed"],
-               name: str = "") -> dict:
+               name: str = "", tolerance: Mapping | None = None) -> dict:
     """A fem scene (TOML tables as dicts, SI units).
 
     Parameters
@@ -158,7 +153,12 @@ def make_scene(*, d_over_R: float = PAPER["d_over_R"], v: float = PAPER["slide_s
     effects : Effects
         Substrate, interface and the other effects to include.
     level : str
-        ``fast``, ``standard`` or ``converged`` (see :data:`LEVELS`).
+        A level of :data:`LEVELS` (``fast``, ``standard``, ``converged``, ...) or
+        ``"auto"``: the cheapest level meeting ``tolerance``; the scene's meta then says
+        which level was picked and why (``level_choice``).
+    tolerance : mapping, optional
+        With ``level="auto"``: ``F_peak`` / ``x_peak`` (relative), ``fold_size`` (m),
+        ``fold_outcome`` (bool); see :func:`afmconfocal.simulate.levels.choose_level`.
     shear_modulus : float, optional
         Long-time shear modulus, Pa; default G∞ of the Prony file, else 1.89 kPa.
 
@@ -168,8 +168,17 @@ def make_scene(*, d_over_R: float = PAPER["d_over_R"], v: float = PAPER["slide_s
         An unknown level, d/R outside (0, 1), or a scene fem refuses
         (:class:`fem.problem.spec.SceneError`, naming the table and key).
     """
+    choice = None
+    if level == "auto":
+        if tolerance is None:
+            raise ValueError("level 'auto' needs a tolerance, e.g. {'F_peak': 0.05}")
+        choice = choose_level(tolerance, source=f"scene {name}".strip())
+        level = choice.level
+    elif tolerance is not None:
+        raise ValueError(f"a tolerance is for level 'auto', not {level!r}")
     if level not in LEVELS:
-        raise ValueError(f"unknown accuracy level {level!r}; choose from {', '.join(LEVELS)}")
+        raise ValueError(f"unknown accuracy level {level!r}; choose from "
+                         f"{', '.join(LEVELS)} or 'auto'")
     if not 0 < d_over_R < 1.0:
         raise ValueError(f"d/R must lie in (0, 1), got {d_over_R}")
     if shear_modulus is None:
@@ -189,6 +198,8 @@ def make_scene(*, d_over_R: float = PAPER["d_over_R"], v: float = PAPER["slide_s
                  "W_ad_J_m2": effects.W_ad, "sigma_max_Pa": effects.sigma_max,
                  "delta_f_m": effects.delta_f if effects.sigma_max is not None else None},
     }
+    if choice is not None:
+        scene["meta"]["level_choice"] = choice.reason
     if effects.prony:
         scene["material"]["prony"] = str(Path(effects.prony).resolve())
     if effects.sigma_max is not None:
@@ -225,6 +236,7 @@ def with_level(scene: dict, level: str) -> dict:
     out.setdefault("mesh", {})["surface_element"] = lv["surface_element"]
     out.setdefault("solver", {})["rtol"] = lv["rtol"]
     out.setdefault("meta", {})["level"] = level
+    out["meta"].pop("level_choice", None)
     return check_scene(out, source=f"scene {out['meta'].get('name', '')}".strip())
 
 
@@ -238,8 +250,8 @@ def _g_inf(prony: str) -> float:
 
 
 def scene_from_lateral(row: dict, *, effects: Effects = Effects(), level: str = "fast",
-                       radius: float | None = None, slide_distance: float | None = None
-                       ) -> dict:
+                       radius: float | None = None, slide_distance: float | None = None,
+                       tolerance: Mapping | None = None) -> dict:
     """The scene an analysed lateral test calls for.
 
     Parameters
@@ -258,7 +270,7 @@ def scene_from_lateral(row: dict, *, effects: Effects = Effects(), level: str = 
             30e-6, max(6e-6, 2.5 * float(x_peak)))
     return make_scene(d_over_R=float(d_over_R), v=float(v), effects=effects, level=level,
                       slide_distance=slide_distance, radius=radius or PAPER["radius"],
-                      name=Path(str(row.get("file", ""))).name)
+                      name=Path(str(row.get("file", ""))).name, tolerance=tolerance)
 
 
 def load_scene_file(path: str | Path) -> dict:
