@@ -32,6 +32,7 @@ from _common import machine, machine_line, table_head
 from afmconfocal.simulate import Effects, make_scene, run_scenes
 from afmconfocal.simulate.scenes import merge_scene
 from afmconfocal.simulate.store import SceneStore, scene_hash
+from afmconfocal.workflow.accuracy import peak_reached
 
 #: Reference element size (m) and its mesh shifts (fractions of an element).
 REF_H = 0.25e-6
@@ -139,6 +140,287 @@ def cmd_run(args) -> int:
     return 0
 
 
+#: The levels (name → surface element m, rtol, guarantee); errors come from the runs.
+LEVEL_DEFS = {
+    "fast": (1.0e-6, 1e-6, "quick looks: F_peak and x_peak within the errors stated"),
+    "folds": (0.5e-6, 1e-8, "the cheapest level that classifies folds (fold / no fold "
+                            "at the peak as the reference) on the reference set"),
+    "standard": (0.4e-6, 1e-8, "comparisons: F_peak within the errors stated, folds "
+                               "classified"),
+    "converged": (0.2e-6, 1e-9, "the paper's mesh; in the paper box F_peak is converged to "
+                                "about ±10 % (the spread over mesh shifts), not better"),
+}
+#: The paper-box evidence (docs/benchmarks.md, "fem physics", sessions 8-9: the 5.5 kPa
+#: folding scene of pipelines/mesh_sensitivity.toml, four mesh shifts per size; nN, µm)
+PAPER_BOX = {
+    "source": "docs/benchmarks.md, fem physics, 2026-12-17 (sessions 8-9): the 5.5 kPa "
+              "folding scene of pipelines/mesh_sensitivity.toml (200 x 50 um), [mesh] shift "
+              "0, 1/8, 1/4, 3/8 of an element",
+    "sizes_um": {
+        "0.4": {"F_peak_nN": [712.0, 715.7, 789.1, 762.2], "F_peak_median_nN": 714.7,
+                "fold_at_peak_um_range": [1.19, 5.67], "fold_at_peak_median_um": 2.15,
+                "nucleation_median_um": 8.44, "fold_before_peak": "4 of 4",
+                "wall_to_peak_s": [84, 92]},
+        "0.25": {"F_peak_range_nN": [590.9, 637.4], "F_peak_median_nN": 595.4,
+                 "fold_at_peak_um_range": [1.73, 4.30], "fold_at_peak_median_um": 2.66,
+                 "nucleation_median_um": 6.83, "fold_before_peak": "4 of 4"},
+        "0.2": {"F_peak_nN": [620.3, 578.3, 676.8, 678.8], "F_peak_median_nN": 648.6,
+                "fold_at_peak_um": [2.78, 2.04, 1.55, 1.56], "fold_at_peak_median_um": 1.80,
+                "nucleation_median_um": 5.93, "fold_before_peak": "4 of 4",
+                "wall_to_peak_s": [907, 1166]},
+    },
+    "W_ad15": "Fig. 5e's W_ad 15 mJ/m² point: 3 of 4 shifts fold before the peak at 0.4 and "
+              "at 0.25 um: the outcome there is decided by where the nodes lie, at every size",
+}
+
+
+#: Fold outcomes cited from the paper box (every shift agrees with the 0.2 µm ensemble; the
+#: fold threshold 2h is below its 1.55–2.78 µm fold at the peak)
+CITED_FOLDS = {"standard": "paper box 4 of 4 fold as at 0.2 µm (cited)",
+               "converged": "paper box 4 of 4 fold (cited)"}
+
+
+def _load(store: Path) -> dict[str, dict[float, dict[float, dict]]]:
+    """name → h → shift → summary (with ``peak_reached``) of every finished run."""
+    import pandas as pd
+
+    st = SceneStore(store)
+    out: dict = {}
+    for sc in plan():
+        h = scene_hash(sc)
+        if not st.done(h):
+            continue
+        s = dict(st.summary(h))
+        if s.get("success") is False or s.get("F_peak_N") is None:
+            continue
+        x = pd.read_csv(st.path(h) / "history.csv", usecols=["x_m"]).x_m
+        s["peak_reached"] = peak_reached(s, x.to_numpy())
+        m = sc["meta"]
+        out.setdefault(m["name"], {}).setdefault(m["surface_element_m"], {})[
+            m["mesh_shift_elements"]] = s
+    return out
+
+
+def _fold(s: dict) -> bool:
+    return bool(s.get("fold_before_peak"))
+
+
+def _fsize(s: dict) -> float:
+    return float(s.get("fold_size_at_peak_m") or 0.0) if _fold(s) else 0.0
+
+
+def _reference(runs: dict[float, dict[float, dict]]) -> tuple[float, dict] | None:
+    """(h, summary of the ensemble) of the finest size with a finished run."""
+    if not runs:
+        return None
+    h = min(runs)
+    ens = list(runs[h].values())
+    folds = {_fold(s) for s in ens}
+    return h, {"h_m": h, "shifts": sorted(runs[h]), "n": len(ens),
+               "F_peak_N": statistics.median(s["F_peak_N"] for s in ens),
+               "x_peak_m": statistics.median(s["x_peak_m"] for s in ens),
+               "F_peak_range_N": [min(s["F_peak_N"] for s in ens),
+                                  max(s["F_peak_N"] for s in ens)],
+               "fold_before_peak": folds.pop() if len(folds) == 1 else None,
+               "fold_size_at_peak_m": statistics.median(_fsize(s) for s in ens),
+               "fold_nucleation_x_m": [s.get("fold_nucleation_x_m") for s in ens],
+               "peak_reached": all(s["peak_reached"] for s in ens)}
+
+
+def _errors(data: dict, h: float, names) -> dict:
+    """The worst single-run errors of size ``h`` over the scenes ``names`` against their
+    references (which must be finer than ``h``), and its spread and cost."""
+    err = {"F_peak": [], "x_peak": [], "fold_size_m": [], "spread_F": [], "spread_x": [],
+           "fold_agrees": [], "fold_refs": set(), "sees_fold": [], "wall": [], "dofs": [],
+           "newton": [], "scenes": []}
+    for name in names:
+        ref = _reference(data.get(name, {}))
+        if ref is None or h not in data[name] or ref[0] >= h:
+            continue
+        r = ref[1]
+        runs = list(data[name][h].values())
+        err["scenes"].append(name)
+        for s in runs:
+            err["F_peak"].append(abs(s["F_peak_N"] / r["F_peak_N"] - 1))
+            err["x_peak"].append(abs(s["x_peak_m"] / r["x_peak_m"] - 1))
+            err["fold_size_m"].append(abs(_fsize(s) - r["fold_size_at_peak_m"]))
+            if r["fold_before_peak"] is not None:
+                err["fold_agrees"].append(_fold(s) == r["fold_before_peak"])
+                err["fold_refs"].add(r["fold_before_peak"])
+            if r["fold_before_peak"]:  # can this mesh see the reference's fold at all?
+                err["sees_fold"].append(float(s.get("fold_threshold_m") or 2 * h)
+                                        <= r["fold_size_at_peak_m"])
+        F = [s["F_peak_N"] for s in runs]
+        X = [s["x_peak_m"] for s in runs]
+        if len(runs) > 1:
+            err["spread_F"].append((max(F) - min(F)) / 2 / statistics.median(F))
+            err["spread_x"].append((max(X) - min(X)) / 2 / statistics.median(X))
+        s0 = data[name][h].get(0.0, runs[0])
+        err["wall"].append(s0["wall_time_s"])
+        err["dofs"].append(s0["dofs"])
+        err["newton"].append(s0["newton_iterations"])
+    return err
+
+
+def _run_row(s: dict) -> dict:
+    """The small summary of one run kept in the levels file (SI units)."""
+    return {k: s.get(k) for k in ("F_peak_N", "x_peak_m", "fold_before_peak",
+                                  "fold_size_at_peak_m", "fold_nucleation_x_m", "peak_reached",
+                                  "wall_time_s", "wall_time_to_peak_s", "dofs",
+                                  "newton_iterations", "increments")}
+
+
+def _mx(v):
+    return max(v) if v else None
+
+
+def cmd_table(args) -> int:
+    data = _load(args.store)
+    refs = [n for n, v in SCENES.items() if v[0] == "reference"]
+    checks = [n for n, v in SCENES.items() if v[0] == "check"]
+    print(machine_line("bench_levels table", f"store {args.store}; machine shared by ~6 "
+                       "sessions: wall times are upper bounds"))
+    print("\nReference set (finest finished size, median over mesh shifts):\n")
+    print(table_head("scene", "role", "d/R", "v (µm/s)", "σ_max (kPa)", "δ_f (µm)",
+                     "ref h (µm)", "shifts", "F_peak (nN)", "F_peak range (nN)",
+                     "x_peak (µm)", "fold before peak", "fold at peak (µm)"))
+    reference = {}
+    for name, (role, dr, v, sig, df, _slide) in SCENES.items():
+        ref = _reference(data.get(name, {}))
+        if ref is None:
+            print(f"| {name} | {role} | not run | | | | | | | | | | |")
+            continue
+        r = ref[1]
+        reference[name] = {"role": role, "d_over_R": dr, "v_m_per_s": v, "sigma_max_Pa": sig,
+                           "delta_f_m": df, **r}
+        fold = {True: "yes", False: "no", None: "mixed"}[r["fold_before_peak"]]
+        print(f"| {name} | {role} | {dr} | {v * 1e6:g} | {sig / 1e3:g} | {df * 1e6:g} | "
+              f"{r['h_m'] * 1e6:g} | {len(r['shifts'])} | {r['F_peak_N'] * 1e9:.1f} | "
+              f"{r['F_peak_range_N'][0] * 1e9:.1f}–{r['F_peak_range_N'][1] * 1e9:.1f} | "
+              f"{r['x_peak_m'] * 1e6:.2f} | {fold} | {r['fold_size_at_peak_m'] * 1e6:.2f} |")
+    levels_out = {}
+    print("\nLevels against the reference set (worst single run over the mesh shifts):\n")
+    print(table_head("level", "h (µm)", "scenes", "F_peak error (%)", "x_peak error (%)",
+                     "fold outcome agrees", "fold size error (µm)",
+                     "F_peak spread over shifts (± %)", "wall time (s)", "DOFs",
+                     "Newton iterations", "classifies folds"))
+    for name, (h, rtol, guarantee) in LEVEL_DEFS.items():
+        e = _errors(data, h, refs)
+        agrees = e["fold_agrees"]
+        cited = CITED_FOLDS.get(name)
+        # classifies folds: every run agrees with every unanimous reference outcome, fold
+        # and no fold both among them (a cited paper-box ensemble may give the fold), and
+        # its fold threshold is below the reference's fold at the peak (it can see it)
+        outcomes = e["fold_refs"] | ({True} if cited else set())
+        folds = (bool(agrees) and all(agrees) and outcomes == {True, False}
+                 and all(e["sees_fold"]))
+        measured = bool(e["scenes"])
+        lv = {"surface_element_m": h, "rtol": rtol, "classifies_folds": folds,
+              "guarantee": guarantee,
+              "errors": {"F_peak": _mx(e["F_peak"]), "x_peak": _mx(e["x_peak"]),
+                         "fold_size_m": _mx(e["fold_size_m"])},
+              "spread": {"F_peak": _mx(e["spread_F"]), "x_peak": _mx(e["spread_x"])},
+              "cost": {"wall_time_s": statistics.median(e["wall"]) if e["wall"] else None,
+                       "dofs": int(statistics.median(e["dofs"])) if e["dofs"] else None,
+                       "newton_iterations": int(statistics.median(e["newton"]))
+                       if e["newton"] else None},
+              "evidence": "measured" if measured else "cited",
+              "scenes": e["scenes"],
+              "fold_outcome_agreement": (f"{sum(agrees)} of {len(agrees)}" if agrees else "–")
+              + (f"; {cited}" if cited else "")}
+        if name == "converged":
+            lv["note"] = ("not run on the reference set (too costly on the shared machine); "
+                          "in the paper box its F_peak spreads 578–679 nN (±8 %) over four "
+                          "mesh shifts, every shift folds before the peak, fold at the peak "
+                          "1.55–2.78 µm: " + PAPER_BOX["source"])
+            lv["spread"] = {"F_peak": 0.078, "x_peak": None}
+            lv["classifies_folds"] = True  # the paper box's reference itself
+        if not lv["classifies_folds"]:
+            lv["guarantee"] = guarantee + "; does NOT classify folds"
+        levels_out[name] = lv
+        c = lv["cost"]
+
+        def f(v, k=100, fmt=".1f"):
+            return "–" if v is None else format(k * v, fmt)
+
+        print(f"| {name} | {h * 1e6:g} | {len(e['scenes'])} | {f(lv['errors']['F_peak'])} | "
+              f"{f(lv['errors']['x_peak'])} | {lv['fold_outcome_agreement'] or '–'} | "
+              f"{f(lv['errors']['fold_size_m'], 1e6, '.2f')} | "
+              f"{f(lv['spread']['F_peak'])} | {f(c['wall_time_s'], 1, '.0f')} | "
+              f"{c['dofs'] or '–'} | {c['newton_iterations'] or '–'} | "
+              f"{'yes' if lv['classifies_folds'] else 'no'} |")
+    # the claims on scenes outside the reference set, against the finest size run there
+    print("\nClaims on scenes outside the reference set (against the reference size):\n")
+    print(table_head("scene", "level", "F_peak error (%)", "claimed (%)", "x_peak error (%)",
+                     "claimed (%)", "fold agrees", "pass"))
+    check_rows = []
+    for name in checks:
+        ref = _reference(data.get(name, {}))
+        if ref is None or ref[0] > REF_H:
+            continue
+        r = ref[1]
+        for lname, lv in levels_out.items():
+            h = lv["surface_element_m"]
+            if h not in data[name] or lv["errors"]["F_peak"] is None:
+                continue
+            s = data[name][h][0.0]
+            eF = abs(s["F_peak_N"] / r["F_peak_N"] - 1)
+            ex = abs(s["x_peak_m"] / r["x_peak_m"] - 1)
+            fa = (_fold(s) == r["fold_before_peak"]) if lv["classifies_folds"] else None
+            ok = (eF <= lv["errors"]["F_peak"] and ex <= lv["errors"]["x_peak"]
+                  and fa is not False)
+            check_rows.append({"scene": name, "level": lname, "F_peak_error": eF,
+                               "x_peak_error": ex, "fold_agrees": fa, "pass": ok})
+            print(f"| {name} | {lname} | {100 * eF:.1f} | {100 * lv['errors']['F_peak']:.1f} | "
+                  f"{100 * ex:.1f} | {100 * lv['errors']['x_peak']:.1f} | "
+                  f"{'–' if fa is None else fa} | {'PASS' if ok else 'FAIL'} |")
+    # level = "auto" with a 5 % F_peak tolerance on the same scenes
+    from afmconfocal.simulate.levels import _level, choose_level
+
+    table = {n: _level(n, v, "bench") for n, v in levels_out.items()}
+    auto = None
+    try:
+        ch = choose_level({"F_peak": 0.05}, table=table)
+        auto = {"tolerance": {"F_peak": 0.05}, "picked": ch.level, "reason": ch.reason,
+                "scenes": {}}
+        print(f"\nlevel = \"auto\", tolerance F_peak 5 %: {ch.reason}")
+        for row in check_rows:
+            if row["level"] == ch.level:
+                ok = row["F_peak_error"] <= 0.05
+                auto["scenes"][row["scene"]] = {"F_peak_error": row["F_peak_error"],
+                                                "pass": ok}
+                print(f"  {row['scene']}: F_peak error {100 * row['F_peak_error']:.2f} % "
+                      f"{'PASS' if ok else 'FAIL'}")
+    except ValueError as exc:
+        print(f"\nlevel = \"auto\", tolerance F_peak 5 %: {exc}")
+    if args.json:
+        m = machine()
+        doc = {"schema": "afmconfocal.levels/1",
+               "measured": {
+                   "date": m["date"], "machine": f"{m['host']}, {m['cpu']}, {m['cores']} "
+                   "cores shared by ~6 sessions (wall times are upper bounds; DOFs and "
+                   "Newton iterations do not depend on the load)",
+                   "command": "python benchmarks/bench_levels.py run --store DIR && "
+                              "python benchmarks/bench_levels.py table --store DIR "
+                              "--json afmconfocal/simulate/levels.json",
+                   "reference": f"{', '.join(refs)}: R 8.5 µm on 80 × 30 µm, elastic "
+                                f"1.89 kPa, reference {REF_H * 1e6:g} µm elements with "
+                                f"mesh shifts {list(REF_SHIFTS)} (the folding scene: "
+                                "its finest run, 0.4 µm)",
+                   "note": "errors are the worst single run over mesh shifts against the "
+                           "reference median, measured with solver rtol 1e-4 (the paper "
+                           "scenes' setting); the level's own rtol applies otherwise"},
+               "levels": levels_out, "reference_set": reference, "checks": check_rows,
+               "runs": {name: {f"{h:.3g}": {f"{sh:g}": _run_row(r) for sh, r in sorted(
+                   v.items())} for h, v in sorted(hs.items())} for name, hs in data.items()},
+               "auto_check": auto, "paper_box": PAPER_BOX}
+        from afmconfocal.util.atomic import write_text
+
+        write_text(args.json, json.dumps(doc, indent=1) + "\n")
+        print(f"\nwrote {args.json}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -152,10 +434,6 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--json", type=Path)
     args = ap.parse_args(argv)
     return cmd_run(args) if args.cmd == "run" else cmd_table(args)
-
-
-def cmd_table(args) -> int:  # filled in below
-    raise NotImplementedError
 
 
 if __name__ == "__main__":

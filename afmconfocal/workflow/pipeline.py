@@ -7,7 +7,8 @@ A pipeline file (paths relative to the file)::
     data = "../sample_data"        # the lab folder for `batch` (optional)
     rheology = "../sample_data/rheology_sylgard60.tsv"   # Prony fit (optional)
     # prony = "fit.json"           # or a ready Prony material file (afmconfocal.prony/1)
-    level = "fast"                 # accuracy level of the scenes
+    level = "fast"                 # accuracy level of the scenes, or "auto" with
+    # tolerance = { F_peak = 0.05, fold_outcome = true }   # the cheapest level meeting it
     jobs = 2                       # local worker processes
     # scheduler = "tcp://127.0.0.1:8786"   # run scenes on a Dask cluster instead
 
@@ -43,6 +44,8 @@ A pipeline file (paths relative to the file)::
 
     [report]
     title = "Sample data: measured and simulated"
+    check_level = true             # rerun one scene at the next finer level: the
+                                   # estimated error of the level (accuracy section)
 
 ``afmconfocal run PIPELINE --out DIR`` writes ``DIR/batch/``, ``DIR/prony/``,
 ``DIR/store/`` (results by scene hash, reused on the next run) and
@@ -64,6 +67,7 @@ import numpy as np
 import pandas as pd
 
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
+from afmconfocal.simulate.levels import NOT_RESOLVED, resolves_folds
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
 from afmconfocal.util.atomic import check_out_dir, output_lock, write_text
@@ -92,6 +96,9 @@ class Pipeline:
     prony: Path | None = None
     scene: dict = field(default_factory=dict)
     expect: list[dict] = field(default_factory=list)
+    #: ``level = "auto"``: the tolerance and why the level was picked
+    tolerance: dict = field(default_factory=dict)
+    level_choice: str | None = None
 
 
 # [[expect]] keys matched against a scene's meta (value within 1e-6 relative)
@@ -111,6 +118,8 @@ class PipelineSummary:
     wall_time_s: float = 0.0
     report: Path | None = None
     steps: dict[str, float] = field(default_factory=dict)
+    level: str = ""
+    level_choice: str | None = None
 
     def line(self) -> str:
         return (f"{self.files} files, {self.failures} failures; scenes: "
@@ -119,18 +128,20 @@ class PipelineSummary:
 
 
 _LEVEL = Rule("str", choices=tuple(LEVELS))
+_PIPELINE_LEVEL = Rule("str", choices=(*LEVELS, "auto"))
 _SELF_CONTACT = Rule("str", choices=("auto", "on", "off"))
 #: The keys of each single table of a pipeline file and what they accept.
 _TABLE_KEYS: dict[str, dict[str, Rule]] = {
     "pipeline": {"name": Rule("str"), "data": Rule("str"), "rheology": Rule("str"),
-                 "prony": Rule("str"), "level": _LEVEL, "jobs": Rule("int", ge=1),
+                 "prony": Rule("str"), "level": _PIPELINE_LEVEL, "jobs": Rule("int", ge=1),
                  "scheduler": Rule("str")},
     "simulate": {"from": Rule("str", choices=("lateral",)), "viscoelastic": Rule("bool"),
                  "sigma_max": Rule("float", gt=0), "delta_f": Rule("float", gt=0),
                  "W_ad": Rule("float", gt=0), "max_scenes": Rule("int", ge=0),
                  "slide_distance": Rule("float", gt=0), "self_contact": _SELF_CONTACT,
                  "reversible": Rule("bool"), "damping": Rule("float", ge=0)},
-    "report": {"title": Rule("str"), "snapshots": Rule("int", ge=0)},
+    "report": {"title": Rule("str"), "snapshots": Rule("int", ge=0),
+               "check_level": Rule("bool")},
     "fold_map": {"W_ad": Rule("float", gt=0), "d_over_R": Rule("float", gt=0, lt=1),
                  "v": Rule("float", gt=0), "level": _LEVEL,
                  "slide_distance": Rule("float", gt=0), "viscoelastic": Rule("bool"),
@@ -185,6 +196,9 @@ def _check_file(path: Path, d: dict) -> None:
             _check_list(values["W_ad"], rules["W_ad"], source=src, table=name, key="W_ad",
                         scalar=False)
             continue
+        if name == "pipeline" and isinstance(values, dict):  # tolerance: a table
+            _check_level_tolerance(values, src)
+            values = {k: v for k, v in values.items() if k != "tolerance"}
         check_keys(values, rules, source=src, table=name)
     if "scene" in d:
         check_tables(d["scene"], source=src, prefix="scene.")
@@ -214,6 +228,21 @@ def _check_file(path: Path, d: dict) -> None:
             raise SceneError("needs fold = true/false" + (
                 f"; unknown keys {sorted(bad)}" if bad else ""), source=src,
                 table=f"expect {i + 1}", key=sorted(bad)[0] if bad else "fold")
+
+
+def _check_level_tolerance(p: dict, src: str) -> None:
+    """``level = "auto"`` needs a ``tolerance`` table, and a tolerance needs ``auto``."""
+    from afmconfocal.simulate.levels import check_tolerance
+
+    if "tolerance" in p:
+        check_tolerance(p["tolerance"], source=src, table="pipeline.tolerance")
+        if p.get("level") != "auto":
+            raise SceneError(f"a tolerance is for level = \"auto\", not {p.get('level')!r}",
+                             source=src, table="pipeline", key="tolerance")
+    elif p.get("level") == "auto":
+        raise SceneError('level = "auto" needs a tolerance table, e.g. tolerance = '
+                         '{ F_peak = 0.05, fold_outcome = true }', source=src,
+                         table="pipeline", key="tolerance")
 
 
 def load_pipeline(path: str | Path) -> Pipeline:
@@ -249,13 +278,21 @@ def load_pipeline(path: str | Path) -> Pipeline:
                              table="pipeline", key=key)
         return q
 
+    level, choice = p.get("level", "fast"), None
+    if level == "auto":
+        from afmconfocal.simulate.levels import choose_level
+
+        choice = choose_level(p["tolerance"], source=str(path))
+        level = choice.level
     pl = Pipeline(path=path, name=p.get("name", path.stem), data=rel("data"),
-                  rheology=rel("rheology"), level=p.get("level", "fast"),
+                  rheology=rel("rheology"), level=level,
                   jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
                   simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
                   report=d.get("report", {}), fold_map=d.get("fold_map", {}),
                   prony=rel("prony"), scene=d.get("scene", {}),
-                  expect=list(d.get("expect", [])))
+                  expect=list(d.get("expect", [])),
+                  tolerance=dict(p.get("tolerance", {})),
+                  level_choice=None if choice is None else choice.reason)
     _check_scenes(pl)
     return pl
 
@@ -332,6 +369,8 @@ def expected_outcomes(expect: list[dict], simulated: list) -> pd.DataFrame:
         for s in hits or [None]:
             meta, sm = ({}, {}) if s is None else (s.meta, s.summary)
             got = sm.get("fold_before_peak")
+            if s is not None and not resolves_folds(meta):  # no claim from this level
+                got = NOT_RESOLVED
             rows.append({
                 "source": e.get("source", ""), "scene": "" if s is None else s.label,
                 **{k: meta.get(k) for k in ("sigma_max_Pa", "W_ad_J_m2", "d_over_R",
@@ -339,9 +378,11 @@ def expected_outcomes(expect: list[dict], simulated: list) -> pd.DataFrame:
                 "viscoelastic": None if s is None else "viscoelastic" in meta.get(
                     "effects", []),
                 "fold_expected": e["fold"], "fold_before_peak": got,
-                "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
+                "fold_size_at_peak_m": (sm.get("fold_size_at_peak_m") if got != NOT_RESOLVED
+                                        else NOT_RESOLVED),
                 "F_peak_N": sm.get("F_peak_N"),
-                "agrees": None if got is None else bool(got) == e["fold"]})
+                "agrees": None if got is None or got == NOT_RESOLVED
+                else bool(got) == e["fold"]})
     return pd.DataFrame(rows)
 
 
@@ -498,14 +539,22 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
         summary.scenes_failed += int(fold_df.fold_detected.isna().sum())
         summary.steps["fold_map"] = time.perf_counter() - t
         write_text(out / "fold_map.csv", fold_df.to_csv(index=False))
+    acc = _accuracy(pl, scenes, rep, store_root, summary)
     t = time.perf_counter()
     frames = _confocal_frames(batch, out / "confocal")
     data = _report_data(pl, batch, scenes, made_for, rep, SceneStore(store_root), prony_png)
+    data.accuracy = acc
     _indentation_section(data, table, out / "batch", prony_json)
     data.confocal_frames = frames
     _fem_snapshots(data.simulated, limit=int(pl.report.get("snapshots", 2)))
     if fold_df is not None:
-        data.fold_map = fold_df
+        fm_level = fold_map_base(pl, None)["level"]
+        if resolves_folds({"level": fm_level}):
+            data.fold_map = fold_df
+        else:  # the fold map's level cannot classify folds: no map drawn from it
+            data.notes = [*data.notes, f"fold map at level {fm_level}: {NOT_RESOLVED} "
+                          "(fold_map.csv has the raw runs)"]
+    summary.level, summary.level_choice = pl.level, pl.level_choice
     summary.report = write_report(data, out / "report")
     summary.steps["report"] = time.perf_counter() - t
     summary.wall_time_s = time.perf_counter() - t0
@@ -513,6 +562,32 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
         {**{k: v for k, v in vars(summary).items() if k != "report"},
          "report": str(summary.report)}, indent=1) + "\n")
     return summary
+
+
+def _accuracy(pl: Pipeline, scenes: list[dict], rep, store_root: Path, summary):
+    """The accuracy section's data: levels used, the ``auto`` choice, and (``[report]
+    check_level``) the cheapest finished scene rerun at the next finer level."""
+    from afmconfocal.simulate.store import scene_hash
+    from afmconfocal.workflow.accuracy import AccuracyData, check_at_finer_level
+
+    acc = AccuracyData(used=tuple(dict.fromkeys(
+        [pl.level, *(sc["meta"].get("level") for sc in scenes if sc["meta"].get("level"))])),
+        choice=pl.level_choice)
+    if not pl.report.get("check_level", False):
+        acc.check_note = ("no finer-level estimate for these scenes (set [report] "
+                          "check_level = true to rerun one at the next finer level)")
+        return acc
+    done = [(sc, rep.summaries[scene_hash(sc)]) for sc in scenes if rep is not None
+            and scene_hash(sc) in rep.summaries and rep.summaries[scene_hash(sc)].get(
+                "success") is not False]
+    if not done:
+        acc.check_note = "no finer-level estimate: no scene finished"
+        return acc
+    sc, sm = min(done, key=lambda p: p[1].get("wall_time_s") or 0.0)
+    t = time.perf_counter()
+    acc.check, acc.check_note = check_at_finer_level(sc, sm, store_root, jobs=pl.jobs)
+    summary.steps["check_level"] = time.perf_counter() - t
+    return acc
 
 
 def _indentation_section(data, table, batch_dir: Path, prony_json) -> None:
@@ -586,7 +661,8 @@ def _report_data(pl: Pipeline, batch, scenes, made_for, rep, store: SceneStore, 
     fold_rows = [{"sigma_max_Pa": s.meta.get("sigma_max_Pa"), "W_ad_J_m2": s.meta.get(
         "W_ad_J_m2"), "fold_detected": _folded_before_peak(s.summary)}
         for s in simulated if s.meta.get("sigma_max_Pa") is not None
-        and "viscoelastic" not in s.meta.get("effects", [])]  # the elastic plane
+        and "viscoelastic" not in s.meta.get("effects", [])  # the elastic plane
+        and resolves_folds(s.meta)]  # a fold outcome only from a level that classifies
     conv = [{"sweep": s.meta.get("sweep"), "surface_element_m": s.meta["surface_element_m"],
              "mesh_shift_m": s.meta.get("mesh_shift_m", 0.0),
              "d_over_R": s.meta.get("d_over_R"), "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
@@ -601,13 +677,16 @@ def _report_data(pl: Pipeline, batch, scenes, made_for, rep, store: SceneStore, 
     convergence = (pd.DataFrame(conv).sort_values(["sweep", "surface_element_m", "mesh_shift_m"],
                                                   ascending=[True, False, True])
                    if conv else None)
-    notes = [f"pipeline {pl.path.name}, accuracy level {pl.level}"]
+    notes = [f"pipeline {pl.path.name}, accuracy level {pl.level}"
+             + (" (level = \"auto\")" if pl.level_choice else "")]
     extra = {}
     if pl.expect:
         outcomes = expected_outcomes(pl.expect, simulated)
         judged = outcomes.agrees.dropna()
+        unresolved = int((outcomes.fold_before_peak.astype(object) == NOT_RESOLVED).sum())
         notes.append(f"expected outcomes reproduced: {int(judged.sum())} of {len(outcomes)} "
-                     f"(fold at or before F_peak; {len(outcomes) - len(judged)} not simulated)")
+                     f"(fold at or before F_peak; {len(outcomes) - len(judged) - unresolved} "
+                     f"not simulated, {unresolved} {NOT_RESOLVED})")
         extra["Expected outcomes against the simulation (fold at or before F_peak)"] = outcomes
     return ReportData(title=pl.report.get("title", f"afmconfocal: {pl.name}"), batch=table,
                       convergence=convergence,

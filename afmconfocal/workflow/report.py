@@ -76,6 +76,8 @@ class ReportData:
     modulus_maps: Sequence[Path] = ()
     modulus_comparison: pd.DataFrame | None = None
     modulus_notes: Sequence[str] = ()
+    #: levels used, the ``auto`` choice and the finer-level rerun (workflow/accuracy.py)
+    accuracy: object | None = None
 
 
 def _fig_lateral(data: ReportData, path: Path) -> Path | None:
@@ -104,13 +106,18 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
 
 
 def _fig_peaks(data: ReportData, path: Path) -> Path | None:
+    from afmconfocal.workflow.accuracy import peak_reached
+
     meas = [m for m in data.measured if m.F_peak_N is not None and m.d_over_R is not None]
     sims = [s for s in data.simulated if s.summary.get("F_peak_N") is not None]
-    if not meas and not sims:
+    unpeaked = [s for s in sims if not peak_reached(s.summary, s.x_m)]  # lower bounds
+    sims = [s for s in sims if s not in unpeaked]
+    if not meas and not sims and not unpeaked:
         return None
     plt = _pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.4, 3.4))
-    for group, marker, label in ((meas, "o", "measured"), (sims, "s", "simulated")):
+    for group, marker, label in ((meas, "o", "measured"), (sims, "s", "simulated"),
+                                 (unpeaked, "^", "simulated, no peak (F_L max: lower bound)")):
         if not group:
             continue
         if group is meas:
@@ -121,10 +128,10 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
             dr = [s.meta.get("d_over_R") for s in group]
             v = [s.meta.get("v_m_per_s") for s in group]
             fp = [s.summary["F_peak_N"] for s in group]
-        a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is sims else None,
+        a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is not meas else None,
                 label=label)
         a2.semilogx(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
-                    mfc="none" if group is sims else None, label=label)
+                    mfc="none" if group is not meas else None, label=label)
     a1.set_xlabel("d/R")
     a2.set_xlabel("v (µm/s)")
     for a in (a1, a2):
@@ -136,7 +143,11 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
 
 def _fig_sigma(data: ReportData, path: Path) -> Path | None:
     """Fig. 5c style: F_peak and the fold size at F_peak against σ_max, one line per
-    sweep that varies σ_max."""
+    sweep that varies σ_max (open triangles: no peak reached, F_L max a lower bound; fold
+    sizes only from levels that classify folds)."""
+    from afmconfocal.simulate.levels import resolves_folds
+    from afmconfocal.workflow.accuracy import peak_reached
+
     groups: dict[str, list] = {}
     for s in data.simulated:
         if s.meta.get("sigma_max_Pa") is not None:
@@ -150,11 +161,15 @@ def _fig_sigma(data: ReportData, path: Path) -> Path | None:
     for k, (name, rows) in enumerate(sorted(groups.items())):
         sig = np.array([s.meta["sigma_max_Pa"] for s in rows]) / 1e3
         fp = np.array([s.summary.get("F_peak_N") or np.nan for s in rows], dtype=float) * 1e9
-        fold = np.array([s.summary.get("fold_size_at_peak_m",
-                                       s.summary.get("fold_size_max_m")) or 0.0
-                         for s in rows], dtype=float) * 1e6
+        # a fold size only where the level classifies folds (else not drawn)
+        fold = np.array([(s.summary.get("fold_size_at_peak_m",
+                                        s.summary.get("fold_size_max_m")) or 0.0)
+                         if resolves_folds(s.meta) else np.nan for s in rows], dtype=float) * 1e6
         order = np.argsort(sig)
-        a1.plot(sig[order], fp[order], "o-", color=f"C{k}", label=name)
+        open_ = np.array([not peak_reached(s.summary, s.x_m) for s in rows])[order]
+        a1.plot(sig[order], fp[order], "-", color=f"C{k}", label=name)
+        a1.plot(sig[order][~open_], fp[order][~open_], "o", color=f"C{k}")
+        a1.plot(sig[order][open_], fp[order][open_], "^", mfc="none", color=f"C{k}")
         a2.plot(sig[order], fold[order], "s--", color=f"C{k}", label=name)
     a1.set_ylabel("F_peak (nN)")
     a2.set_ylabel("fold size at F_peak (µm)")
@@ -246,6 +261,8 @@ def _table(df: pd.DataFrame | None, title: str) -> str:
 def _sim_table(data: ReportData) -> pd.DataFrame | None:
     if not data.simulated:
         return None
+    from afmconfocal.workflow.accuracy import fold_claim, peak_reached
+
     rows = []
     for s in data.simulated:
         sm = s.summary
@@ -256,12 +273,10 @@ def _sim_table(data: ReportData) -> pd.DataFrame | None:
                      "W_ad_J_m2": s.meta.get("W_ad_J_m2"), "F_peak_N": sm.get("F_peak_N"),
                      "x_peak_m": sm.get("x_peak_m"),
                      # a maximum at the end of the slide is a lower bound, not a peak
-                     "peak_reached": (sm.get("x_peak_m") is not None and len(s.x_m) > 0
-                                      and sm["x_peak_m"] < 0.95 * float(np.max(s.x_m))),
-                     "fold_detected": sm.get("fold_detected"),
-                     "fold_before_peak": sm.get("fold_before_peak"),
-                     "fold_size_at_peak_m": sm.get("fold_size_at_peak_m"),
-                     "fold_size_max_m": sm.get("fold_size_max_m"), "dofs": sm.get("dofs"),
+                     "peak_reached": peak_reached(sm, s.x_m),
+                     **{k: fold_claim(s.meta, sm.get(k)) for k in (
+                         "fold_detected", "fold_before_peak", "fold_size_at_peak_m",
+                         "fold_size_max_m")}, "dofs": sm.get("dofs"),
                      "wall_time_s": sm.get("wall_time_s")})
     return pd.DataFrame(rows)
 
@@ -323,6 +338,10 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
         parts += [_img(s.run_dir / "fig3.png", f"simulated: {s.label}") for s in sims_with_runs]
         parts.append("</div>")
     parts.append(_table(_sim_table(data), "Simulated scenes"))
+    if data.simulated or data.accuracy is not None:
+        from afmconfocal.workflow.accuracy import section_html
+
+        parts.append(section_html(data.simulated, data.accuracy, out))
     parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
         parts.append(_table(df, title))

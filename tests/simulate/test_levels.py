@@ -1,0 +1,242 @@
+"""Accuracy levels: the versioned levels.json, level = "auto", and what a level may claim
+(a fold outcome only from a level that classifies folds, a peak only where one was passed)."""
+
+from __future__ import annotations
+
+import json
+import math
+import statistics
+
+import numpy as np
+import pandas as pd
+import pytest
+from toml_text import toml_text
+
+from afmconfocal.simulate import LEVELS, make_scene
+from afmconfocal.simulate import levels as L
+from afmconfocal.workflow.pipeline import expected_outcomes, load_pipeline
+from fem.problem.spec import SceneError
+
+
+def _lv(name, h, F, x=0.1, folds=False, size=None):
+    return L.Level(name=name, surface_element_m=h, rtol=1e-8, classifies_folds=folds,
+                   errors={"F_peak": F, "x_peak": x, "fold_size_m": size})
+
+
+TABLE = {"coarse": _lv("coarse", 1e-6, 0.20), "mid": _lv("mid", 0.5e-6, 0.04, folds=True,
+                                                          size=0.8e-6),
+         "fine": _lv("fine", 0.25e-6, 0.01, x=0.02, folds=True, size=0.3e-6),
+         "unmeasured": _lv("unmeasured", 0.1e-6, None, x=None, folds=True)}
+
+
+# -- the data file ----------------------------------------------------------------------
+
+def test_levels_json_schema_and_the_names_scenes_use():
+    d = json.loads(L.LEVELS_FILE.read_text())
+    assert d["schema"] == L.SCHEMA
+    lv = L.levels()
+    for name in ("fast", "standard", "converged"):  # pipelines and tests use these
+        assert name in lv and name in LEVELS
+    # the existing levels keep their meshes (scene hashes, stored results)
+    assert LEVELS["fast"] == {"surface_element": 1e-6, "rtol": 1e-6}
+    assert LEVELS["standard"] == {"surface_element": 0.4e-6, "rtol": 1e-8}
+    assert LEVELS["converged"] == {"surface_element": 0.2e-6, "rtol": 1e-9}
+    hs = [v.surface_element_m for v in lv.values()]
+    assert hs == sorted(hs, reverse=True)  # cheapest first
+    for name, v in d["levels"].items():
+        assert isinstance(v["classifies_folds"], bool), name
+        assert set(v["errors"]) <= {"F_peak", "x_peak", "fold_size_m"}, name
+        for e in v["errors"].values():
+            assert e is None or (math.isfinite(e) and e >= 0), name
+        assert v["evidence"] in ("measured", "cited", "not measured"), name
+        if v["evidence"] == "measured":
+            assert v["errors"]["F_peak"] is not None and v["cost"]["dofs"] > 0, name
+
+
+def test_measured_errors_follow_from_the_runs_in_the_file():
+    """Each measured level's F_peak error is the worst run against the reference median
+    (recomputed here from the per-run summaries the file keeps)."""
+    d = json.loads(L.LEVELS_FILE.read_text())
+    runs = d.get("runs")
+    if not runs:
+        pytest.skip("levels.json has no per-run summaries")
+    for name, v in d["levels"].items():
+        if v["evidence"] != "measured":
+            continue
+        worst = 0.0
+        for scene, ref in d["reference_set"].items():
+            if ref["role"] != "reference":
+                continue
+            key = f"{v['surface_element_m']:.3g}"
+            if key not in runs[scene] or ref["h_m"] >= v["surface_element_m"]:
+                continue
+            fine = [r["F_peak_N"] for r in runs[scene][f"{ref['h_m']:.3g}"].values()]
+            assert ref["F_peak_N"] == pytest.approx(statistics.median(fine), rel=1e-12)
+            for r in runs[scene][key].values():
+                worst = max(worst, abs(r["F_peak_N"] / ref["F_peak_N"] - 1))
+        assert v["errors"]["F_peak"] == pytest.approx(worst, rel=1e-9), name
+
+
+# -- level = "auto" ---------------------------------------------------------------------
+
+def test_auto_picks_the_cheapest_level_meeting_the_tolerance():
+    ch = L.choose_level({"F_peak": 0.05}, table=TABLE)
+    assert ch.level == "mid"
+    assert "coarse (F_peak 20 % > 5 %)" in ch.reason and "'mid'" in ch.reason
+    assert L.choose_level({"F_peak": 0.5}, table=TABLE).level == "coarse"
+    assert L.choose_level({"F_peak": 0.5, "fold_outcome": True}, table=TABLE).level == "mid"
+    assert L.choose_level({"x_peak": 0.05}, table=TABLE).level == "fine"
+    assert L.choose_level({"fold_size": 0.5e-6}, table=TABLE).level == "fine"
+    # a level whose error is not measured is never taken for it
+    assert L.choose_level({"F_peak": 0.011, "fold_outcome": True}, table=TABLE).level == "fine"
+
+
+def test_an_unmeetable_tolerance_names_the_key_and_the_best_level():
+    with pytest.raises(SceneError) as e:
+        L.choose_level({"F_peak": 0.001}, table=TABLE)
+    assert e.value.key == "F_peak" and "fine" in str(e.value) and "1 %" in str(e.value)
+    with pytest.raises(SceneError) as e:
+        L.choose_level({"F_peak": 0.5, "fold_outcome": True},
+                       table={"coarse": TABLE["coarse"]})
+    assert e.value.key == "fold_outcome" and "classifies folds" in str(e.value)
+    # each key met by some level, but not both by one
+    with pytest.raises(SceneError, match="no single accuracy level"):
+        L.choose_level({"F_peak": 0.05, "x_peak": 0.05},
+                       table={"a": _lv("a", 1e-6, 0.01, x=0.2), "b": _lv("b", 5e-7, 0.2,
+                                                                        x=0.01)})
+
+
+@pytest.mark.parametrize("tol, key", [({"F_peek": 0.05}, "F_peek"), ({"F_peak": -1.0}, "F_peak"),
+                                      ({"fold_outcome": "yes"}, "fold_outcome"), ({}, "")])
+def test_bad_tolerance_keys_and_values(tol, key):
+    with pytest.raises(SceneError) as e:
+        L.choose_level(tol, table=TABLE)
+    assert e.value.key == key
+    if key == "F_peek":
+        assert "F_peak" in str(e.value)  # the nearest valid key
+
+
+def _meetable() -> dict:
+    """A tolerance the measured levels of levels.json meet (all of them: the cheapest wins)."""
+    real = L.levels()
+    measured = [n for n, v in real.items() if v.errors.get("F_peak") is not None]
+    if not measured:
+        pytest.skip("no measured level in levels.json")
+    return {"F_peak": max(real[n].errors["F_peak"] for n in measured) * 1.01}
+
+
+def test_make_scene_auto_says_which_level_and_why():
+    tol = _meetable()
+    sc = make_scene(level="auto", tolerance=tol)
+    assert sc["meta"]["level"] == L.choose_level(tol).level
+    assert sc["mesh"]["surface_element"] == LEVELS[sc["meta"]["level"]]["surface_element"]
+    assert sc["meta"]["level_choice"].startswith(f"level {sc['meta']['level']!r}")
+    with pytest.raises(ValueError, match="needs a tolerance"):
+        make_scene(level="auto")
+    with pytest.raises(ValueError, match="for level 'auto'"):
+        make_scene(level="fast", tolerance={"F_peak": 0.1})
+
+
+def _pipeline(tmp_path, pipeline: dict):
+    p = tmp_path / "p.toml"
+    p.write_text(toml_text({"pipeline": {"name": "t", **pipeline}}))
+    return p
+
+
+def test_pipeline_tolerance_validation(tmp_path):
+    with pytest.raises(SceneError) as e:
+        load_pipeline(_pipeline(tmp_path, {"level": "auto"}))
+    assert (e.value.table, e.value.key) == ("pipeline", "tolerance")
+    with pytest.raises(SceneError) as e:
+        load_pipeline(_pipeline(tmp_path, {"level": "fast", "tolerance": {"F_peak": 0.1}}))
+    assert e.value.key == "tolerance"
+    with pytest.raises(SceneError) as e:
+        load_pipeline(_pipeline(tmp_path, {"level": "auto", "tolerance": {"Fpeak": 0.1}}))
+    assert (e.value.table, e.value.key) == ("pipeline.tolerance", "Fpeak")
+    assert "F_peak" in str(e.value) and "p.toml" in str(e.value)
+    with pytest.raises(SceneError) as e:
+        load_pipeline(_pipeline(tmp_path, {"level": "auto", "tolerance": {"F_peak": "5%"}}))
+    assert e.value.key == "F_peak"
+    with pytest.raises(SceneError) as e:
+        load_pipeline(_pipeline(tmp_path, {"level": "quick"}))
+    assert e.value.key == "level" and "auto" in str(e.value)
+
+
+def test_pipeline_auto_resolves_to_a_level_with_its_reason(tmp_path):
+    tol = _meetable()
+    real = L.levels()
+    measured = [n for n, v in real.items() if v.errors.get("F_peak") is not None]
+    pl = load_pipeline(_pipeline(tmp_path, {"level": "auto", "tolerance": tol}))
+    assert pl.level == measured[0] == L.choose_level(tol).level  # the cheapest
+    assert pl.level_choice and "cheapest" in pl.level_choice
+
+
+# -- what a level may claim ---------------------------------------------------------------
+
+@pytest.fixture
+def two_levels(tmp_path, monkeypatch):
+    """A levels file where ``fast`` does not classify folds and ``standard`` does."""
+    d = {"schema": L.SCHEMA, "levels": {
+        "fast": {"surface_element_m": 1e-6, "rtol": 1e-6, "classifies_folds": False,
+                 "errors": {"F_peak": 0.2}, "spread": {"F_peak": 0.01},
+                 "cost": {"wall_time_s": 10.0, "dofs": 1000, "newton_iterations": 100},
+                 "evidence": "measured"},
+        "standard": {"surface_element_m": 0.4e-6, "rtol": 1e-8, "classifies_folds": True,
+                     "errors": {"F_peak": 0.03}, "spread": {"F_peak": 0.02},
+                     "cost": {"wall_time_s": 100.0, "dofs": 5000, "newton_iterations": 300},
+                     "evidence": "measured"}}}
+    p = tmp_path / "levels.json"
+    p.write_text(json.dumps(d))
+    monkeypatch.setattr(L, "LEVELS_FILE", p)
+    return p
+
+
+def _sim(level, fold=True, x_peak=4e-6, x_end=10e-6, F=500e-9):
+    from afmconfocal.workflow.report import SimulatedCurve
+
+    x = np.linspace(0, x_end, 50)
+    return SimulatedCurve(label=f"s_{level}", meta={"level": level, "sigma_max_Pa": 5e3,
+                                                     "W_ad_J_m2": 5e-3, "effects": ["elastic"]},
+                          summary={"F_peak_N": F, "x_peak_m": x_peak, "fold_detected": fold,
+                                   "fold_before_peak": fold, "fold_size_at_peak_m": 1.5e-6,
+                                   "fold_size_max_m": 2e-6},
+                          x_m=x, force_N=F * np.minimum(x / x_peak, 1.0))
+
+
+def test_report_shows_no_fold_outcome_from_a_level_that_cannot_classify(two_levels, tmp_path):
+    from afmconfocal.workflow.report import ReportData, _sim_table, write_report
+
+    data = ReportData(simulated=[_sim("fast"), _sim("standard")])
+    t = _sim_table(data).set_index("scene")
+    for col in ("fold_detected", "fold_before_peak", "fold_size_at_peak_m"):
+        assert t.loc["s_fast", col] == L.NOT_RESOLVED
+    assert t.loc["s_standard", "fold_before_peak"] is True
+    assert t.loc["s_standard", "fold_size_at_peak_m"] == pytest.approx(1.5e-6)
+    page = write_report(data, tmp_path / "r").read_text()
+    assert "Accuracy and cost" in page and L.NOT_RESOLVED in page
+    assert (tmp_path / "r" / "accuracy_frontier.png").is_file()
+    out = expected_outcomes([{"fold": True, "source": "x"}], data.simulated).set_index("scene")
+    assert out.loc["s_fast", "fold_before_peak"] == L.NOT_RESOLVED
+    assert out.loc["s_fast", "agrees"] is None
+    assert bool(out.loc["s_standard", "agrees"]) is True
+
+
+def test_a_run_that_did_not_pass_its_peak_is_a_lower_bound(two_levels):
+    from afmconfocal.workflow.accuracy import peak_reached, uncertainty_table
+
+    ends = _sim("standard", x_peak=9.9e-6)  # the maximum is at the end of the slide
+    ok = _sim("standard")
+    assert not peak_reached(ends.summary, ends.x_m) and peak_reached(ok.summary, ok.x_m)
+    t = uncertainty_table([ends, ok])
+    assert pd.isna(t.loc[0, "F_peak (nN)"]) and t.loc[0, "peak reached"] == "no"
+    assert t.loc[0, "F_L max, no peak (nN, lower bound)"] == pytest.approx(500.0)
+    assert t.loc[1, "F_peak (nN)"] == pytest.approx(500.0)
+    assert t.loc[1, "± mesh (nN)"] == pytest.approx(10.0)  # standard's 2 % spread
+
+
+def test_resolves_folds_by_mesh_size(two_levels):
+    assert not L.resolves_folds({"level": "fast"})
+    assert L.resolves_folds({"level": "standard"})
+    assert L.resolves_folds({"mesh": {"surface_element": 0.25e-6}})
+    assert not L.resolves_folds({"surface_element_m": 0.5e-6})
+    assert not L.resolves_folds({})
