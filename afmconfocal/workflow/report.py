@@ -254,7 +254,9 @@ def _img(path: Path | None, caption: str) -> str:
 def _table(df: pd.DataFrame | None, title: str) -> str:
     if df is None or df.empty:
         return ""
-    return f"<h2>{html.escape(title)}</h2>" + df.to_html(index=False, float_format="%.4g",
+    # a callable: pandas calls it on the floats of mixed columns too (a fold outcome column
+    # with "not resolved at this level" in it)
+    return f"<h2>{html.escape(title)}</h2>" + df.to_html(index=False, float_format="{:.4g}".format,
                                                          na_rep="", border=0)
 
 
