@@ -124,7 +124,9 @@ class PipelineSummary:
     def line(self) -> str:
         return (f"{self.files} files, {self.failures} failures; scenes: "
                 f"{self.scenes_simulated} simulated, {self.scenes_reused} reused, "
-                f"{self.scenes_failed} failed; {self.wall_time_s:.1f} s → {self.report}")
+                f"{self.scenes_failed} failed; {self.wall_time_s:.1f} s → {self.report}"
+                + (f"\nlevel {self.level} (auto): {self.level_choice}" if self.level_choice
+                   else ""))
 
 
 _LEVEL = Rule("str", choices=tuple(LEVELS))

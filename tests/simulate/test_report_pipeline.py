@@ -176,7 +176,8 @@ def test_expected_outcomes_match_scenes_and_judge_the_fold_before_the_peak(tmp_p
 
     def sim(name, sigma, W, before, visco=False):
         meta = {"sweep": name, "sigma_max_Pa": sigma, "W_ad_J_m2": W, "d_over_R": 0.4,
-                "v_m_per_s": 1e-6, "effects": ["viscoelastic"] if visco else ["elastic"]}
+                "v_m_per_s": 1e-6, "effects": ["viscoelastic"] if visco else ["elastic"],
+                "level": "converged"}  # a level that classifies folds
         summ = {"fold_before_peak": before, "fold_detected": True, "F_peak_N": 4e-7,
                 "fold_size_at_peak_m": 2e-6 if before else 0.0}
         return SimulatedCurve(f"{name}-{sigma}", meta, summ, np.zeros(1), np.zeros(1))
