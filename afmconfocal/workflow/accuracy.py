@@ -63,7 +63,7 @@ class LevelCheck:
                                             f"{_yes(self.peak_reached_finer)}",
             "fold before peak (level / finer)": f"{_fold(self.fold)} / {_fold(self.fold_finer)}",
             "wall time (s) (level / finer)": f"{_s(self.wall_time_s)} / "
-                                             f"{_s(self.wall_time_finer_s)}"}])
+                                             f"{_s(self.wall_time_finer_s)}"}]).fillna(np.nan)
 
 
 @dataclass
@@ -159,6 +159,7 @@ def fig_frontier(path: Path, used: Sequence[str] = (),
         ax.annotate(n + (" (this report)" if mine else ""), (t, 100 * err), fontsize=7,
                     xytext=(5, 4), textcoords="offset points")
     ax.set_xscale("log")
+    ax.set_ylim(bottom=0)
     ax.set_xlabel("wall time per reference scene (s, shared machine)")
     ax.set_ylabel("worst F_peak error (%)")
     ax.set_title("filled: classifies folds; open: does not", fontsize=7)
@@ -190,7 +191,7 @@ def uncertainty_table(simulated: Sequence) -> pd.DataFrame | None:
             else 1e6 * xspread * xp,
             "fold before peak": _fold(bool(sm.get("fold_before_peak"))
                                       if resolves_folds(meta) else None)})
-    return pd.DataFrame(rows)
+    return pd.DataFrame(rows).fillna(np.nan)
 
 
 def finer_level(name: str) -> str | None:
