@@ -180,6 +180,13 @@ CITED_FOLDS = {"standard": "paper box 4 of 4 fold as at 0.2 µm (cited)",
                "converged": "paper box 4 of 4 fold (cited)"}
 
 
+def cohesive_zone_m(name: str) -> float:
+    """Length of the cohesive zone E*·δ_f/σ_max (m; E* = 4μ, plane strain, incompressible):
+    how many elements resolve the interface's softening is l / h."""
+    _role, _dr, _v, sigma, delta_f, _slide = SCENES[name]
+    return 4 * 1.89e3 * delta_f / sigma
+
+
 def _load(store: Path) -> dict[str, dict[float, dict[float, dict]]]:
     """name → h → shift → summary (with ``peak_reached``) of every finished run."""
     import pandas as pd
@@ -227,11 +234,24 @@ def _reference(runs: dict[float, dict[float, dict]]) -> tuple[float, dict] | Non
                "peak_reached": all(s["peak_reached"] for s in ens)}
 
 
+def fold_threshold_m(h: float) -> float:
+    """fem's fold threshold at element size ``h`` (m): max(0.5 µm, 2 h)."""
+    return max(0.5e-6, 2 * h)
+
+
+def _ref_outcome(r: dict, h: float) -> bool | None:
+    """The reference's fold outcome as a level of element size ``h`` can state it: a fold
+    at the peak at least that level's fold threshold (None: the ensemble is mixed)."""
+    if r["fold_before_peak"] is None:
+        return None
+    return bool(r["fold_before_peak"]) and r["fold_size_at_peak_m"] >= fold_threshold_m(h)
+
+
 def _errors(data: dict, h: float, names) -> dict:
     """The worst single-run errors of size ``h`` over the scenes ``names`` against their
     references (which must be finer than ``h``), and its spread and cost."""
     err = {"F_peak": [], "x_peak": [], "fold_size_m": [], "spread_F": [], "spread_x": [],
-           "fold_agrees": [], "fold_refs": set(), "sees_fold": [], "wall": [], "dofs": [],
+           "fold_agrees": [], "fold_refs": set(), "wall": [], "dofs": [],
            "newton": [], "scenes": []}
     for name in names:
         ref = _reference(data.get(name, {}))
@@ -244,12 +264,10 @@ def _errors(data: dict, h: float, names) -> dict:
             err["F_peak"].append(abs(s["F_peak_N"] / r["F_peak_N"] - 1))
             err["x_peak"].append(abs(s["x_peak_m"] / r["x_peak_m"] - 1))
             err["fold_size_m"].append(abs(_fsize(s) - r["fold_size_at_peak_m"]))
-            if r["fold_before_peak"] is not None:
-                err["fold_agrees"].append(_fold(s) == r["fold_before_peak"])
-                err["fold_refs"].add(r["fold_before_peak"])
-            if r["fold_before_peak"]:  # can this mesh see the reference's fold at all?
-                err["sees_fold"].append(float(s.get("fold_threshold_m") or 2 * h)
-                                        <= r["fold_size_at_peak_m"])
+            want = _ref_outcome(r, h)
+            if want is not None:
+                err["fold_agrees"].append(_fold(s) == want)
+                err["fold_refs"].add(want)
         F = [s["F_peak_N"] for s in runs]
         X = [s["x_peak_m"] for s in runs]
         if len(runs) > 1:
@@ -282,20 +300,22 @@ def cmd_table(args) -> int:
                        "sessions: wall times are upper bounds"))
     print("\nReference set (finest finished size, median over mesh shifts):\n")
     print(table_head("scene", "role", "d/R", "v (µm/s)", "σ_max (kPa)", "δ_f (µm)",
-                     "ref h (µm)", "shifts", "F_peak (nN)", "F_peak range (nN)",
+                     "cohesive zone E*δ_f/σ_max (µm)", "ref h (µm)", "shifts", "F_peak (nN)",
+                     "F_peak range (nN)",
                      "x_peak (µm)", "fold before peak", "fold at peak (µm)"))
     reference = {}
     for name, (role, dr, v, sig, df, _slide) in SCENES.items():
         ref = _reference(data.get(name, {}))
         if ref is None:
-            print(f"| {name} | {role} | not run | | | | | | | | | | |")
+            print(f"| {name} | {role} | not run | | | | | | | | | | | |")
             continue
         r = ref[1]
         reference[name] = {"role": role, "d_over_R": dr, "v_m_per_s": v, "sigma_max_Pa": sig,
-                           "delta_f_m": df, **r}
+                           "delta_f_m": df, "cohesive_zone_m": cohesive_zone_m(name), **r}
         fold = {True: "yes", False: "no", None: "mixed"}[r["fold_before_peak"]]
         print(f"| {name} | {role} | {dr} | {v * 1e6:g} | {sig / 1e3:g} | {df * 1e6:g} | "
-              f"{r['h_m'] * 1e6:g} | {len(r['shifts'])} | {r['F_peak_N'] * 1e9:.1f} | "
+              f"{cohesive_zone_m(name) * 1e6:.1f} | {r['h_m'] * 1e6:g} | {len(r['shifts'])} | "
+              f"{r['F_peak_N'] * 1e9:.1f} | "
               f"{r['F_peak_range_N'][0] * 1e9:.1f}–{r['F_peak_range_N'][1] * 1e9:.1f} | "
               f"{r['x_peak_m'] * 1e6:.2f} | {fold} | {r['fold_size_at_peak_m'] * 1e6:.2f} |")
     levels_out = {}
@@ -308,12 +328,12 @@ def cmd_table(args) -> int:
         e = _errors(data, h, refs)
         agrees = e["fold_agrees"]
         cited = CITED_FOLDS.get(name)
-        # classifies folds: every run agrees with every unanimous reference outcome, fold
-        # and no fold both among them (a cited paper-box ensemble may give the fold), and
-        # its fold threshold is below the reference's fold at the peak (it can see it)
+        # classifies folds: every run agrees with every unanimous reference outcome (a
+        # reference fold at the peak smaller than the level's fold threshold max(0.5 µm, 2h)
+        # counts as none: the level states folds of at least that size), and fold and no
+        # fold are both among them (a cited paper-box ensemble may give the fold)
         outcomes = e["fold_refs"] | ({True} if cited else set())
-        folds = (bool(agrees) and all(agrees) and outcomes == {True, False}
-                 and all(e["sees_fold"]))
+        folds = bool(agrees) and all(agrees) and outcomes == {True, False}
         measured = bool(e["scenes"])
         lv = {"surface_element_m": h, "rtol": rtol, "classifies_folds": folds,
               "guarantee": guarantee,
@@ -325,6 +345,10 @@ def cmd_table(args) -> int:
                        "newton_iterations": int(statistics.median(e["newton"]))
                        if e["newton"] else None},
               "evidence": "measured" if measured else "cited",
+              # the errors were measured on scenes whose cohesive zone spans at least this
+              # many elements; a scene with fewer lies outside the measured range
+              "cohesive_zone_elements_min": min((cohesive_zone_m(n) / h for n in e["scenes"]),
+                                                default=None),
               "scenes": e["scenes"],
               "fold_outcome_agreement": (f"{sum(agrees)} of {len(agrees)}" if agrees else "–")
               + (f"; {cited}" if cited else "")}
@@ -351,8 +375,8 @@ def cmd_table(args) -> int:
               f"{'yes' if lv['classifies_folds'] else 'no'} |")
     # the claims on scenes outside the reference set, against the finest size run there
     print("\nClaims on scenes outside the reference set (against the reference size):\n")
-    print(table_head("scene", "level", "F_peak error (%)", "claimed (%)", "x_peak error (%)",
-                     "claimed (%)", "fold agrees", "pass"))
+    print(table_head("scene", "level", "cohesive zone / h", "F_peak error (%)", "claimed (%)",
+                     "x_peak error (%)", "claimed (%)", "fold agrees", "pass"))
     check_rows = []
     for name in checks:
         ref = _reference(data.get(name, {}))
@@ -366,12 +390,16 @@ def cmd_table(args) -> int:
             s = data[name][h][0.0]
             eF = abs(s["F_peak_N"] / r["F_peak_N"] - 1)
             ex = abs(s["x_peak_m"] / r["x_peak_m"] - 1)
-            fa = (_fold(s) == r["fold_before_peak"]) if lv["classifies_folds"] else None
+            want = _ref_outcome(r, h)
+            fa = (_fold(s) == want) if lv["classifies_folds"] and want is not None else None
             ok = (eF <= lv["errors"]["F_peak"] and ex <= lv["errors"]["x_peak"]
                   and fa is not False)
-            check_rows.append({"scene": name, "level": lname, "F_peak_error": eF,
+            lz = cohesive_zone_m(name) / h
+            check_rows.append({"scene": name, "level": lname, "cohesive_zone_per_h": lz,
+                               "F_peak_error": eF,
                                "x_peak_error": ex, "fold_agrees": fa, "pass": ok})
-            print(f"| {name} | {lname} | {100 * eF:.1f} | {100 * lv['errors']['F_peak']:.1f} | "
+            print(f"| {name} | {lname} | {lz:.1f} | {100 * eF:.1f} | "
+                  f"{100 * lv['errors']['F_peak']:.1f} | "
                   f"{100 * ex:.1f} | {100 * lv['errors']['x_peak']:.1f} | "
                   f"{'–' if fa is None else fa} | {'PASS' if ok else 'FAIL'} |")
     # level = "auto" with a 5 % F_peak tolerance on the same scenes
