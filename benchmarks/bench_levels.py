@@ -53,8 +53,7 @@ SCENES: dict[str, tuple[str, float, float, float, float, float]] = {
 
 #: Hold (s): the substrate is elastic, so a hold changes nothing but the cost
 HOLD = 1.0
-#: Scenes that fold (too costly at the reference size on the shared machine: their finest
-#: run is the 0.4 µm one, and the fold reference is the cited paper-box ensemble)
+#: Scenes that fold: the costliest, run at the reference size last
 FOLDING = ("ref_fold",)
 
 #: fem tables of every bench scene (the virtual lab's settings, tests/virtual/conftest.py)
@@ -91,8 +90,6 @@ def plan() -> list[dict]:
         for h in LEVEL_H.values():
             for s in (LEVEL_SHIFTS if role == "reference" else (0.0,)):
                 runs.append(bench_scene(name, h, s))
-        if name in FOLDING:
-            continue
         for s in (REF_SHIFTS if role == "reference" else (0.0,)):
             runs.append(bench_scene(name, REF_H, s))
     return sorted(runs, key=_tier)
@@ -105,18 +102,20 @@ def _tier(sc: dict) -> tuple:
     fold = m["name"] in FOLDING
     if s == 0 and (h >= 0.95e-6 or (h >= 0.45e-6 and not fold)):
         tier = 0
-    elif h == REF_H and s == 0:
+    elif h == REF_H and s == 0 and not fold:
         tier = 1
     elif not fold and (s == 0 or h >= 0.95e-6):
         tier = 2
     elif fold and h >= 0.45e-6 and s in (0.0, 0.5):
         tier = 3
-    elif h == REF_H:
+    elif h == REF_H and not fold:
         tier = 4
-    elif s == 0.5 or s == 0:
+    elif (s == 0.5 or s == 0) and h != REF_H:
         tier = 5
-    else:
+    elif h != REF_H:
         tier = 6
+    else:
+        tier = 7
     return (tier, fold, -h)
 
 
@@ -124,6 +123,10 @@ def cmd_run(args) -> int:
     runs = plan()
     print(machine_line("bench_levels run", f"{len(runs)} runs, store {args.store}"))
     t0 = time.perf_counter()
+    if args.only:
+        runs = [sc for sc in runs if sc["meta"]["name"] == args.only
+                and (args.h is None or abs(sc["meta"]["surface_element_m"] - args.h) < 1e-12)
+                and (args.shift is None or sc["meta"]["mesh_shift_elements"] == args.shift)]
     for sc in runs[args.part::args.parts]:
         if args.budget and time.perf_counter() - t0 > args.budget:
             print("budget spent; stopping (rerun to resume)")
@@ -240,11 +243,14 @@ def fold_threshold_m(h: float) -> float:
 
 
 def _ref_outcome(r: dict, h: float) -> bool | None:
-    """The reference's fold outcome as a level of element size ``h`` can state it: a fold
-    at the peak at least that level's fold threshold (None: the ensemble is mixed)."""
+    """The reference's fold outcome where a level of element size ``h`` can state it; None
+    where the ensemble is mixed or its fold at the peak is smaller than that level's fold
+    threshold (no claim either way: the level states folds of at least its threshold)."""
     if r["fold_before_peak"] is None:
         return None
-    return bool(r["fold_before_peak"]) and r["fold_size_at_peak_m"] >= fold_threshold_m(h)
+    if r["fold_before_peak"] and r["fold_size_at_peak_m"] < fold_threshold_m(h):
+        return None
+    return bool(r["fold_before_peak"])
 
 
 def _errors(data: dict, h: float, names) -> dict:
@@ -328,9 +334,9 @@ def cmd_table(args) -> int:
         e = _errors(data, h, refs)
         agrees = e["fold_agrees"]
         cited = CITED_FOLDS.get(name)
-        # classifies folds: every run agrees with every unanimous reference outcome (a
-        # reference fold at the peak smaller than the level's fold threshold max(0.5 µm, 2h)
-        # counts as none: the level states folds of at least that size), and fold and no
+        # classifies folds: every run agrees with every unanimous reference outcome (not
+        # judged where the reference's fold at the peak is below the level's fold threshold
+        # max(0.5 µm, 2h): the level states folds of at least that size), and fold and no
         # fold are both among them (a cited paper-box ensemble may give the fold)
         outcomes = e["fold_refs"] | ({True} if cited else set())
         folds = bool(agrees) and all(agrees) and outcomes == {True, False}
@@ -360,7 +366,9 @@ def cmd_table(args) -> int:
             lv["spread"] = {"F_peak": 0.078, "x_peak": None}
             lv["classifies_folds"] = True  # the paper box's reference itself
         if not lv["classifies_folds"]:
-            lv["guarantee"] = guarantee + "; does NOT classify folds"
+            lv["guarantee"] = (guarantee.split(";")[0] if name != "folds" else
+                               "meant to classify folds at the least cost") + (
+                "; does NOT classify folds (measured)")
         levels_out[name] = lv
         c = lv["cost"]
 
@@ -406,21 +414,25 @@ def cmd_table(args) -> int:
     from afmconfocal.simulate.levels import _level, choose_level
 
     table = {n: _level(n, v, "bench") for n, v in levels_out.items()}
-    auto = None
-    try:
-        ch = choose_level({"F_peak": 0.05}, table=table)
-        auto = {"tolerance": {"F_peak": 0.05}, "picked": ch.level, "reason": ch.reason,
-                "scenes": {}}
-        print(f"\nlevel = \"auto\", tolerance F_peak 5 %: {ch.reason}")
-        for row in check_rows:
-            if row["level"] == ch.level:
-                ok = row["F_peak_error"] <= 0.05
-                auto["scenes"][row["scene"]] = {"F_peak_error": row["F_peak_error"],
-                                                "pass": ok}
-                print(f"  {row['scene']}: F_peak error {100 * row['F_peak_error']:.2f} % "
-                      f"{'PASS' if ok else 'FAIL'}")
-    except ValueError as exc:
-        print(f"\nlevel = \"auto\", tolerance F_peak 5 %: {exc}")
+    auto = []
+    for tol in (0.05, 0.10, 0.15):  # level = "auto" on the same scenes
+        try:
+            ch = choose_level({"F_peak": tol}, table=table)
+        except ValueError as exc:
+            print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {exc}")
+            auto.append({"tolerance": {"F_peak": tol}, "picked": None, "reason": str(exc)})
+            continue
+        rows = {r["scene"]: {"F_peak_error": r["F_peak_error"],
+                             "pass": r["F_peak_error"] <= tol}
+                for r in check_rows if r["level"] == ch.level}
+        finest = min(table.values(), key=lambda lv: lv.surface_element_m)
+        auto.append({"tolerance": {"F_peak": tol}, "picked": ch.level, "reason": ch.reason,
+                     "cheaper_than_finest": table[ch.level].surface_element_m
+                     > finest.surface_element_m, "scenes": rows})
+        print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {ch.reason}")
+        for name, r in rows.items():
+            print(f"  {name}: F_peak error {100 * r['F_peak_error']:.2f} % "
+                  f"{'PASS' if r['pass'] else 'FAIL'}")
     if args.json:
         m = machine()
         doc = {"schema": "afmconfocal.levels/1",
@@ -456,6 +468,9 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--store", type=Path, required=True)
     r.add_argument("--part", type=int, default=0, help="run every PARTS-th from PART")
     r.add_argument("--parts", type=int, default=1)
+    r.add_argument("--only", help="only the runs of this scene")
+    r.add_argument("--h", type=float, help="only this element size (m)")
+    r.add_argument("--shift", type=float, help="only this mesh shift (elements)")
     r.add_argument("--budget", type=float, default=0.0, help="stop starting runs after S s")
     t = sub.add_parser("table")
     t.add_argument("--store", type=Path, required=True)

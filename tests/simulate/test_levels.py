@@ -240,3 +240,19 @@ def test_resolves_folds_by_mesh_size(two_levels):
     assert L.resolves_folds({"mesh": {"surface_element": 0.25e-6}})
     assert not L.resolves_folds({"surface_element_m": 0.5e-6})
     assert not L.resolves_folds({})
+
+
+def test_finer_level_is_the_next_finer_mesh(two_levels):
+    from afmconfocal.workflow.accuracy import finer_level
+
+    assert finer_level("fast") == "standard" and finer_level("standard") is None
+
+
+def test_the_finest_level_classifies_folds_and_every_level_says_what_it_guarantees():
+    lv = L.levels()
+    finest = min(lv.values(), key=lambda v: v.surface_element_m)
+    assert finest.classifies_folds
+    for v in lv.values():
+        assert v.guarantee, v.name
+        if not v.classifies_folds:
+            assert "not classify folds" in v.guarantee, v.name
