@@ -255,4 +255,4 @@ def test_the_finest_level_classifies_folds_and_every_level_says_what_it_guarante
     for v in lv.values():
         assert v.guarantee, v.name
         if not v.classifies_folds:
-            assert "not classify folds" in v.guarantee, v.name
+            assert "not classify folds" in v.guarantee.lower(), v.name
