@@ -255,16 +255,29 @@ def _ref_outcome(r: dict, h: float) -> bool | None:
 
 def _errors(data: dict, h: float, names) -> dict:
     """The worst single-run errors of size ``h`` over the scenes ``names`` against their
-    references (which must be finer than ``h``), and its spread and cost."""
+    references (where finer than ``h``), and its spread over shifts and cost (median of
+    the unshifted runs) on every one of them run at ``h``."""
     err = {"F_peak": [], "x_peak": [], "fold_size_m": [], "spread_F": [], "spread_x": [],
            "fold_agrees": [], "fold_refs": set(), "wall": [], "dofs": [],
            "newton": [], "scenes": []}
     for name in names:
-        ref = _reference(data.get(name, {}))
-        if ref is None or h not in data[name] or ref[0] >= h:
+        if h not in data.get(name, {}):
+            continue
+        runs = list(data[name][h].values())
+        # cost and spread on every reference scene run at h (its reference or not)
+        s0 = data[name][h].get(0.0, runs[0])
+        err["wall"].append(s0["wall_time_s"])
+        err["dofs"].append(s0["dofs"])
+        err["newton"].append(s0["newton_iterations"])
+        F = [s["F_peak_N"] for s in runs]
+        X = [s["x_peak_m"] for s in runs]
+        if len(runs) > 1:
+            err["spread_F"].append((max(F) - min(F)) / 2 / statistics.median(F))
+            err["spread_x"].append((max(X) - min(X)) / 2 / statistics.median(X))
+        ref = _reference(data[name])
+        if ref[0] >= h:  # h is this scene's reference: no error to measure
             continue
         r = ref[1]
-        runs = list(data[name][h].values())
         err["scenes"].append(name)
         for s in runs:
             err["F_peak"].append(abs(s["F_peak_N"] / r["F_peak_N"] - 1))
@@ -274,15 +287,6 @@ def _errors(data: dict, h: float, names) -> dict:
             if want is not None:
                 err["fold_agrees"].append(_fold(s) == want)
                 err["fold_refs"].add(want)
-        F = [s["F_peak_N"] for s in runs]
-        X = [s["x_peak_m"] for s in runs]
-        if len(runs) > 1:
-            err["spread_F"].append((max(F) - min(F)) / 2 / statistics.median(F))
-            err["spread_x"].append((max(X) - min(X)) / 2 / statistics.median(X))
-        s0 = data[name][h].get(0.0, runs[0])
-        err["wall"].append(s0["wall_time_s"])
-        err["dofs"].append(s0["dofs"])
-        err["newton"].append(s0["newton_iterations"])
     return err
 
 

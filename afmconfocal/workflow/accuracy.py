@@ -254,10 +254,11 @@ def _slide_x(run_dir: Path) -> np.ndarray:
     return hist.x_m.to_numpy(float)
 
 
-def section_html(simulated: Sequence, acc: AccuracyData | None, out: Path) -> str:
-    """The "Accuracy and cost" section of a report (figures written into ``out``)."""
-    from afmconfocal.workflow.report import _img, _table
-
+def section_html(simulated: Sequence, acc: AccuracyData | None, out: Path, *, img, table
+                 ) -> str:
+    """The "Accuracy and cost" section of a report (figures written into ``out``; ``img``
+    and ``table`` are the report's HTML helpers for a figure and a titled table)."""
+    _img, _table = img, table
     acc = acc or AccuracyData()
     used = tuple(dict.fromkeys([*acc.used, *(s.meta.get("level") for s in simulated
                                              if s.meta.get("level"))]))

@@ -343,7 +343,7 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
     if data.simulated or data.accuracy is not None:
         from afmconfocal.workflow.accuracy import section_html
 
-        parts.append(section_html(data.simulated, data.accuracy, out))
+        parts.append(section_html(data.simulated, data.accuracy, out, img=_img, table=_table))
     parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
         parts.append(_table(df, title))
