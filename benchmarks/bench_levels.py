@@ -38,7 +38,7 @@ from afmconfocal.workflow.accuracy import peak_reached
 REF_H = 0.25e-6
 REF_SHIFTS = (0.0, 0.5)
 #: Element size (m) of each measured level, and the shifts of its reference-scene runs.
-LEVEL_H = {"fast": 1.0e-6, "folds": 0.5e-6, "standard": 0.4e-6}
+LEVEL_H = {"fast": 1.0e-6, "folds": 0.5e-6, "standard": 0.4e-6, "fine": 0.3e-6}
 LEVEL_SHIFTS = (0.0, 0.25, 0.5)
 
 #: name → (role, d/R, v m/s, σ_max Pa, δ_f m, slide distance m)
@@ -123,8 +123,8 @@ def cmd_run(args) -> int:
     runs = plan()
     print(machine_line("bench_levels run", f"{len(runs)} runs, store {args.store}"))
     t0 = time.perf_counter()
-    if args.only:
-        runs = [sc for sc in runs if sc["meta"]["name"] == args.only
+    if args.only or args.h:
+        runs = [sc for sc in runs if (not args.only or sc["meta"]["name"] == args.only)
                 and (args.h is None or abs(sc["meta"]["surface_element_m"] - args.h) < 1e-12)
                 and (args.shift is None or sc["meta"]["mesh_shift_elements"] == args.shift)]
     for sc in runs[args.part::args.parts]:
@@ -148,6 +148,8 @@ LEVEL_DEFS = {
     "fast": (1.0e-6, 1e-6, "quick looks: F_peak and x_peak within the errors stated"),
     "folds": (0.5e-6, 1e-8, "the cheapest level that classifies folds (fold / no fold "
                             "at the peak as the reference) on the reference set"),
+    "fine": (0.3e-6, 1e-8, "F_peak within the errors stated at the least cost below the "
+                           "converged mesh; folds classified"),
     "standard": (0.4e-6, 1e-8, "comparisons: F_peak within the errors stated, folds "
                                "classified"),
     "converged": (0.2e-6, 1e-9, "the paper's mesh; in the paper box F_peak is converged to "
@@ -334,7 +336,7 @@ def cmd_table(args) -> int:
                      "fold outcome agrees", "fold size error (µm)",
                      "F_peak spread over shifts (± %)", "wall time (s)", "DOFs",
                      "Newton iterations", "classifies folds"))
-    for name, (h, rtol, guarantee) in LEVEL_DEFS.items():
+    for name, (h, rtol, guarantee) in sorted(LEVEL_DEFS.items(), key=lambda kv: -kv[1][0]):
         e = _errors(data, h, refs)
         agrees = e["fold_agrees"]
         cited = CITED_FOLDS.get(name)
