@@ -26,6 +26,7 @@ import pandas as pd
 from afmconfocal.simulate.levels import NOT_RESOLVED, Level, level_data, levels, resolves_folds
 
 __all__ = ["LevelCheck", "AccuracyData", "level_table", "fold_claim", "peak_reached",
+           "guard_fold_columns",
            "uncertainty_table", "check_at_finer_level", "finer_level", "section_html",
            "NOT_RESOLVED"]
 
@@ -115,6 +116,32 @@ def fold_claim(meta: Mapping, value):
     """``value`` (a fold outcome or size) where the scene's level classifies folds, else
     :data:`NOT_RESOLVED`."""
     return value if resolves_folds(meta) else NOT_RESOLVED
+
+
+_FOLD_COLUMNS = ("fold_detected", "fold_before_peak", "fold_nucleation_x_m",
+                 "fold_size_at_peak_m", "fold_size_max_m")
+
+
+def guard_fold_columns(df: pd.DataFrame | None, *, for_plot: bool = False
+                       ) -> pd.DataFrame | None:
+    """A copy of a table with a ``surface_element_m`` column (the mesh convergence table)
+    whose fold columns read :data:`NOT_RESOLVED` (``for_plot``: NaN) on rows whose mesh
+    cannot classify folds."""
+    if df is None or "surface_element_m" not in df:
+        return df
+    out = df.copy()
+    bad = ~out.surface_element_m.map(lambda h: resolves_folds({"surface_element_m": h}))
+    for col in _FOLD_COLUMNS:
+        if col in out:
+            if for_plot:  # no fold: size 0 where the mesh can see folds, NaN where not
+                out[col] = out[col].astype(float)
+                if col.startswith("fold_size"):
+                    out[col] = out[col].fillna(0.0)
+                out.loc[bad, col] = np.nan
+            else:
+                out[col] = out[col].astype(object)
+                out.loc[bad, col] = NOT_RESOLVED
+    return out
 
 
 def level_table(table: Mapping[str, Level] | None = None) -> pd.DataFrame:

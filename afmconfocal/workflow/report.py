@@ -203,9 +203,12 @@ def _fig_fold_map(data: ReportData, path: Path) -> Path | None:
 
 
 def _fig_convergence(data: ReportData, path: Path) -> Path | None:
+    from afmconfocal.workflow.accuracy import guard_fold_columns
+
     cv = data.convergence
     if cv is None or len(cv) < 2:
         return None
+    cv = guard_fold_columns(cv, for_plot=True)  # no fold size from a mesh that cannot see it
     plt = _pyplot()
     fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(11.0, 3.4))
     for k, (name, g) in enumerate(cv.groupby("sweep", sort=True)):
@@ -216,7 +219,7 @@ def _fig_convergence(data: ReportData, path: Path) -> Path | None:
         col = f"C{k}"
         sizes_g = np.unique(h)  # several runs per size (mesh_shift): the line joins medians
         for ax, y in ((a1, g.F_peak_N.to_numpy(float) * 1e9),
-                      (a2, g.fold_size_at_peak_m.fillna(0).to_numpy(float) * 1e6
+                      (a2, g.fold_size_at_peak_m.to_numpy(float) * 1e6
                        if "fold_size_at_peak_m" in g else None),
                       (a3, g.wall_time_s.to_numpy(float))):
             if y is None:
@@ -344,7 +347,10 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
         from afmconfocal.workflow.accuracy import section_html
 
         parts.append(section_html(data.simulated, data.accuracy, out, img=_img, table=_table))
-    parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
+    from afmconfocal.workflow.accuracy import guard_fold_columns
+
+    parts.append(_table(guard_fold_columns(data.convergence),
+                        "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
         parts.append(_table(df, title))
     parts.append(_table(data.batch, "Analysed files"))

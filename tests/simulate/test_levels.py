@@ -256,3 +256,15 @@ def test_the_finest_level_classifies_folds_and_every_level_says_what_it_guarante
         assert v.guarantee, v.name
         if not v.classifies_folds:
             assert "not classify folds" in v.guarantee.lower(), v.name
+
+
+def test_the_convergence_table_gives_no_fold_from_a_mesh_that_cannot_see_it(two_levels):
+    from afmconfocal.workflow.accuracy import guard_fold_columns
+
+    cv = pd.DataFrame({"surface_element_m": [1e-6, 0.4e-6], "fold_size_at_peak_m": [3e-6, None],
+                       "F_peak_N": [1e-7, 2e-7]})
+    t = guard_fold_columns(cv)
+    assert t.fold_size_at_peak_m[0] == L.NOT_RESOLVED and pd.isna(t.fold_size_at_peak_m[1])
+    p = guard_fold_columns(cv, for_plot=True)
+    assert np.isnan(p.fold_size_at_peak_m[0]) and p.fold_size_at_peak_m[1] == 0.0
+    assert list(t.F_peak_N) == [1e-7, 2e-7]
