@@ -1,5 +1,7 @@
 """What each accuracy level costs and how far it is from a fine reference (issue 22).
 
+Heavy (about an hour of two shared cores): a benchmark, not a test.
+
 Two steps (the runs are cached by scene hash in ``--store``, so a rerun only adds what is
 missing; an interrupted run resumes):
 
@@ -451,8 +453,7 @@ def cmd_table(args) -> int:
                               "--json afmconfocal/simulate/levels.json",
                    "reference": f"{', '.join(refs)}: R 8.5 µm on 80 × 30 µm, elastic "
                                 f"1.89 kPa, reference {REF_H * 1e6:g} µm elements with "
-                                f"mesh shifts {list(REF_SHIFTS)} (the folding scene: "
-                                "its finest run, 0.4 µm)",
+                                f"mesh shifts {list(REF_SHIFTS)} of an element",
                    "note": "errors are the worst single run over mesh shifts against the "
                            "reference median, measured with solver rtol 1e-4 (the paper "
                            "scenes' setting); the level's own rtol applies otherwise"},
