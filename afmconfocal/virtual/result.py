@@ -96,10 +96,12 @@ class FemResult:
         return self.path.name
 
     def fem_scene(self):
-        """The scene as a :class:`fem.problem.scene.Scene` (Prony path resolved)."""
+        """The scene as a :class:`fem.problem.scene.Scene` (Prony path resolved; a store
+        entry's ``meta`` table left out)."""
         from fem.problem.scene import Scene
 
-        return Scene.from_dict(self.scene, source=str(self.path / "scene.json"))
+        return Scene.from_dict({k: v for k, v in self.scene.items() if k != "meta"},
+                               source=str(self.path / "scene.json"))
 
     def phases(self) -> dict[str, tuple[float, float]]:
         """``{name: (t0, t1)}`` of the probe path's phases (approach, hold, slide, retract),
@@ -139,7 +141,7 @@ class FemResult:
                           "found (relative to the result folder or the working folder)")
 
     @property
-    def W_ad_J_per_m2(self) -> float | None:
+    def W_ad_J_m2(self) -> float | None:
         """``σ_max δ_f / 2`` of the cohesive interface (None without one), J/m²."""
         itf = self.scene.get("interface") or {}
         if not itf:

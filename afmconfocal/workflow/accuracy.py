@@ -25,10 +25,9 @@ import pandas as pd
 
 from afmconfocal.simulate.levels import NOT_RESOLVED, Level, level_data, levels, resolves_folds
 
-__all__ = ["LevelCheck", "AccuracyData", "level_table", "fold_claim", "peak_reached",
-           "guard_fold_columns",
-           "uncertainty_table", "check_at_finer_level", "finer_level", "section_html",
-           "NOT_RESOLVED"]
+__all__ = ["LevelCheck", "AccuracyData", "level_table", "fold_claim", "falls_after_maximum",
+           "peak_reached", "guard_fold_columns", "uncertainty_table", "check_at_finer_level",
+           "finer_level", "section_html", "NOT_RESOLVED"]
 
 
 @dataclass(frozen=True)
@@ -98,14 +97,31 @@ def _fold(b) -> str:
     return NOT_RESOLVED if b is None else _yes(b)
 
 
-def peak_reached(summary: Mapping, x_m: np.ndarray | Sequence[float] | None = None) -> bool:
-    """Whether a run passed its F_L maximum: fem stopped it because F_L fell 25 % below
-    the peak (``loading.stop = "peak"``), or the maximum lies before 95 % of the slide
-    travelled (a maximum at the end of the slide is a lower bound, not a peak)."""
+def falls_after_maximum(force_N: np.ndarray, drop: float = 0.1) -> bool:
+    """True when F_L(x) passed its maximum: after it the force falls at least ``drop``
+    (fraction of the maximum) below it; a curve still at its maximum at the end of the
+    slide has not reached its peak (:func:`peak_reached` adds fem's own stop rule)."""
+    f = np.asarray(force_N, float)
+    if f.size < 3 or not np.isfinite(f).any():
+        return False
+    i = int(np.nanargmax(f))
+    after = f[i + 1:]
+    return bool(after.size and np.nanmin(after) < (1 - drop) * f[i])
+
+
+def peak_reached(summary: Mapping, x_m: np.ndarray | Sequence[float] | None = None,
+                 force_N: np.ndarray | Sequence[float] | None = None) -> bool:
+    """Whether a run passed its F_L maximum (else its F_peak is a lower bound, not a peak):
+    fem stopped it because F_L fell 25 % below the peak (``loading.stop = "peak"``), its
+    F_L(x) (``force_N`` over ``x_m``) falls clearly after the maximum
+    (:func:`falls_after_maximum`), or the maximum lies before
+    95 % of the slide travelled."""
     xp = summary.get("x_peak_m")
     if xp is None:
         return False
     if "below its peak" in str(summary.get("message", "")):
+        return True
+    if force_N is not None and falls_after_maximum(force_N):
         return True
     x = np.asarray(x_m if x_m is not None else [], dtype=float)
     end = float(np.max(x)) if x.size else summary.get("x_end_m")

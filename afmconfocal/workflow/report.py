@@ -78,6 +78,17 @@ class ReportData:
     modulus_notes: Sequence[str] = ()
     #: levels used, the ``auto`` choice and the finer-level rerun (workflow/accuracy.py)
     accuracy: object | None = None
+    #: measured against simulated per lateral test (:mod:`afmconfocal.workflow.agreement`)
+    agreement: pd.DataFrame | None = None
+    #: HTML sections of other packages (e.g. :mod:`afmconfocal.fit.report_section`)
+    sections: Sequence[str] = ()
+
+
+def _reached(s: SimulatedCurve) -> bool:
+    """The scene's slide passed its static-friction peak (else F_peak is no peak)."""
+    from afmconfocal.workflow.accuracy import peak_reached
+
+    return s.summary.get("F_peak_N") is not None and peak_reached(s.summary, s.x_m, s.force_N)
 
 
 def _fig_lateral(data: ReportData, path: Path) -> Path | None:
@@ -94,7 +105,8 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
         ax.plot(m.x_m * 1e6, m.force_N * 1e9, color="0.2", lw=0.8, label="measured")
         for s in ss:
             ax.plot(s.x_m * 1e6, s.force_N * 1e9, lw=1.2,
-                    label=f"simulated ({', '.join(s.meta.get('effects', [])) or 'fem'})")
+                    label=f"simulated ({', '.join(s.meta.get('effects', [])) or 'fem'})"
+                    + ("" if _reached(s) else ", peak not reached"))
         ax.set_title(m.label, fontsize=8)
         ax.set_xlabel("x (µm)")
         ax.set_ylabel("F_L (nN)")
@@ -106,11 +118,10 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
 
 
 def _fig_peaks(data: ReportData, path: Path) -> Path | None:
-    from afmconfocal.workflow.accuracy import peak_reached
 
     meas = [m for m in data.measured if m.F_peak_N is not None and m.d_over_R is not None]
     sims = [s for s in data.simulated if s.summary.get("F_peak_N") is not None]
-    unpeaked = [s for s in sims if not peak_reached(s.summary, s.x_m)]  # lower bounds
+    unpeaked = [s for s in sims if not _reached(s)]  # a slide's end is a lower bound
     sims = [s for s in sims if s not in unpeaked]
     if not meas and not sims and not unpeaked:
         return None
@@ -130,10 +141,16 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
             fp = [s.summary["F_peak_N"] for s in group]
         a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is not meas else None,
                 label=label)
-        a2.semilogx(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
-                    mfc="none" if group is not meas else None, label=label)
+        a2.plot(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
+                mfc="none" if group is not meas else None, label=label)
     a1.set_xlabel("d/R")
     a2.set_xlabel("v (µm/s)")
+    speeds = [x for m in meas for x in [m.v_m_per_s] if x] + [
+        x for s in sims for x in [s.meta.get("v_m_per_s")] if x]
+    if speeds and max(speeds) > 3 * min(speeds):  # decades of speed: a log axis
+        a2.set_xscale("log")
+    else:  # one speed (measured within 0.1 %): plain numbers, no offset
+        a2.ticklabel_format(axis="x", style="plain", useOffset=False)
     for a in (a1, a2):
         a.set_ylabel("F_peak (nN)")
         a.legend(fontsize=7)
@@ -146,7 +163,6 @@ def _fig_sigma(data: ReportData, path: Path) -> Path | None:
     sweep that varies σ_max (open triangles: no peak reached, F_L max a lower bound; fold
     sizes only from levels that classify folds)."""
     from afmconfocal.simulate.levels import resolves_folds
-    from afmconfocal.workflow.accuracy import peak_reached
 
     groups: dict[str, list] = {}
     for s in data.simulated:
@@ -166,7 +182,7 @@ def _fig_sigma(data: ReportData, path: Path) -> Path | None:
                                         s.summary.get("fold_size_max_m")) or 0.0)
                          if resolves_folds(s.meta) else np.nan for s in rows], dtype=float) * 1e6
         order = np.argsort(sig)
-        open_ = np.array([not peak_reached(s.summary, s.x_m) for s in rows])[order]
+        open_ = np.array([not _reached(s) for s in rows])[order]
         a1.plot(sig[order], fp[order], "-", color=f"C{k}", label=name)
         a1.plot(sig[order][~open_], fp[order][~open_], "o", color=f"C{k}")
         a1.plot(sig[order][open_], fp[order][open_], "^", mfc="none", color=f"C{k}")
@@ -254,35 +270,45 @@ def _img(path: Path | None, caption: str) -> str:
             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
 
 
-def _table(df: pd.DataFrame | None, title: str) -> str:
+def _table(df: pd.DataFrame | None, title: str, table_id: str | None = None) -> str:
     if df is None or df.empty:
         return ""
     # a callable: pandas calls it on the floats of mixed columns too (a fold outcome column
     # with "not resolved at this level" in it)
-    return f"<h2>{html.escape(title)}</h2>" + df.to_html(index=False, float_format="{:.4g}".format,
-                                                         na_rep="", border=0)
+    return f"<h2>{html.escape(title)}</h2>" + df.to_html(
+        index=False, float_format="{:.4g}".format, na_rep="", border=0, table_id=table_id)
 
 
 def _sim_table(data: ReportData) -> pd.DataFrame | None:
+    """The simulated scenes in display units (the unit in each header); F_peak and x_peak
+    only for a scene that reached its peak."""
     if not data.simulated:
         return None
-    from afmconfocal.workflow.accuracy import fold_claim, peak_reached
+    from afmconfocal.workflow.accuracy import fold_claim
+
+    def scaled(v, k):
+        return None if v is None else float(v) * k
 
     rows = []
     for s in data.simulated:
-        sm = s.summary
-        rows.append({"scene": s.label, "effects": ", ".join(s.meta.get("effects", [])),
-                     "level": s.meta.get("level"), "d_over_R": s.meta.get("d_over_R"),
-                     "v_m_per_s": s.meta.get("v_m_per_s"),
-                     "sigma_max_Pa": s.meta.get("sigma_max_Pa"),
-                     "W_ad_J_m2": s.meta.get("W_ad_J_m2"), "F_peak_N": sm.get("F_peak_N"),
-                     "x_peak_m": sm.get("x_peak_m"),
-                     # a maximum at the end of the slide is a lower bound, not a peak
-                     "peak_reached": peak_reached(sm, s.x_m),
-                     **{k: fold_claim(s.meta, sm.get(k)) for k in (
-                         "fold_detected", "fold_before_peak", "fold_size_at_peak_m",
-                         "fold_size_max_m")}, "dofs": sm.get("dofs"),
-                     "wall_time_s": sm.get("wall_time_s")})
+        sm, me = s.summary, s.meta
+        peak = _reached(s)  # a maximum at the end of the slide is a lower bound, not a peak
+        rows.append({"scene": s.label, "effects": ", ".join(me.get("effects", [])),
+                     "level": me.get("level"), "d/R": me.get("d_over_R"),
+                     "v (µm/s)": scaled(me.get("v_m_per_s"), 1e6),
+                     "σ_max (kPa)": scaled(me.get("sigma_max_Pa"), 1e-3),
+                     "W_ad (mJ/m²)": scaled(me.get("W_ad_J_m2"), 1e3),
+                     "F_peak (nN)": scaled(sm.get("F_peak_N"), 1e9) if peak else None,
+                     "x_peak (µm)": scaled(sm.get("x_peak_m"), 1e6) if peak else None,
+                     "peak reached": peak,
+                     # a fold outcome only from a level that can classify folds
+                     "fold detected": fold_claim(me, sm.get("fold_detected")),
+                     "fold before peak": fold_claim(me, sm.get("fold_before_peak")),
+                     "fold size at peak (µm)": fold_claim(
+                         me, scaled(sm.get("fold_size_at_peak_m"), 1e6)),
+                     "fold size max (µm)": fold_claim(
+                         me, scaled(sm.get("fold_size_max_m"), 1e6)),
+                     "DOFs": sm.get("dofs"), "wall time (s)": sm.get("wall_time_s")})
     return pd.DataFrame(rows)
 
 
@@ -342,6 +368,8 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
         parts += [_img(p, f"confocal: {p.parent.name}/{p.name}") for p in frames]
         parts += [_img(s.run_dir / "fig3.png", f"simulated: {s.label}") for s in sims_with_runs]
         parts.append("</div>")
+    parts.append(_table(data.agreement, "Measured against simulated, per lateral test "
+                        "(display units)", table_id="agreement"))
     parts.append(_table(_sim_table(data), "Simulated scenes"))
     if data.simulated or data.accuracy is not None:
         from afmconfocal.workflow.accuracy import section_html
@@ -353,6 +381,7 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
                         "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
         parts.append(_table(df, title))
+    parts += list(data.sections)
     parts.append(_table(data.batch, "Analysed files"))
     page = (f"<!doctype html><html><head><meta charset='utf-8'><title>"
             f"{html.escape(data.title)}</title><style>{_CSS}</style></head><body>"

@@ -38,6 +38,7 @@ import contextlib
 import ctypes
 import re
 import time
+from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
@@ -55,7 +56,7 @@ from scipy.linalg.lapack import (
 )
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["LinearSolver", "single_threaded_blas"]
+__all__ = ["LinearBackend", "LinearSolver", "single_threaded_blas"]
 
 
 _CONTROLS: list | None = None
@@ -100,7 +101,51 @@ def single_threaded_blas():
             set_(n)
 
 
-class LinearSolver:
+class LinearBackend:
+    """Interface of a linear-solver back end: everything a model calls on one.
+
+    A back end is set up for one CSR pattern and factors and solves matrices of it
+    (:meth:`solve`). The optional low-rank services of :mod:`fem.solve.lowrank` default
+    to "not offered": :meth:`resolve` and :meth:`capacitance` return None (the caller
+    solves with ``1 + p`` right-hand sides instead) and :meth:`capacitance_pays` is False.
+
+    Attributes
+    ----------
+    name : str
+        The back end's name (reported in summaries).
+    threads : int
+        Threads of its factorisations (1: single-threaded).
+    factor_time, solve_time : float
+        Accumulated wall times in s.
+    """
+
+    name = "backend"
+    threads = 1
+    factor_time = 0.0
+    solve_time = 0.0
+
+    def solve(self, K: sp.csr_matrix, b: np.ndarray,
+              require: str = "any") -> np.ndarray | None:
+        """``K^-1 b`` (``b`` one or more columns); ``require`` is ``"any"``,
+        ``"pinned"`` or ``"definite"`` (None where the matrix is not as required and the
+        back end can tell, see :meth:`LinearSolver.solve`)."""
+        raise NotImplementedError
+
+    def resolve(self, b: np.ndarray) -> np.ndarray | None:
+        """``A^-1 b`` with the last factorisation; default None (not kept)."""
+        return None
+
+    def capacitance_pays(self, p: int) -> bool:
+        """Whether the next solve with ``p`` low-rank columns should go by
+        :meth:`capacitance`; default False (one ``1 + p``-column solve)."""
+        return False
+
+    def capacitance(self, V: np.ndarray) -> np.ndarray | None:
+        """``V^T A^-1 V`` with the last factorisation; default None (not offered)."""
+        return None
+
+
+class LinearSolver(LinearBackend):
     """Banded or SuperLU factor-and-solve with timing (PARDISO: :mod:`fem.solve.backends`).
 
     Parameters
@@ -170,6 +215,8 @@ class LinearSolver:
         diag, off = np.flatnonzero(bi == bj), np.flatnonzero(bj == bi + 1)
         self._band = {"n": n, "w": w, "perm": ordering, "inv": inv, "up": up,
                       "chol": (w + rows[up] - cols[up], cols[up]),
+                      # the same positions in the Fortran-ordered (w + 1) x n band, flat
+                      "chol_flat": cols[up] * (w + 1) + (w + rows[up] - cols[up]),
                       "lu": (w + rows - cols, cols),
                       "blocks": {"bs": bs, "nb": -(-n // bs), "diag": (diag, flat[diag]),
                                  "off": (off, flat[off])}}
@@ -260,9 +307,16 @@ class LinearSolver:
         self._last = None  # set again by a factorisation that can be kept
         bp = b[perm]
         skip_cholesky = self._block_next and require == "any"
-        if not skip_cholesky:  # the upper band for dpbtrf
-            ab = np.zeros((w + 1, n))
-            ab[band["chol"]] = K.data[band["up"]]
+
+        def upper_band():
+            """The upper band for ``dpbtrf``, in Fortran order: factored in place, no
+            transposed copy of the ``(w + 1) x n`` array."""
+            abT = np.zeros((n, w + 1))
+            abT.ravel()[band["chol_flat"]] = K.data[band["up"]]
+            return abT.T
+
+        if not skip_cholesky:
+            ab = upper_band()
         if require == "definite":
             with single_threaded_blas():
                 c, info = dpbtrf(ab, lower=0, overwrite_ab=1)
@@ -277,7 +331,7 @@ class LinearSolver:
         with single_threaded_blas():
             y = None
             if not skip_cholesky:
-                y = self._pinned_cholesky(ab, bp)  # back-substitutions count as factor time
+                y = self._pinned_cholesky(ab, bp, upper_band)  # back-substitutions: factor time
                 self._was_indefinite = False
             t1 = time.perf_counter()
             if y is None and require == "pinned":
@@ -292,7 +346,8 @@ class LinearSolver:
                 self.indefinite += 1
                 self.lu += 1
                 self._was_indefinite = True
-                full = np.zeros((3 * w + 1, n))  # dgbtrf's layout: w more rows for fill
+                # dgbtrf's layout (w more rows for fill), in Fortran order: factored in place
+                full = np.zeros((n, 3 * w + 1)).T
                 full[w:][band["lu"]] = K.data
                 lu, piv, info = dgbtrf(full, w, w, overwrite_ab=1)
                 if info < 0:
@@ -400,13 +455,18 @@ class LinearSolver:
 
         self._last = (lambda z: dpbtrs(c, z, lower=0)[0], capacitance)
 
-    def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    def _pinned_cholesky(self, ab: np.ndarray, b: np.ndarray,
+                         remake: Callable[[], np.ndarray] | None = None) -> np.ndarray | None:
         """Solve with the upper banded matrix ``ab`` by Cholesky; where a pivot is not
         positive, pin that unknown (add ``pin_factor`` times its diagonal) and factor
         again, then undo the pins exactly by the Woodbury identity. Returns None after
-        ``max_pins`` pins (the caller falls back to LU)."""
+        ``max_pins`` pins (the caller falls back to LU).
+
+        With ``remake`` (a function giving ``ab`` anew) ``ab`` is factored in place and
+        remade for a pinned factorisation; without it ``ab`` is left as it was."""
         w = ab.shape[0] - 1
-        c, info = dpbtrf(ab, lower=0, overwrite_ab=0)
+        diagonal = ab[w].copy()
+        c, info = dpbtrf(ab, lower=0, overwrite_ab=int(remake is not None))
         if info < 0:
             raise ValueError(f"dpbtrf: illegal argument {-info}")
         pins: list[int] = []
@@ -418,8 +478,8 @@ class LinearSolver:
             if k in pins:
                 return None
             pins.append(k)
-            shifts.append(self.pin_factor * max(abs(ab[w, k]), 1e-300))
-            ab_p = ab.copy()
+            shifts.append(self.pin_factor * max(abs(diagonal[k]), 1e-300))
+            ab_p = remake() if remake is not None else ab.copy()
             ab_p[w, pins] += shifts
             c, info = dpbtrf(ab_p, lower=0, overwrite_ab=1)
         y, _ = dpbtrs(c, b, lower=0)

@@ -39,6 +39,8 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
+from fem.solve.linsolve import LinearBackend
+
 __all__ = ["PardisoError", "PardisoSolver", "load_mkl"]
 
 _MKL = None
@@ -66,7 +68,7 @@ _I32 = ctypes.POINTER(ctypes.c_int32)
 _F64 = ctypes.POINTER(ctypes.c_double)
 
 
-class PardisoSolver:
+class PardisoSolver(LinearBackend):
     """Symmetric indefinite PARDISO on a fixed CSR pattern (same interface as
     :class:`fem.solve.linsolve.LinearSolver`).
 
@@ -90,6 +92,7 @@ class PardisoSolver:
 
     max_pins = 1  # "pinned": at most this many negative eigenvalues
     residual_tol = 1e-8  # largest relative residual of an indefinite/perturbed solve
+    _analysed = False  # (a class default: __del__ of a half-built solver reads it)
 
     def __init__(self, indptr: np.ndarray, indices: np.ndarray,
                  ordering: np.ndarray | None = None, threads: int = 1,
@@ -145,7 +148,7 @@ class PardisoSolver:
         self.pinned = self.lu = 0  # banded counters, for summaries
 
     def __del__(self):
-        if getattr(self, "_analysed", False):
+        if self._analysed:
             with contextlib.suppress(Exception):
                 self._call(-1, np.zeros(1), np.zeros(1))
 
