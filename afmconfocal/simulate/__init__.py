@@ -6,7 +6,7 @@ the scene, so a rerun simulates only new scenes.
 """
 
 from afmconfocal.simulate.engine import SweepReport, run_scenes, simulate
-from afmconfocal.simulate.levels import choose_level, levels
+from afmconfocal.simulate.levels import choose_level
 from afmconfocal.simulate.scenes import (
     LEVELS,
     PAPER,
@@ -20,4 +20,4 @@ from afmconfocal.simulate.store import SceneStore, scene_hash
 
 __all__ = ["Effects", "LEVELS", "PAPER", "make_scene", "scene_from_lateral", "with_level",
            "load_scene_file", "scene_hash", "SceneStore", "simulate", "run_scenes",
-           "SweepReport", "levels", "choose_level"]
+           "SweepReport", "choose_level"]

@@ -13,7 +13,7 @@ import pytest
 from toml_text import toml_text
 
 from afmconfocal.simulate import LEVELS, make_scene
-from afmconfocal.simulate import levels as L
+import afmconfocal.simulate.levels as L
 from afmconfocal.workflow.pipeline import expected_outcomes, load_pipeline
 from fem.problem.spec import SceneError
 
