@@ -12,8 +12,8 @@ import pandas as pd
 import pytest
 from toml_text import toml_text
 
-from afmconfocal.simulate import LEVELS, make_scene
 import afmconfocal.simulate.levels as L
+from afmconfocal.simulate import LEVELS, make_scene
 from afmconfocal.workflow.pipeline import expected_outcomes, load_pipeline
 from fem.problem.spec import SceneError
 
