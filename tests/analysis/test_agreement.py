@@ -16,7 +16,13 @@ from afmconfocal.workflow.agreement import (
     measured_fold,
     stack_for,
 )
-from afmconfocal.workflow.report import ReportData, SimulatedCurve, _sim_table, write_report
+from afmconfocal.workflow.report import (
+    ReportData,
+    SimulatedCurve,
+    _reached,
+    _sim_table,
+    write_report,
+)
 
 X = np.linspace(0, 10e-6, 2001)
 
@@ -75,7 +81,8 @@ def test_a_scene_that_did_not_peak_is_marked_and_gives_no_F_peak(tmp_path):
     tab = _sim_table(ReportData(simulated=[short]))
     assert pd.isna(tab["F_peak (nN)"].iloc[0]) and not tab["peak reached"].iloc[0]
     page = write_report(ReportData(title="t", simulated=[short]), tmp_path).read_text()
-    assert not (tmp_path / "peak_force.png").exists()  # nothing drawn as F_peak
+    # drawn, if at all, as a lower bound (the F_peak figure's "no peak" markers), never as a peak
+    assert not _reached(short)
     assert "Simulated scenes" in page
     flagged = agreement_table({("/lab/a_lateral.jpk-force", 0): _lateral(
         flags=("ends_before_peak",))}, [_sim(500e-9, 5e-6)]).iloc[0]
