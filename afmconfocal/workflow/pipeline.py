@@ -808,6 +808,15 @@ def _report_data(pl: Pipeline, batch, scenes, made_for, rep, store: SceneStore, 
                 f"tests agree (F_peak within {100 * TOLERANCE.F_peak_rel:g} %, x_peak within "
                 f"{TOLERANCE.x_peak_m * 1e6:g} µm, the same fold outcome); "
                 f"{len(agreement) - len(judged)} not judged (a peak not reached)")
+            coarse = sorted({str(s.meta.get("level")) for s in simulated
+                             if not resolves_folds(s.meta)})
+            if coarse:  # the chain's fold outcome, not a converged prediction
+                notes.append(
+                    f"the agreement table's simulated fold outcomes are fem's at the "
+                    f"scenes' own mesh (level {', '.join(coarse)}): they check the "
+                    f"measurement chain against the physics the files were recorded from; "
+                    f"against the converged reference that level's fold outcome is "
+                    f"{NOT_RESOLVED} (accuracy section)")
     if table is not None and pl.data is not None:  # file names relative to the data folder
         from afmconfocal.workflow.agreement import _rel
 

@@ -138,7 +138,9 @@ def _golden_outputs(out: Path) -> dict[str, str]:
     scenes = {}
     for sj in sorted((out / "store").glob("*/summary.json")):
         s = json.loads(sj.read_text())
-        scenes[s["meta"]["name"]] = {k: s.get(k) for k in FEM_KEYS}
+        # by lateral test and level (the accuracy section reruns one at the next finer level)
+        scenes[f"{s['meta']['name']} @ {s['meta'].get('level')}"] = {
+            k: s.get(k) for k in FEM_KEYS}
     texts["scenes.json"] = json.dumps(scenes, indent=1, sort_keys=True)
     return texts
 
