@@ -10,9 +10,10 @@ names the test's file), :func:`agreement_table` gives
 * the fold outcome, measured by the confocal stack matched to the test (:func:`stack_for`)
   against the simulated one (fem's ``fold_before_peak``), and the fold size at the peak,
   measured against simulated (fem's ``fold_size_at_peak_m``), µm;
-* whether the scene reached its static-friction peak (:func:`peak_reached`). A scene that
-  did not is marked ``peak not reached``: its F_peak and x_peak are left empty (the largest
-  force of a slide that ends before the peak is a lower bound, not a peak).
+* whether the scene reached its static-friction peak
+  (:func:`afmconfocal.workflow.accuracy.peak_reached`). A scene that did not is marked
+  ``peak not reached``: its F_peak and x_peak are left empty (the largest force of a slide
+  that ends before the peak is a lower bound, not a peak).
 
 **The measured fold outcome.** The stack matched to a test is the one whose name, less an
 instrument word (``_confocal`` / ``_lateral``, see :func:`match_key`), equals the test's
@@ -43,8 +44,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from afmconfocal.workflow.accuracy import peak_reached
+
 __all__ = ["Tolerance", "TOLERANCE", "MIN_FOLD_FRAMES", "agreement_table", "match_key",
-           "measured_fold", "peak_reached", "stack_for"]
+           "measured_fold", "stack_for"]
 
 #: Frames with a detected fold needed (at or before the peak) for a measured fold.
 MIN_FOLD_FRAMES = 1
@@ -69,18 +72,6 @@ class Tolerance:
 
 
 TOLERANCE = Tolerance()
-
-
-def peak_reached(x_m: np.ndarray, force_N: np.ndarray, drop: float = 0.1) -> bool:
-    """True when F_L(x) passed its maximum: after it the force falls at least ``drop``
-    (fraction of the maximum) below it; a curve still at its maximum at the end of the
-    slide has not reached its peak."""
-    f = np.asarray(force_N, float)
-    if f.size < 3 or not np.isfinite(f).any():
-        return False
-    i = int(np.nanargmax(f))
-    after = f[i + 1:]
-    return bool(after.size and np.nanmin(after) < (1 - drop) * f[i])
 
 
 def match_key(path: str | Path) -> tuple[str, str]:
@@ -173,7 +164,7 @@ def agreement_table(lateral: Mapping[tuple[str, int], object], simulated: Sequen
         for s in sims:
             sm = s.summary
             xs, fs = np.asarray(s.x_m, float), np.asarray(s.force_N, float)
-            reached = peak_reached(xs, fs)
+            reached = peak_reached(sm, xs, fs)
             meas_peak = "ends_before_peak" not in tuple(getattr(r, "flags", ()))
             Fm, xm = float(r.F_peak_N), float(r.x_peak_m)
             Fs = float(sm["F_peak_N"]) if reached and sm.get("F_peak_N") is not None else None

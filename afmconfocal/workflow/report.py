@@ -76,6 +76,8 @@ class ReportData:
     modulus_maps: Sequence[Path] = ()
     modulus_comparison: pd.DataFrame | None = None
     modulus_notes: Sequence[str] = ()
+    #: levels used, the ``auto`` choice and the finer-level rerun (workflow/accuracy.py)
+    accuracy: object | None = None
     #: measured against simulated per lateral test (:mod:`afmconfocal.workflow.agreement`)
     agreement: pd.DataFrame | None = None
     #: HTML sections of other packages (e.g. :mod:`afmconfocal.fit.report_section`)
@@ -84,9 +86,9 @@ class ReportData:
 
 def _reached(s: SimulatedCurve) -> bool:
     """The scene's slide passed its static-friction peak (else F_peak is no peak)."""
-    from afmconfocal.workflow.agreement import peak_reached
+    from afmconfocal.workflow.accuracy import peak_reached
 
-    return s.summary.get("F_peak_N") is not None and peak_reached(s.x_m, s.force_N)
+    return s.summary.get("F_peak_N") is not None and peak_reached(s.summary, s.x_m, s.force_N)
 
 
 def _fig_lateral(data: ReportData, path: Path) -> Path | None:
@@ -116,13 +118,17 @@ def _fig_lateral(data: ReportData, path: Path) -> Path | None:
 
 
 def _fig_peaks(data: ReportData, path: Path) -> Path | None:
+
     meas = [m for m in data.measured if m.F_peak_N is not None and m.d_over_R is not None]
-    sims = [s for s in data.simulated if _reached(s)]  # a slide's end is not a peak
-    if not meas and not sims:
+    sims = [s for s in data.simulated if s.summary.get("F_peak_N") is not None]
+    unpeaked = [s for s in sims if not _reached(s)]  # a slide's end is a lower bound
+    sims = [s for s in sims if s not in unpeaked]
+    if not meas and not sims and not unpeaked:
         return None
     plt = _pyplot()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(8.4, 3.4))
-    for group, marker, label in ((meas, "o", "measured"), (sims, "s", "simulated")):
+    for group, marker, label in ((meas, "o", "measured"), (sims, "s", "simulated"),
+                                 (unpeaked, "^", "simulated, no peak (F_L max: lower bound)")):
         if not group:
             continue
         if group is meas:
@@ -133,10 +139,10 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
             dr = [s.meta.get("d_over_R") for s in group]
             v = [s.meta.get("v_m_per_s") for s in group]
             fp = [s.summary["F_peak_N"] for s in group]
-        a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is sims else None,
+        a1.plot(dr, np.array(fp) * 1e9, marker, mfc="none" if group is not meas else None,
                 label=label)
         a2.plot(np.array(v, dtype=float) * 1e6, np.array(fp) * 1e9, marker,
-                mfc="none" if group is sims else None, label=label)
+                mfc="none" if group is not meas else None, label=label)
     a1.set_xlabel("d/R")
     a2.set_xlabel("v (µm/s)")
     speeds = [x for m in meas for x in [m.v_m_per_s] if x] + [
@@ -154,7 +160,10 @@ def _fig_peaks(data: ReportData, path: Path) -> Path | None:
 
 def _fig_sigma(data: ReportData, path: Path) -> Path | None:
     """Fig. 5c style: F_peak and the fold size at F_peak against σ_max, one line per
-    sweep that varies σ_max."""
+    sweep that varies σ_max (open triangles: no peak reached, F_L max a lower bound; fold
+    sizes only from levels that classify folds)."""
+    from afmconfocal.simulate.levels import resolves_folds
+
     groups: dict[str, list] = {}
     for s in data.simulated:
         if s.meta.get("sigma_max_Pa") is not None:
@@ -168,11 +177,15 @@ def _fig_sigma(data: ReportData, path: Path) -> Path | None:
     for k, (name, rows) in enumerate(sorted(groups.items())):
         sig = np.array([s.meta["sigma_max_Pa"] for s in rows]) / 1e3
         fp = np.array([s.summary.get("F_peak_N") or np.nan for s in rows], dtype=float) * 1e9
-        fold = np.array([s.summary.get("fold_size_at_peak_m",
-                                       s.summary.get("fold_size_max_m")) or 0.0
-                         for s in rows], dtype=float) * 1e6
+        # a fold size only where the level classifies folds (else not drawn)
+        fold = np.array([(s.summary.get("fold_size_at_peak_m",
+                                        s.summary.get("fold_size_max_m")) or 0.0)
+                         if resolves_folds(s.meta) else np.nan for s in rows], dtype=float) * 1e6
         order = np.argsort(sig)
-        a1.plot(sig[order], fp[order], "o-", color=f"C{k}", label=name)
+        open_ = np.array([not _reached(s) for s in rows])[order]
+        a1.plot(sig[order], fp[order], "-", color=f"C{k}", label=name)
+        a1.plot(sig[order][~open_], fp[order][~open_], "o", color=f"C{k}")
+        a1.plot(sig[order][open_], fp[order][open_], "^", mfc="none", color=f"C{k}")
         a2.plot(sig[order], fold[order], "s--", color=f"C{k}", label=name)
     a1.set_ylabel("F_peak (nN)")
     a2.set_ylabel("fold size at F_peak (µm)")
@@ -206,9 +219,12 @@ def _fig_fold_map(data: ReportData, path: Path) -> Path | None:
 
 
 def _fig_convergence(data: ReportData, path: Path) -> Path | None:
+    from afmconfocal.workflow.accuracy import guard_fold_columns
+
     cv = data.convergence
     if cv is None or len(cv) < 2:
         return None
+    cv = guard_fold_columns(cv, for_plot=True)  # no fold size from a mesh that cannot see it
     plt = _pyplot()
     fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(11.0, 3.4))
     for k, (name, g) in enumerate(cv.groupby("sweep", sort=True)):
@@ -219,7 +235,7 @@ def _fig_convergence(data: ReportData, path: Path) -> Path | None:
         col = f"C{k}"
         sizes_g = np.unique(h)  # several runs per size (mesh_shift): the line joins medians
         for ax, y in ((a1, g.F_peak_N.to_numpy(float) * 1e9),
-                      (a2, g.fold_size_at_peak_m.fillna(0).to_numpy(float) * 1e6
+                      (a2, g.fold_size_at_peak_m.to_numpy(float) * 1e6
                        if "fold_size_at_peak_m" in g else None),
                       (a3, g.wall_time_s.to_numpy(float))):
             if y is None:
@@ -257,8 +273,10 @@ def _img(path: Path | None, caption: str) -> str:
 def _table(df: pd.DataFrame | None, title: str, table_id: str | None = None) -> str:
     if df is None or df.empty:
         return ""
+    # a callable: pandas calls it on the floats of mixed columns too (a fold outcome column
+    # with "not resolved at this level" in it)
     return f"<h2>{html.escape(title)}</h2>" + df.to_html(
-        index=False, float_format="%.4g", na_rep="", border=0, table_id=table_id)
+        index=False, float_format="{:.4g}".format, na_rep="", border=0, table_id=table_id)
 
 
 def _sim_table(data: ReportData) -> pd.DataFrame | None:
@@ -266,6 +284,7 @@ def _sim_table(data: ReportData) -> pd.DataFrame | None:
     only for a scene that reached its peak."""
     if not data.simulated:
         return None
+    from afmconfocal.workflow.accuracy import fold_claim
 
     def scaled(v, k):
         return None if v is None else float(v) * k
@@ -282,10 +301,13 @@ def _sim_table(data: ReportData) -> pd.DataFrame | None:
                      "F_peak (nN)": scaled(sm.get("F_peak_N"), 1e9) if peak else None,
                      "x_peak (µm)": scaled(sm.get("x_peak_m"), 1e6) if peak else None,
                      "peak reached": peak,
-                     "fold detected": sm.get("fold_detected"),
-                     "fold before peak": sm.get("fold_before_peak"),
-                     "fold size at peak (µm)": scaled(sm.get("fold_size_at_peak_m"), 1e6),
-                     "fold size max (µm)": scaled(sm.get("fold_size_max_m"), 1e6),
+                     # a fold outcome only from a level that can classify folds
+                     "fold detected": fold_claim(me, sm.get("fold_detected")),
+                     "fold before peak": fold_claim(me, sm.get("fold_before_peak")),
+                     "fold size at peak (µm)": fold_claim(
+                         me, scaled(sm.get("fold_size_at_peak_m"), 1e6)),
+                     "fold size max (µm)": fold_claim(
+                         me, scaled(sm.get("fold_size_max_m"), 1e6)),
                      "DOFs": sm.get("dofs"), "wall time (s)": sm.get("wall_time_s")})
     return pd.DataFrame(rows)
 
@@ -349,7 +371,14 @@ def write_report(data: ReportData, out_dir: str | Path) -> Path:
     parts.append(_table(data.agreement, "Measured against simulated, per lateral test "
                         "(display units)", table_id="agreement"))
     parts.append(_table(_sim_table(data), "Simulated scenes"))
-    parts.append(_table(data.convergence, "Mesh convergence: what accuracy costs in time"))
+    if data.simulated or data.accuracy is not None:
+        from afmconfocal.workflow.accuracy import section_html
+
+        parts.append(section_html(data.simulated, data.accuracy, out, img=_img, table=_table))
+    from afmconfocal.workflow.accuracy import guard_fold_columns
+
+    parts.append(_table(guard_fold_columns(data.convergence),
+                        "Mesh convergence: what accuracy costs in time"))
     for title, df in data.extra_tables.items():
         parts.append(_table(df, title))
     parts += list(data.sections)

@@ -9,14 +9,20 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from afmconfocal.workflow.accuracy import falls_after_maximum
 from afmconfocal.workflow.agreement import (
     agreement_table,
     match_key,
     measured_fold,
-    peak_reached,
     stack_for,
 )
-from afmconfocal.workflow.report import ReportData, SimulatedCurve, _sim_table, write_report
+from afmconfocal.workflow.report import (
+    ReportData,
+    SimulatedCurve,
+    _reached,
+    _sim_table,
+    write_report,
+)
 
 X = np.linspace(0, 10e-6, 2001)
 
@@ -45,9 +51,9 @@ def _sim(F_peak, x_peak, name="a_lateral.jpk-force", *, end=10e-6, fold=False,
 
 
 def test_peak_reached_needs_a_fall_after_the_maximum():
-    assert peak_reached(X, _curve(1.0, 5e-6))
-    assert not peak_reached(X, np.sqrt(X))  # still rising at the end of the slide
-    assert not peak_reached(X, np.minimum(X, 9e-6) * (1 - 0.05 * (X > 9.5e-6)))  # 5 % dip
+    assert falls_after_maximum(_curve(1.0, 5e-6))
+    assert not falls_after_maximum(np.sqrt(X))  # still rising at the end of the slide
+    assert not falls_after_maximum(np.minimum(X, 9e-6) * (1 - 0.05 * (X > 9.5e-6)))  # 5 % dip
 
 
 def test_numbers_of_a_matching_scene():
@@ -75,7 +81,8 @@ def test_a_scene_that_did_not_peak_is_marked_and_gives_no_F_peak(tmp_path):
     tab = _sim_table(ReportData(simulated=[short]))
     assert pd.isna(tab["F_peak (nN)"].iloc[0]) and not tab["peak reached"].iloc[0]
     page = write_report(ReportData(title="t", simulated=[short]), tmp_path).read_text()
-    assert not (tmp_path / "peak_force.png").exists()  # nothing drawn as F_peak
+    # drawn, if at all, as a lower bound (the F_peak figure's "no peak" markers), never as a peak
+    assert not _reached(short)
     assert "Simulated scenes" in page
     flagged = agreement_table({("/lab/a_lateral.jpk-force", 0): _lateral(
         flags=("ends_before_peak",))}, [_sim(500e-9, 5e-6)]).iloc[0]
