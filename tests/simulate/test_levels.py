@@ -208,10 +208,10 @@ def test_report_shows_no_fold_outcome_from_a_level_that_cannot_classify(two_leve
 
     data = ReportData(simulated=[_sim("fast"), _sim("standard")])
     t = _sim_table(data).set_index("scene")
-    for col in ("fold_detected", "fold_before_peak", "fold_size_at_peak_m"):
+    for col in ("fold detected", "fold before peak", "fold size at peak (µm)"):
         assert t.loc["s_fast", col] == L.NOT_RESOLVED
-    assert t.loc["s_standard", "fold_before_peak"] is True
-    assert t.loc["s_standard", "fold_size_at_peak_m"] == pytest.approx(1.5e-6)
+    assert t.loc["s_standard", "fold before peak"] is True
+    assert t.loc["s_standard", "fold size at peak (µm)"] == pytest.approx(1.5)
     page = write_report(data, tmp_path / "r").read_text()
     assert "Accuracy and cost" in page and L.NOT_RESOLVED in page
     assert (tmp_path / "r" / "accuracy_frontier.png").is_file()
