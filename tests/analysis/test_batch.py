@@ -90,6 +90,9 @@ def test_batch_on_sample_data(tmp_path):
             assert row.x_peak_m == pytest.approx(t["x_peak_m"], abs=0.3e-6), row.file
             assert row.d_over_R == pytest.approx(t["d_over_R"], abs=0.01), row.file
             assert "ends_before_peak" not in str(row.flags), row.file
+        elif row.kind == "confocal" and "frames_csv" in t:  # virtual stacks: depth from
+            truth = pd.read_csv(truth_path.parent / t["frames_csv"])  # the reference stack
+            assert row.d_over_R == pytest.approx(truth.d_over_R.median(), abs=0.01), row.file
         elif row.kind == "adhesion" and "W_ad_J_m2" in t:  # virtual normal curves
             assert row.W_ad_J_m2 == pytest.approx(t["W_ad_J_m2"], rel=0.05), row.file
         elif row.kind == "adhesion" and "W_J_m2" in t:

@@ -11,7 +11,13 @@ import tifffile
 
 from afmconfocal.io import load_stack
 from afmconfocal.io.errors import CorruptFileError, UnknownFormatError
-from afmconfocal.io.registry import FORMATS, detect_format, find_instrument_files, formats
+from afmconfocal.io.registry import (
+    FORMATS,
+    detect_format,
+    find_instrument_files,
+    formats,
+    reference_stack,
+)
 
 SAMPLE = Path(__file__).resolve().parents[2] / "sample_data"
 
@@ -58,3 +64,19 @@ def test_discovery_of_a_lab_folder(tmp_path: Path) -> None:
     # a single file is always kept, so that its loader says what is wrong with it
     assert find_instrument_files(day / "notes.txt") == [(day / "notes.txt", "curves")]
     assert find_instrument_files(day / "s.ome.tiff") == [(day / "s.ome.tiff", "stack")]
+
+
+def test_a_reference_stack_belongs_to_its_stack(tmp_path: Path) -> None:
+    """``X.reference.tif`` beside ``X.tif`` is the pre-contact reference of X, not a stack of
+    its own; without its stack it is a stack like any other."""
+    frames = np.zeros((2, 4, 5), np.uint8)
+    for name in ("x.tif", "x.reference.tif", "lone.reference.tif"):
+        tifffile.imwrite(tmp_path / name, frames)
+    found = {p.name: kind for p, kind in find_instrument_files(tmp_path)}
+    assert found == {"x.tif": "stack", "x.reference.tif": "reference",
+                     "lone.reference.tif": "stack"}
+    assert reference_stack(tmp_path / "x.tif") == tmp_path / "x.reference.tif"
+    assert reference_stack(tmp_path / "y.tif") is None
+    # named on its own, a reference is read as a stack (its loader decides)
+    assert find_instrument_files(tmp_path / "x.reference.tif") == [
+        (tmp_path / "x.reference.tif", "stack")]
