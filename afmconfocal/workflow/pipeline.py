@@ -653,7 +653,10 @@ def _accuracy(pl: Pipeline, scenes: list[dict], rep, store_root: Path, summary):
     if not done:
         acc.check_note = "no finer-level estimate: no scene finished"
         return acc
-    sc, sm = min(done, key=lambda p: p[1].get("wall_time_s") or 0.0)
+    # the cheapest by a count that does not depend on the machine's load (DOFs × Newton
+    # iterations, then the name), so that every run reruns the same scene
+    sc, sm = min(done, key=lambda p: ((p[1].get("dofs") or 0) * (p[1].get(
+        "newton_iterations") or 0), str(p[0]["meta"].get("name", ""))))
     t = time.perf_counter()
     acc.check, acc.check_note = check_at_finer_level(sc, sm, store_root, jobs=pl.jobs)
     summary.steps["check_level"] = time.perf_counter() - t
