@@ -56,8 +56,8 @@ from afmconfocal.util.atomic import output_lock, write_text
 from afmconfocal.util.procpool import process_pool
 from afmconfocal.workflow.cache import AnalysisCache, file_digest
 
-__all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "find_files", "classify",
-           "run_batch", "probe_radius"]
+__all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "analyse_stack_file",
+           "find_files", "classify", "reference_digest", "run_batch", "probe_radius"]
 
 #: Columns of ``curves.csv`` (SI units in the names).
 COLUMNS = ["file", "curve", "kind", "d_over_R", "v_m_per_s", "F_peak_N", "x_peak_m",
@@ -445,16 +445,34 @@ def _jkr_approach_columns(curve: Curve, radius: float, indent: dict) -> dict:
             "indentation_max_m": r.indentation_max_m, "model": "jkr", "fit_rms_N": r.fit_rms_N}
 
 
-def _scan_stack(path: Path, radius: float | None) -> FileScan:
-    """A stack's analysis; its depth from the pre-contact reference stack beside it
-    (:func:`~afmconfocal.io.registry.reference_stack`) when there is one."""
+def analyse_stack_file(path: str | Path, radius: float | None):
+    """The :class:`~afmconfocal.confocal.StackAnalysis` of a stack file, its depth from the
+    pre-contact reference stack beside it (:func:`~afmconfocal.io.registry.reference_stack`)
+    when there is one, else from far-field fits.
+
+    Raises
+    ------
+    LoaderError, ValueError
+        An unreadable stack or reference, or one the analysis refuses.
+    """
     from afmconfocal.confocal import analyse_record
     from afmconfocal.io import load_stack
 
     ref = reference_stack(path)
+    return analyse_record(load_stack(path), radius=radius,
+                          reference=None if ref is None else load_stack(ref))
+
+
+def reference_digest(path: str | Path) -> str | None:
+    """SHA-256 of the stack's pre-contact reference file (None without one): what a stack's
+    analysis depends on besides its own bytes and options."""
+    ref = reference_stack(path)
+    return None if ref is None else file_digest(ref)
+
+
+def _scan_stack(path: Path, radius: float | None) -> FileScan:
     try:
-        reference = None if ref is None else load_stack(ref)
-        res = analyse_record(load_stack(path), radius=radius, reference=reference)
+        res = analyse_stack_file(path, radius)
     except (LoaderError, ValueError) as exc:
         return FileScan(path, [_row(path, None, "confocal", error=str(exc))])
     return FileScan(path, [_stack_row(path, res.table)], stack=res, frames=res.table)
@@ -554,11 +572,10 @@ def _cache_options(task: tuple) -> dict:
     """What a file's analysis depends on besides its bytes (not where it lies, so that a moved
     data folder is not analysed again; its plots, if any, are named as before)."""
     path, kind, root, mu, radius, speed, plots, make_plots, load_opts, indent = task
-    ref = reference_stack(path) if kind == "stack" else None
     return {"kind": kind, "mu": mu, "radius_m": radius, "speed_m_per_s": speed,
             "load": load_opts, "indentation": indent,
             "plots": str(plots) if make_plots else None,
-            "reference": None if ref is None else file_digest(ref)}
+            "reference": reference_digest(path) if kind == "stack" else None}
 
 
 def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progress: bool

@@ -83,7 +83,7 @@ from afmconfocal.simulate.levels import NOT_RESOLVED, resolves_folds
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
 from afmconfocal.util.atomic import check_out_dir, output_lock, write_text
-from afmconfocal.workflow.cache import file_digest, file_key, fresh, mark
+from afmconfocal.workflow.cache import file_key, fresh, mark
 from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
 __all__ = ["Pipeline", "PipelineSummary", "expand_sweep", "expected_outcomes", "interface_for",
@@ -871,10 +871,9 @@ def _prony_fit(rheology: Path, dest: Path) -> tuple[Path | None, Path | None]:
 def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
     """Overlay frames of the batch's confocal stacks, from the batch's own analysis; a stack's
     folder (``frames.csv``, ``summary.json``, overlays) is rewritten only when it changed."""
-    from afmconfocal.confocal import analyse_record
     from afmconfocal.confocal.outputs import write_stack_outputs
-    from afmconfocal.io import LoaderError, load_stack
-    from afmconfocal.io.registry import reference_stack
+    from afmconfocal.io import LoaderError
+    from afmconfocal.workflow.batch import analyse_stack_file, reference_digest
 
     if batch is None:
         return []
@@ -882,15 +881,13 @@ def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
     for name, scan in batch.stacks.items():
         dest = out / Path(name).stem
         radius = scan.radius_m
-        ref = reference_stack(name)
         key = file_key(name, {"confocal": "fast", "radius_m": radius,
-                              "reference": None if ref is None else file_digest(ref)})
+                              "reference": reference_digest(name)})
         if not fresh(dest, key, (dest / "frames.csv",)):
             res = scan.stack
             if res is None:  # the batch read it from its cache: analyse it again
                 try:
-                    res = analyse_record(load_stack(name), radius=radius,
-                                         reference=None if ref is None else load_stack(ref))
+                    res = analyse_stack_file(name, radius)
                 except (LoaderError, ValueError) as exc:
                     print(f"afmconfocal run: confocal: {exc}", file=sys.stderr)
                     continue
