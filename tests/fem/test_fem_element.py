@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
+from fem_test_meshes import distorted_mesh
 
-from fem.core.mesh import Mesh, substrate_mesh
+from fem.core.mesh import substrate_mesh
 from fem.physics.material import log_strain_xx, neo_hooke_isochoric
 from fem.physics.solid import NearlyIncompressibleSolid
 from fem.solve.solver import Model, SolverOptions, newton
@@ -35,17 +36,8 @@ def test_fem_log_strain_uniaxial_and_shear():
     assert log_strain_xx(F) == pytest.approx(ref, rel=1e-12)
 
 
-def _distorted_mesh() -> Mesh:
-    m = substrate_mesh(4.0, 2.0, 0.5, (-1.0, 1.0), 1.0, growth=1.3, h_max=1.0)
-    rng = np.random.default_rng(3)
-    pts = m.points.copy()
-    inner = (np.abs(pts[:, 0]) < 1.999) & (pts[:, 1] < -1e-9) & (pts[:, 1] > -1.999)
-    pts[inner] += 0.08 * rng.uniform(-1, 1, (inner.sum(), 2))
-    return Mesh(pts, m.cells, m.xs, m.ys)
-
-
 def test_fem_solid_tangent_and_energy_consistent():
-    m = _distorted_mesh()
+    m = distorted_mesh()
     solid = NearlyIncompressibleSolid(m, 1.0, 100.0)
     rng = np.random.default_rng(1)
     u = 0.03 * rng.standard_normal(m.n_dofs)
@@ -66,7 +58,7 @@ def test_fem_solid_tangent_and_energy_consistent():
 @pytest.mark.parametrize("Fbar", [[1.25, 0.3, 0.0, 0.8], [0.7, -0.2, 0.1, 1.0 / 0.7 + 0.03]])
 def test_fem_patch_test_homogeneous_deformation(Fbar):
     """Affine boundary displacements on a distorted mesh give the exact affine solution."""
-    m = _distorted_mesh()
+    m = distorted_mesh()
     mu, kappa = 1.0, 50.0
     solid = NearlyIncompressibleSolid(m, mu, kappa)
     F = np.array(Fbar)

@@ -9,21 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from fem_test_meshes import distorted_mesh
 
 from fem.core.element import element_response, quad_geometry
-from fem.core.mesh import Mesh, substrate_mesh
+from fem.core.mesh import Mesh
 from fem.physics.layer import StiffLayer
 from fem.physics.solid import make_solid
 from fem.physics.viscoelastic import PronyOverstress
-
-
-def _mesh() -> Mesh:
-    m = substrate_mesh(4.0, 2.0, 0.5, (-1.0, 1.0), 1.0, growth=1.3, h_max=1.0)
-    rng = np.random.default_rng(3)
-    pts = m.points.copy()
-    inner = (np.abs(pts[:, 0]) < 1.999) & (pts[:, 1] < -1e-9) & (pts[:, 1] > -1.999)
-    pts[inner] += 0.08 * rng.uniform(-1, 1, (inner.sum(), 2))
-    return Mesh(pts, m.cells, m.xs, m.ys)
 
 
 def _item(kind: str, element: str, mesh: Mesh, u_hist: np.ndarray):
@@ -42,7 +34,7 @@ def _item(kind: str, element: str, mesh: Mesh, u_hist: np.ndarray):
 @pytest.mark.parametrize("element", ["q1p0", "q1p0r"])
 @pytest.mark.parametrize("kind", ["solid", "layer", "prony"])
 def test_fem_kernel_items_residual_and_tangent_are_derivatives(kind, element):
-    m = _mesh()
+    m = distorted_mesh()
     rng = np.random.default_rng(11)
     u_hist = 0.03 * rng.standard_normal(m.n_dofs)
     u = u_hist + 0.02 * rng.standard_normal(m.n_dofs)
@@ -68,7 +60,7 @@ def test_fem_kernel_items_residual_and_tangent_are_derivatives(kind, element):
 def test_fem_kernel_linear_law_is_exact(rule):
     """``psi = c |F - I|^2 / 2`` (P = c (F - I), A = c I): for affine ``u`` the energy is
     ``psi`` times the mesh area, and for any ``u`` the element forces are ``K_e u_e``."""
-    m = _mesh()
+    m = distorted_mesh()
     geo = quad_geometry(m.points, m.cells, rule)
     c = 2.5
 

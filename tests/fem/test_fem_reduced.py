@@ -11,8 +11,9 @@ import json
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from fem_test_meshes import distorted_mesh
 
-from fem.core.mesh import Mesh, substrate_mesh
+from fem.core.mesh import Mesh
 from fem.physics.hourglass import HourglassControl, hourglass_vectors
 from fem.physics.material import neo_hooke_isochoric
 from fem.physics.solid import NearlyIncompressibleSolid, ReducedIntegrationSolid
@@ -23,15 +24,6 @@ from fem.solve.solver import Model, SolverOptions, newton, run
 R, MU = 8.5e-6, 1.89e3
 
 
-def _distorted_mesh() -> Mesh:
-    m = substrate_mesh(4.0, 2.0, 0.5, (-1.0, 1.0), 1.0, growth=1.3, h_max=1.0)
-    rng = np.random.default_rng(3)
-    pts = m.points.copy()
-    inner = (np.abs(pts[:, 0]) < 1.999) & (pts[:, 1] < -1e-9) & (pts[:, 1] > -1.999)
-    pts[inner] += 0.08 * rng.uniform(-1, 1, (inner.sum(), 2))
-    return Mesh(pts, m.cells, m.xs, m.ys)
-
-
 def _rotate(m: Mesh, u: np.ndarray, angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     x = (m.points + u.reshape(-1, 2)) @ np.array([[c, -s], [s, c]]).T
@@ -40,7 +32,7 @@ def _rotate(m: Mesh, u: np.ndarray, angle: float) -> np.ndarray:
 
 @pytest.mark.parametrize("angle", [0.0, 0.9])
 def test_fem_reduced_tangent_and_energy_consistent(angle):
-    m = _distorted_mesh()
+    m = distorted_mesh()
     solid = ReducedIntegrationSolid(m, 1.0, 100.0)
     rng = np.random.default_rng(1)
     u = _rotate(m, 0.03 * rng.standard_normal(m.n_dofs), angle)
@@ -57,7 +49,7 @@ def test_fem_reduced_tangent_and_energy_consistent(angle):
 
 
 def test_fem_reduced_hourglass_vanishes_for_affine_and_is_objective():
-    m = _distorted_mesh()
+    m = distorted_mesh()
     hg = HourglassControl(m.points, m.cells, 1.0)
     gamma, _ = hourglass_vectors(m.points, m.cells)
     np.testing.assert_allclose(gamma.sum(1), 0, atol=1e-14)  # translations
@@ -96,7 +88,7 @@ def test_fem_reduced_single_hourglass_mode_has_the_bending_energy():
 @pytest.mark.parametrize("Fbar", [[1.25, 0.3, 0.0, 0.8], [0.7, -0.2, 0.1, 1.0 / 0.7 + 0.03]])
 def test_fem_reduced_patch_test_homogeneous_deformation(Fbar):
     """Affine boundary displacements on a distorted mesh give the exact affine solution."""
-    m = _distorted_mesh()
+    m = distorted_mesh()
     mu, kappa = 1.0, 50.0
     solid = ReducedIntegrationSolid(m, mu, kappa)
     F = np.array(Fbar)
@@ -317,7 +309,7 @@ def test_fem_reduced_stiff_layer_tangent_and_hourglass():
     (ratio - 1) mu times the cell's fraction in the layer; tangent by finite differences."""
     from fem.physics.layer import StiffLayer
 
-    m = _distorted_mesh()
+    m = distorted_mesh()
     layer = StiffLayer(m, 1.0, 0.6, 20.0, element="q1p0r")
     assert layer.hourglass is not None and len(layer.cells) < m.n_cells
     rng = np.random.default_rng(2)
