@@ -647,9 +647,8 @@ def _accuracy(pl: Pipeline, scenes: list[dict], rep, store_root: Path, summary):
         acc.check_note = ("no finer-level estimate for these scenes (set [report] "
                           "check_level = true to rerun one at the next finer level)")
         return acc
-    done = [(sc, rep.summaries[scene_hash(sc)]) for sc in scenes if rep is not None
-            and scene_hash(sc) in rep.summaries and rep.summaries[scene_hash(sc)].get(
-                "success") is not False]
+    found = [(sc, rep.summaries.get(scene_hash(sc))) for sc in scenes] if rep is not None else []
+    done = [(sc, sm) for sc, sm in found if sm is not None and sm.get("success") is not False]
     if not done:
         acc.check_note = "no finer-level estimate: no scene finished"
         return acc
