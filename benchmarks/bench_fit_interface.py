@@ -1,7 +1,8 @@
 """A real interface fit on virtual-lab files: truth runs, virtual instruments, batch, fit.
 
 ``python benchmarks/bench_fit_interface.py WORK --sigma 4.5e3 --delta-f 1.5e-6
---d-over-R 0.4 0.25 [--budget 40] [--initial N] [--jobs 2] [--step truth|lab|fit|all]``
+--d-over-R 0.4 0.25 [--budget 40] [--initial N] [--jobs 2] [--level L] [--truth-level L]
+[--max-wall-time S] [--step truth|lab|fit|all]``
 
 Run again after a kill, it resumes the fit from ``WORK/fit/store``.
 
@@ -76,7 +77,11 @@ def main() -> int:
     ap.add_argument("--budget", type=int, default=40)
     ap.add_argument("--initial", type=int, help="start interfaces (default: the FitConfig's)")
     ap.add_argument("--jobs", type=int, default=2)
-    ap.add_argument("--level", default="fast")
+    ap.add_argument("--level", default="fast", help="accuracy level of the fit's scenes")
+    ap.add_argument("--truth-level", help="level of the truth runs (default: --level; a "
+                    "finer one puts the fit level's mesh error into the test)")
+    ap.add_argument("--max-wall-time", type=float, default=300.0,
+                    help="wall-time budget of one fit scene, s (a scene past it fails)")
     ap.add_argument("--model-error", type=float,
                     help="relative model error of a simulated force (default: the level's, "
                     "FitConfig.model_error)")
@@ -86,7 +91,7 @@ def main() -> int:
     a = ap.parse_args()
     a.work.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    runs = truth(a.work, a.sigma, a.delta_f, a.d_over_R, a.jobs, a.level)
+    runs = truth(a.work, a.sigma, a.delta_f, a.d_over_R, a.jobs, a.truth_level or a.level)
     if a.step in ("lab", "all"):
         from afmconfocal.virtual import write_virtual_lab
 
@@ -96,7 +101,7 @@ def main() -> int:
     if a.step in ("fit", "all"):
         from afmconfocal.fit import FitConfig, fit_interface
 
-        scene = {**SCENE, "solver": {**SCENE["solver"], "max_wall_time": 300.0}}
+        scene = {**SCENE, "solver": {**SCENE["solver"], "max_wall_time": a.max_wall_time}}
         cfg = FitConfig(level=a.level, budget=a.budget, jobs=a.jobs, scene=scene,
                         initial=a.initial, model_error=a.model_error,
                         sigma_max=(1.5e3, 15e3), delta_f=(0.5e-6, 4e-6))

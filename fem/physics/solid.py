@@ -26,6 +26,7 @@ import numpy as np
 from fem.core.element import QuadGeometry, element_response, quad_geometry
 from fem.core.items import Evaluation, Item
 from fem.core.mesh import Mesh
+from fem.physics import solid_kernel
 from fem.physics.hourglass import HourglassControl
 from fem.physics.material import (
     CofactorDerivative,
@@ -72,6 +73,10 @@ class NearlyIncompressibleSolid(Item):
         self._lin = None  # (u_e, v, h) of the last tangent evaluation
         self._lin_source = None
         self._committed = None
+        #: which element kernel evaluates the substrate ("numba" or "numpy"; see
+        #: :mod:`fem.physics.solid_kernel`)
+        self.kernel = solid_kernel.KERNEL
+        self._kcd = None  # int G^T (d cof F/dF) G dV per element (compiled kernel)
 
     # -- item interface -------------------------------------------------------------
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -101,6 +106,8 @@ class NearlyIncompressibleSolid(Item):
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         """Energy, residual and tangent of the substrate, vectorised over all cells."""
+        if self.kernel == "numba":
+            return self._evaluate_compiled(u, matrix)
         geo = self.geometry
         vol: dict[str, np.ndarray] = {}  # the element-level (mean dilatation) terms
         res = element_response(geo, u, self._law(u, vol), matrix)
@@ -112,6 +119,31 @@ class NearlyIncompressibleSolid(Item):
             return Evaluation(energy, vector)
         Ke = res.stiffness
         Ke += (vol["dp"] / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]
+        return Evaluation(energy, vector, Ke.ravel())
+
+    def _evaluate_compiled(self, u: np.ndarray, matrix: bool) -> Evaluation:
+        """:meth:`evaluate` by the compiled kernel (the same terms, one pass)."""
+        geo = self.geometry
+        if self._kcd is None:
+            ne, ng = geo.dV.shape
+            cd = np.broadcast_to(CofactorDerivative, (ne, ng, 4, 4))
+            self._kcd = np.ascontiguousarray(geo.element_stiffness(cd))
+            self._arrays = tuple(np.ascontiguousarray(a) for a in
+                                 (geo.dofs.astype(np.int64), geo.dNdX, geo.dV, geo.volume))
+        p_t = None
+        if matrix:
+            ue = u[geo.dofs]
+            if self._lin is not None:
+                ue0, v0, b0 = self._lin
+                dv = np.einsum("ei,ei->e", b0, ue - ue0)
+                p_t = volumetric((v0 + dv) / geo.volume, self.kappa)[1]
+        energy, fe, Ke, b, Jbar = solid_kernel.q1p0_response(
+            u, *self._arrays, self._kcd, self.mu, self.kappa, p_t, matrix)
+        vector = geo.assemble(fe, self.n_dofs)
+        if not matrix:
+            return Evaluation(energy, vector)
+        self._lin = (ue, Jbar * geo.volume, b)
+        self._lin_source = u
         return Evaluation(energy, vector, Ke.ravel())
 
     def _law(self, u: np.ndarray, vol: dict):

@@ -21,7 +21,9 @@ the wall clock at the converged increment of ``F_peak_N``. ``element`` names the
 substrate element; with the 1-point element (``q1p0r``) the summary also has
 ``hourglass_energy_fraction_max`` (largest hourglass / substrate strain energy over the
 converged increments whose strain energy is at least 10 % of the run's largest),
-``hourglass_energy_fraction_at_peak`` and ``hourglass_energy_fraction_final``. All files
+``hourglass_energy_fraction_at_peak`` and ``hourglass_energy_fraction_final``. ``kernel`` says
+which substrate kernel ran (``numba``, compiled, or ``numpy``; :mod:`fem.physics.solid_kernel`)
+and ``linear_solver_threads`` how many threads the linear solver used. All files
 are written atomically (temporary file beside the target, then ``os.replace``).
 
 ``result.h5``: ``/mesh/points`` (m), ``/mesh/cells``, ``/mesh/top``, and one group per
@@ -262,6 +264,7 @@ def summary(built, result, recorder: Recorder) -> dict:
         final_time_s=float(result.time),
         wall_time_s=float(result.wall_time), linear_solver=built.model.linear.name,
         linear_solver_threads=int(built.model.linear.threads),
+        kernel=str(built.solid.kernel),
         timings_s={k: float(v) for k, v in vars(built.model.timings).items()},
     )
     return out

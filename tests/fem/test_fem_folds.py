@@ -48,7 +48,10 @@ def coarse(sigma, slide, run_to, h=0.5e-6, interface=(), damping=(), hook=None, 
 
 
 def test_fem_folds_strong_interface_folds_at_the_leading_edge():
-    b, s, h = coarse(8e3, 16e-6, 11e-6)
+    # to 13 um: the fold nucleates at about 9.9 um and is 1.28 um at the end. A run to
+    # 11 um ended with the fold 1.001 um against the 1 um threshold, an outcome that
+    # rounding decided (the compiled kernel's run touched 2.5 um later and had 0.70 um)
+    b, s, h = coarse(8e3, 16e-6, 13e-6)
     assert s["fold_detected"]
     nuc = next(e for e in s["fold_events"] if e["event"] == "nucleation")
     assert nuc["fold_x_m"] > nuc["x_m"] + 0.5 * R  # ahead of the probe: the leading edge

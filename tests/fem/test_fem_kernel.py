@@ -83,3 +83,37 @@ def test_fem_kernel_linear_law_is_exact(rule):
     np.testing.assert_allclose(np.einsum("eij,ej->ei", res.stiffness, ue), res.forces,
                                rtol=1e-12, atol=1e-12 * np.abs(res.forces).max())
     assert element_response(geo, u, law, matrix=False).stiffness is None
+
+
+@pytest.mark.parametrize("element", ["q1p0", "q1p0r"])
+def test_fem_kernel_compiled_substrate_equals_numpy(element):
+    """The compiled substrate kernel (:mod:`fem.physics.solid_kernel`, numba) gives the
+    numpy kernel's energy, residual and tangent to rounding, fresh and with the
+    linearised pressure of a previous tangent evaluation, and the same error for an
+    inverted element."""
+    pytest.importorskip("numba", reason="the compiled kernel needs numba (extra 'fast')")
+    m = distorted_mesh()
+    rng = np.random.default_rng(21)
+    u0 = 0.03 * rng.standard_normal(m.n_dofs)
+    u1 = u0 + 0.02 * rng.standard_normal(m.n_dofs)
+    out = {}
+    for kernel in ("numpy", "numba"):
+        solid = make_solid(m, 1.3, 150.0, element, 0.7)
+        solid.kernel = kernel
+        out[kernel] = [solid.evaluate(u0), solid.evaluate(u1), solid.evaluate(u1, False)]
+        solid.commit(u1)
+        out[kernel].append(solid.evaluate(u0))  # pressure linearised about u1
+    for a, b in zip(out["numpy"], out["numba"], strict=True):
+        assert b.energy == pytest.approx(a.energy, rel=1e-12)
+        np.testing.assert_allclose(b.vector, a.vector, rtol=0, atol=1e-12 * np.abs(a.vector).max())
+        if a.matrix is not None:
+            np.testing.assert_allclose(b.matrix, a.matrix, rtol=0,
+                                       atol=1e-12 * np.abs(a.matrix).max())
+    # the pressure of the linearisation differs from the exact one (the term is exercised)
+    assert np.abs(out["numba"][3].matrix - out["numba"][0].matrix).max() > 1e-6
+    bad = (m.points @ np.diag([1.0, -3.0])).ravel()  # F = diag(2, -2): det F < 0
+    for kernel in ("numpy", "numba"):
+        solid = make_solid(m, 1.3, 150.0, element, 0.7)
+        solid.kernel = kernel
+        with pytest.raises(FloatingPointError, match="det F <= 0"):
+            solid.evaluate(bad)

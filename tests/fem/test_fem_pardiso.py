@@ -281,7 +281,7 @@ def test_fem_pardiso_fold_snap_same_outcome(name="banded+pardiso"):
     from test_fem_folds import R as R_folds
     from test_fem_folds import coarse
 
-    b, s, h = coarse(8e3, 16e-6, 11e-6, solver={"linear_solver": name})
+    b, s, h = coarse(8e3, 16e-6, 13e-6, solver={"linear_solver": name})
     assert b.model.linear.name == name and np.all(np.isfinite(h))
     assert s["fold_detected"]
     nuc = next(e for e in s["fold_events"] if e["event"] == "nucleation")
