@@ -19,7 +19,7 @@ def _commands() -> list[str]:
 
 def test_two_commands_and_ci_runs_the_test_command():
     main_job, tests = _commands()
-    assert "pip install -e ." in main_job and "pytest" in tests
+    assert re.search(r'pip install -e "?\.', main_job) and "pytest" in tests
     ci = (REPO / ".ci" / "run").read_text().splitlines()
     assert tests in ci, ".ci/run must run the README's test command verbatim"
 
