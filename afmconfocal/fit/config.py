@@ -12,14 +12,30 @@ from dataclasses import dataclass, field, fields
 
 from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
-__all__ = ["FitConfig", "fit_config", "FIT_RULES", "TERMS", "MODEL_ERROR"]
+__all__ = ["FitConfig", "fit_config", "FIT_RULES", "TERMS", "MODEL_ERROR", "default_model_error"]
 
 #: The misfit's terms (see :mod:`afmconfocal.fit.objective`).
 TERMS = ("curve", "peak", "x_peak", "fold", "W_ad")
-#: Default relative model error of a simulated force per accuracy level (``fast``: F_peak
-#: scatters by ±3–4 % between neighbouring interfaces on its 1 µm mesh,
-#: docs/notes/fit-interface.md); other levels 0.03.
+#: Measured relative model errors of a simulated force by accuracy level (``fast``: F_peak
+#: scatters by ±3–4 % between neighbouring interfaces on its 1 µm mesh, and 0.06 fitted
+#: within 1.1 %, docs/notes/fit-interface.md). Other levels: :func:`default_model_error`.
 MODEL_ERROR = {"fast": 0.06}
+#: The model error where neither :data:`MODEL_ERROR` nor the level's table has one.
+MODEL_ERROR_FLOOR = 0.03
+
+
+def default_model_error(level: str) -> float:
+    """The default relative model error of a level's simulated forces: :data:`MODEL_ERROR`,
+    else the level's measured F_peak spread over mesh shifts (``levels.json``: how much
+    F_peak moves with where the nodes lie, e.g. ``fine`` 0.050), at least
+    :data:`MODEL_ERROR_FLOOR`."""
+    if level in MODEL_ERROR:
+        return MODEL_ERROR[level]
+    from afmconfocal.simulate.levels import levels
+
+    lv = levels().get(level)
+    spread = lv.spread.get("F_peak") if lv is not None else None
+    return max(float(spread), MODEL_ERROR_FLOOR) if spread else MODEL_ERROR_FLOOR
 
 
 @dataclass(frozen=True)
@@ -54,8 +70,9 @@ class FitConfig:
         underestimated, e.g. a coarse mesh's scatter of F_peak).
     model_error : float or None
         Relative model error of a simulated force (of F_peak), added in quadrature to the
-        measured noise; default :data:`MODEL_ERROR` of the level (``fast``: 0.06, the
-        scatter of F_peak between neighbouring interfaces on its 1 µm mesh), else 0.03.
+        measured noise; default :func:`default_model_error` of the level (``fast``: 0.06,
+        the scatter of F_peak between neighbouring interfaces on its 1 µm mesh; else the
+        level's F_peak spread over mesh shifts, ``fine`` 0.050; at least 0.03).
     x_peak_sigma : float
         Uncertainty of x_peak, m (the analysis' and the mesh's), besides 5 % of x_peak.
     fold_size_sigma : float
@@ -108,7 +125,7 @@ class FitConfig:
                                  source="FitConfig", table="fit_interface", key=key)
         object.__setattr__(self, "weights", {**dict.fromkeys(TERMS, 1.0), **self.weights})
         if self.model_error is None:
-            object.__setattr__(self, "model_error", MODEL_ERROR.get(self.level, 0.03))
+            object.__setattr__(self, "model_error", default_model_error(self.level))
 
     @property
     def n_initial(self) -> int:

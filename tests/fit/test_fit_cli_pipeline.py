@@ -156,8 +156,13 @@ def test_cli_fits_a_pipeline_with_overrides(tmp_path, capsys):
 
 def test_model_error_defaults_by_level():
     from afmconfocal.fit import FitConfig
+    from afmconfocal.simulate.levels import level
 
     assert FitConfig().model_error == 0.06  # fast: the 1 um mesh's F_peak scatter
-    assert FitConfig(level="standard").model_error == 0.03
+    # other levels: their measured F_peak spread over mesh shifts (levels.json), >= 0.03
+    for name in ("folds", "standard", "fine"):
+        spread = level(name).spread["F_peak"]
+        assert FitConfig(level=name).model_error == pytest.approx(max(spread, 0.03))
+    assert 0.04 < FitConfig(level="fine").model_error < 0.06
     assert FitConfig(level="fast", model_error=0.02).model_error == 0.02
     assert fit_config({"model_error": 0.1}).model_error == 0.1
