@@ -31,7 +31,9 @@ A pipeline file (paths relative to the file)::
     v = [1e-6]
     sigma_max = [2.5e3, 5.5e3]     # or W_ad = [...] with delta_f, or delta_f = [...]
     delta_f = [2e-6]
-    levels = ["fast"]              # several levels: a convergence/cost table
+    levels = ["fast"]              # several levels: a convergence/cost table ("auto":
+                                   # the level [pipeline] tolerance picks; also in
+                                   # [fold_map] level)
     # surface_element = [0.4e-6]   # or explicit element sizes (m), and mesh_shift =
                                    # [0, 0.05e-6, ...] (m): each mesh also moved along x
     # scene = { solver = { max_wall_time = 3600 } }   # fem tables for this sweep only,
@@ -159,7 +161,7 @@ _TABLE_KEYS: dict[str, dict[str, Rule]] = {
     "report": {"title": Rule("str"), "snapshots": Rule("int", ge=0),
                "check_level": Rule("bool")},
     "fold_map": {"W_ad": Rule("float", gt=0), "d_over_R": Rule("float", gt=0, lt=1),
-                 "v": Rule("float", gt=0), "level": _LEVEL,
+                 "v": Rule("float", gt=0), "level": _PIPELINE_LEVEL,
                  "slide_distance": Rule("float", gt=0), "viscoelastic": Rule("bool"),
                  "sigma_lo": Rule("float", gt=0), "sigma_hi": Rule("float", gt=0),
                  "steps": Rule("int", ge=0)},
@@ -172,8 +174,9 @@ _INTERFACE_RULES: dict[str, Rule] = {
 _SWEEP_RULES: dict[str, Rule] = {
     "d_over_R": Rule("float", gt=0, lt=1), "v": Rule("float", gt=0),
     "sigma_max": Rule("float", gt=0), "W_ad": Rule("float", gt=0),
-    "delta_f": Rule("float", gt=0), "levels": _LEVEL, "surface_element": Rule("float", gt=0),
-    "mesh_shift": Rule("float"), "name": Rule("str"), "slide_distance": Rule("float", gt=0),
+    "delta_f": Rule("float", gt=0), "levels": _PIPELINE_LEVEL,
+    "surface_element": Rule("float", gt=0), "mesh_shift": Rule("float"), "name": Rule("str"),
+    "slide_distance": Rule("float", gt=0),
     "viscoelastic": Rule("bool"), "self_contact": _SELF_CONTACT, "reversible": Rule("bool"),
     "damping": Rule("float", ge=0),
 }
@@ -218,7 +221,7 @@ def _check_file(path: Path, d: dict) -> None:
                         scalar=False)
             continue
         if name == "pipeline" and isinstance(values, dict):  # tolerance: a table
-            _check_level_tolerance(values, src)
+            _check_level_tolerance(values, src, _uses_auto(d))
             values = {k: v for k, v in values.items() if k != "tolerance"}
         if name == "simulate" and isinstance(values, dict) and "interface" in values:
             _check_interfaces(values["interface"], src)
@@ -258,19 +261,35 @@ def _check_file(path: Path, d: dict) -> None:
                 table=f"expect {i + 1}", key=sorted(bad)[0] if bad else "fold")
 
 
-def _check_level_tolerance(p: dict, src: str) -> None:
-    """``level = "auto"`` needs a ``tolerance`` table, and a tolerance needs ``auto``."""
+def _uses_auto(d: dict) -> str:
+    """Where a parsed pipeline file asks for ``"auto"`` (``[pipeline] level``, ``[fold_map]
+    level`` or a sweep's ``levels``): the first such table, or ``""``."""
+    if d.get("pipeline", {}).get("level") == "auto":
+        return "pipeline"
+    fm = d.get("fold_map")
+    if isinstance(fm, dict) and fm.get("level") == "auto":
+        return "fold_map"
+    for i, sw in enumerate(d.get("sweep", []) if isinstance(d.get("sweep"), list) else []):
+        lv = sw.get("levels") if isinstance(sw, dict) else None
+        if lv == "auto" or (isinstance(lv, list) and "auto" in lv):
+            return f"sweep {i + 1}"
+    return ""
+
+
+def _check_level_tolerance(p: dict, src: str, auto: str) -> None:
+    """``"auto"`` anywhere (``auto`` names the table, :func:`_uses_auto`) needs the
+    ``[pipeline] tolerance`` table, and a tolerance needs an ``"auto"``."""
     from afmconfocal.simulate.levels import check_tolerance
 
     if "tolerance" in p:
         check_tolerance(p["tolerance"], source=src, table="pipeline.tolerance")
-        if p.get("level") != "auto":
+        if not auto:
             raise SceneError(f"a tolerance is for level = \"auto\", not {p.get('level')!r}",
                              source=src, table="pipeline", key="tolerance")
-    elif p.get("level") == "auto":
-        raise SceneError('level = "auto" needs a tolerance table, e.g. tolerance = '
-                         '{ F_peak = 0.05, fold_outcome = true }', source=src,
-                         table="pipeline", key="tolerance")
+    elif auto:
+        raise SceneError(f'level = "auto" (in [{auto}]) needs a tolerance table in '
+                         '[pipeline], e.g. tolerance = { F_peak = 0.05, fold_outcome = true }',
+                         source=src, table="pipeline", key="tolerance")
 
 
 def _check_interfaces(items, src: str) -> None:
@@ -346,16 +365,21 @@ def load_pipeline(path: str | Path) -> Pipeline:
         return q
 
     level, choice = p.get("level", "fast"), None
-    if level == "auto":
+    sweeps, fold_map = list(d.get("sweep", [])), dict(d.get("fold_map", {}))
+    if _uses_auto(d):  # one choice for every "auto" of the file
         from afmconfocal.simulate.levels import choose_level
 
         choice = choose_level(p["tolerance"], source=str(path))
-        level = choice.level
+        level = choice.level if level == "auto" else level
+        if fold_map.get("level") == "auto":
+            fold_map["level"] = choice.level
+        sweeps = [{**sw, "levels": _auto_levels(sw["levels"], choice.level)}
+                  if "levels" in sw else sw for sw in sweeps]
     pl = Pipeline(path=path, name=p.get("name", path.stem), data=rel("data"),
                   rheology=rel("rheology"), level=level,
                   jobs=int(p.get("jobs", 1)), scheduler=p.get("scheduler"),
-                  simulate=d.get("simulate", {}), sweeps=list(d.get("sweep", [])),
-                  report=d.get("report", {}), fold_map=d.get("fold_map", {}),
+                  simulate=d.get("simulate", {}), sweeps=sweeps,
+                  report=d.get("report", {}), fold_map=fold_map,
                   prony=rel("prony"), scene=d.get("scene", {}),
                   expect=list(d.get("expect", [])),
                   tolerance=dict(p.get("tolerance", {})),
@@ -363,6 +387,14 @@ def load_pipeline(path: str | Path) -> Pipeline:
                   fit_interface=d.get("fit_interface", {}))
     _check_scenes(pl)
     return pl
+
+
+def _auto_levels(levels, chosen: str):
+    """A sweep's ``levels`` (one name or a list) with ``"auto"`` replaced by ``chosen``
+    (a list keeps its order; a level named twice is run once)."""
+    if not isinstance(levels, list):
+        return chosen if levels == "auto" else levels
+    return list(dict.fromkeys(chosen if lv == "auto" else lv for lv in levels))
 
 
 def _check_scenes(pl: Pipeline) -> None:

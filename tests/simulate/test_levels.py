@@ -171,6 +171,38 @@ def test_pipeline_auto_resolves_to_a_level_with_its_reason(tmp_path):
     assert pl.level_choice and "cheapest" in pl.level_choice
 
 
+def test_pipeline_auto_in_fold_map_and_sweep_levels(tmp_path):
+    """``"auto"`` in ``[fold_map] level`` and a sweep's ``levels`` takes the level the
+    ``[pipeline] tolerance`` picks (once for the file); without a tolerance it is refused,
+    naming the table that asked for it."""
+    from afmconfocal.workflow.pipeline import expand_sweep, fold_map_base
+
+    tol = _meetable()
+    chosen = L.choose_level(tol).level
+    other = next(n for n in L.levels() if n != chosen)
+    d = {"pipeline": {"name": "t", "level": other, "tolerance": tol},
+         "sweep": [{"name": "s", "sigma_max": [2.5e3], "levels": ["auto", other, chosen]}],
+         "fold_map": {"W_ad": [5e-3], "level": "auto"}}
+    p = tmp_path / "p.toml"
+    p.write_text(toml_text(d))
+    pl = load_pipeline(p)
+    assert pl.level == other  # the pipeline's own level is not "auto": unchanged
+    assert pl.fold_map["level"] == chosen and fold_map_base(pl, None)["level"] == chosen
+    assert pl.sweeps[0]["levels"] == [chosen, other]  # "auto" resolved, named once
+    scenes = expand_sweep(pl.sweeps[0], prony=None, level=pl.level)
+    assert sorted(sc["meta"]["level"] for sc in scenes) == sorted([chosen, other])
+    assert pl.level_choice and chosen in pl.level_choice
+    del d["pipeline"]["tolerance"]
+    p.write_text(toml_text(d))
+    with pytest.raises(SceneError, match=r"in \[fold_map\]") as e:
+        load_pipeline(p)
+    assert (e.value.table, e.value.key) == ("pipeline", "tolerance")
+    d["fold_map"]["level"] = other
+    p.write_text(toml_text(d))
+    with pytest.raises(SceneError, match=r"in \[sweep 1\]"):
+        load_pipeline(p)
+
+
 # -- what a level may claim ---------------------------------------------------------------
 
 @pytest.fixture
