@@ -13,6 +13,9 @@ increments (the "whole indentation" time), then with a uniform schedule (default
 increments) in fem and in FElupe on the same mesh, material, penalty and relative residual
 tolerance, and reports the time per converged increment of both (best of ``--repeat``
 alternating runs; FElupe with its default BLAS threading, fem single-threaded as it runs).
+With the compiled substrate kernel (numba) the uniform schedule is also run with the numpy
+kernel in the same rounds (the code before the kernel: the ratio, and the forces' largest
+relative difference).
 """
 
 from __future__ import annotations
@@ -71,14 +74,18 @@ def iteration_split(h: float, repeats: int = 3) -> dict:
     return out
 
 
-def fem_indentation(h: float, rtol: float, increments: int | None = None) -> tuple:
+def fem_indentation(h: float, rtol: float, increments: int | None = None,
+                    kernel: str | None = None) -> tuple:
     """fem to 0.4R: adaptive increments, or at most ``increments`` uniform ones (cut back
-    where needed; FElupe then gets the depths fem converged at)."""
+    where needed; FElupe then gets the depths fem converged at); ``kernel`` the substrate
+    kernel (``numba`` or ``numpy``; default: fem's, :mod:`fem.physics.solid_kernel`)."""
     scene = indentation_scene(h, rtol)
     if increments:
         dt = 0.4 * R / 1e-6 / increments
         scene = scene.updated({"solver": {"initial_increment": dt, "max_increment": dt}})
     built = build(scene)
+    if kernel is not None:
+        built.solid.kernel = kernel
     depths, forces = [], []
 
     def record(t, u, it):
@@ -94,7 +101,7 @@ def fem_indentation(h: float, rtol: float, increments: int | None = None) -> tup
            "wall_time_s": wall, "per_increment_s": wall / max(res.increments, 1),
            "assembly_s": tm.assembly, "factorisation_s": tm.factorisation,
            "solve_s": tm.solve, "line_search_s": tm.line_search,
-           "normal_force_end_N_per_m": forces[-1]}
+           "normal_force_end_N_per_m": forces[-1], "kernel": built.solid.kernel}
     return built, np.array(depths), np.array(forces), out
 
 
@@ -122,9 +129,22 @@ def full_indentation(h: float, rtol: float, felupe: bool, increments: int,
     else:
         return out
     fem_times, felupe_times = [fixed["wall_time_s"]], [ref.wall_time]
-    for _ in range(repeat - 1):  # alternate the two codes: the machine's load varies
-        fem_times.append(fem_indentation(h, rtol, n_inc)[3]["wall_time_s"])
-        felupe_times.append(felupe_indentation(built, depths, tol=rtol).wall_time)
+    numpy_kernel = fixed["kernel"] != "numpy"  # also time the numpy kernel (pre-compiled code)
+    numpy_times, numpy_forces, numpy_inc = [], None, None
+    for k in range(repeat):  # alternate the codes: the machine's load varies
+        if numpy_kernel:
+            _, _, numpy_forces, o = fem_indentation(h, rtol, n_inc, kernel="numpy")
+            numpy_times.append(o["wall_time_s"])
+            numpy_inc = o["increments"]
+        if k:
+            fem_times.append(fem_indentation(h, rtol, n_inc)[3]["wall_time_s"])
+            felupe_times.append(felupe_indentation(built, depths, tol=rtol).wall_time)
+    if numpy_kernel:
+        out["fem_uniform_numpy_kernel"] = {
+            "increments": numpy_inc, "wall_time_s_runs": numpy_times,
+            "wall_time_s": min(numpy_times), "per_increment_s": min(numpy_times) / numpy_inc,
+            "max_rel_force_difference_to_compiled": float(np.max(np.abs(numpy_forces / forces
+                                                                          - 1)))}
     fixed = out["fem_uniform"]
     fixed["wall_time_s_runs"], fixed["wall_time_s"] = fem_times, min(fem_times)
     fixed["per_increment_s"] = fixed["wall_time_s"] / fixed["increments"]
@@ -139,6 +159,11 @@ def full_indentation(h: float, rtol: float, felupe: bool, increments: int,
     out["ratio_per_increment"] = out["felupe_uniform"]["per_increment_s"] / fixed[
         "per_increment_s"]
     out["ratio_felupe_uniform_vs_fem_adaptive_total"] = ref.wall_time / adaptive["wall_time_s"]
+    if numpy_kernel:
+        nk = out["fem_uniform_numpy_kernel"]
+        out["ratio_per_increment_numpy_kernel"] = (out["felupe_uniform"]["per_increment_s"]
+                                                   / nk["per_increment_s"])
+        out["ratio_numpy_kernel_vs_compiled"] = nk["per_increment_s"] / fixed["per_increment_s"]
     return out
 
 
