@@ -78,7 +78,7 @@ def fem_indentation(h: float, rtol: float, increments: int | None = None,
                     kernel: str | None = None) -> tuple:
     """fem to 0.4R: adaptive increments, or at most ``increments`` uniform ones (cut back
     where needed; FElupe then gets the depths fem converged at); ``kernel`` the substrate
-    kernel (``numba`` or ``numpy``; default: fem's, :mod:`fem.physics.solid_kernel`)."""
+    kernel (``numba`` or ``numpy``; default: fem's, :mod:`fem.physics.continuum_kernel`)."""
     scene = indentation_scene(h, rtol)
     if increments:
         dt = 0.4 * R / 1e-6 / increments

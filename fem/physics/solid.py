@@ -26,7 +26,7 @@ import numpy as np
 from fem.core.element import QuadGeometry, element_response, quad_geometry
 from fem.core.items import Evaluation, Item
 from fem.core.mesh import Mesh
-from fem.physics import solid_kernel
+from fem.physics import continuum_kernel
 from fem.physics.hourglass import HourglassControl
 from fem.physics.material import (
     CofactorDerivative,
@@ -74,8 +74,8 @@ class NearlyIncompressibleSolid(Item):
         self._lin_source = None
         self._committed = None
         #: which element kernel evaluates the substrate ("numba" or "numpy"; see
-        #: :mod:`fem.physics.solid_kernel`)
-        self.kernel = solid_kernel.KERNEL
+        #: :mod:`fem.physics.continuum_kernel`)
+        self.kernel = continuum_kernel.KERNEL
         self._kcd = None  # int G^T (d cof F/dF) G dV per element (compiled kernel)
 
     # -- item interface -------------------------------------------------------------
@@ -128,8 +128,7 @@ class NearlyIncompressibleSolid(Item):
             ne, ng = geo.dV.shape
             cd = np.broadcast_to(CofactorDerivative, (ne, ng, 4, 4))
             self._kcd = np.ascontiguousarray(geo.element_stiffness(cd))
-            self._arrays = tuple(np.ascontiguousarray(a) for a in
-                                 (geo.dofs.astype(np.int64), geo.dNdX, geo.dV, geo.volume))
+            self._arrays = continuum_kernel.geometry_arrays(geo)
         p_t = None
         if matrix:
             ue = u[geo.dofs]
@@ -137,8 +136,8 @@ class NearlyIncompressibleSolid(Item):
                 ue0, v0, b0 = self._lin
                 dv = np.einsum("ei,ei->e", b0, ue - ue0)
                 p_t = volumetric((v0 + dv) / geo.volume, self.kappa)[1]
-        energy, fe, Ke, b, Jbar = solid_kernel.q1p0_response(
-            u, *self._arrays, self._kcd, self.mu, self.kappa, p_t, matrix)
+        energy, fe, Ke, b, Jbar = continuum_kernel.solid_response(
+            u, self._arrays, self._kcd, self.mu, self.kappa, p_t, matrix)
         vector = geo.assemble(fe, self.n_dofs)
         if not matrix:
             return Evaluation(energy, vector)

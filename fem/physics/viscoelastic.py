@@ -25,6 +25,7 @@ import numpy as np
 
 from fem.core.element import element_response
 from fem.core.items import Evaluation, Item
+from fem.physics import continuum_kernel
 from fem.physics.material import neo_hooke_isochoric
 
 __all__ = ["PronyOverstress", "read_prony"]
@@ -89,6 +90,7 @@ class PronyOverstress(Item):
         self.S1_n = np.zeros(shape)
         self.time = self.t_n = 0.0
         self.n_dofs = solid.n_dofs
+        self._arrays = None  # the geometry as the compiled kernel takes it
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         return self.solid.pattern()
@@ -111,6 +113,14 @@ class PronyOverstress(Item):
 
     def evaluate(self, u: np.ndarray, matrix: bool = True) -> Evaluation:
         geo = self.solid.geometry
+        if self.solid.kernel == "numba":  # the substrate's kernel (continuum_kernel)
+            Sh, mu_g = self._history_stress()
+            if self._arrays is None:
+                self._arrays = continuum_kernel.geometry_arrays(geo)
+            energy, fe, Ke = continuum_kernel.overstress_response(u, self._arrays, mu_g, Sh,
+                                                                  matrix)
+            vector = geo.assemble(fe, self.n_dofs)
+            return Evaluation(energy, vector, Ke.ravel() if matrix else None)
         res = element_response(geo, u, self._law(), matrix)
         vector = geo.assemble(res.forces, self.n_dofs)
         if not matrix:

@@ -22,7 +22,7 @@ substrate element; with the 1-point element (``q1p0r``) the summary also has
 ``hourglass_energy_fraction_max`` (largest hourglass / substrate strain energy over the
 converged increments whose strain energy is at least 10 % of the run's largest),
 ``hourglass_energy_fraction_at_peak`` and ``hourglass_energy_fraction_final``. ``kernel`` says
-which substrate kernel ran (``numba``, compiled, or ``numpy``; :mod:`fem.physics.solid_kernel`)
+which substrate kernel ran (``numba``, compiled, or ``numpy``; :mod:`fem.physics.continuum_kernel`)
 and ``linear_solver_threads`` how many threads the linear solver used. All files
 are written atomically (temporary file beside the target, then ``os.replace``).
 

@@ -85,35 +85,45 @@ def test_fem_kernel_linear_law_is_exact(rule):
     assert element_response(geo, u, law, matrix=False).stiffness is None
 
 
+def _assert_same(evaluations_a, evaluations_b):
+    """Energies, residuals and tangents equal to 1e-12 of their largest value."""
+    for a, b in zip(evaluations_a, evaluations_b, strict=True):
+        assert b.energy == pytest.approx(a.energy, rel=1e-12)
+        np.testing.assert_allclose(b.vector, a.vector, rtol=0,
+                                   atol=1e-12 * np.abs(a.vector).max())
+        assert (a.matrix is None) == (b.matrix is None)
+        if a.matrix is not None:
+            np.testing.assert_allclose(b.matrix, a.matrix, rtol=0,
+                                       atol=1e-12 * np.abs(a.matrix).max())
+
+
 @pytest.mark.parametrize("element", ["q1p0", "q1p0r"])
-def test_fem_kernel_compiled_substrate_equals_numpy(element):
-    """The compiled substrate kernel (:mod:`fem.physics.solid_kernel`, numba) gives the
-    numpy kernel's energy, residual and tangent to rounding, fresh and with the
-    linearised pressure of a previous tangent evaluation, and the same error for an
-    inverted element."""
+def test_fem_kernel_compiled_equals_numpy(element):
+    """The compiled kernel (:mod:`fem.physics.continuum_kernel`, numba) gives the numpy
+    kernel's energy, residual and tangent to rounding: the substrate fresh and with the
+    linearised pressure of a previous tangent evaluation, the Prony overstress with a
+    history stress, and the same error for an inverted element."""
     pytest.importorskip("numba", reason="the compiled kernel needs numba (extra 'fast')")
     m = distorted_mesh()
     rng = np.random.default_rng(21)
     u0 = 0.03 * rng.standard_normal(m.n_dofs)
     u1 = u0 + 0.02 * rng.standard_normal(m.n_dofs)
-    out = {}
+    solid_out, prony_out = {}, {}
     for kernel in ("numpy", "numba"):
         solid = make_solid(m, 1.3, 150.0, element, 0.7)
         solid.kernel = kernel
-        out[kernel] = [solid.evaluate(u0), solid.evaluate(u1), solid.evaluate(u1, False)]
+        solid_out[kernel] = [solid.evaluate(u0), solid.evaluate(u1), solid.evaluate(u1, False)]
         solid.commit(u1)
-        out[kernel].append(solid.evaluate(u0))  # pressure linearised about u1
-    for a, b in zip(out["numpy"], out["numba"], strict=True):
-        assert b.energy == pytest.approx(a.energy, rel=1e-12)
-        np.testing.assert_allclose(b.vector, a.vector, rtol=0, atol=1e-12 * np.abs(a.vector).max())
-        if a.matrix is not None:
-            np.testing.assert_allclose(b.matrix, a.matrix, rtol=0,
-                                       atol=1e-12 * np.abs(a.matrix).max())
-    # the pressure of the linearisation differs from the exact one (the term is exercised)
-    assert np.abs(out["numba"][3].matrix - out["numba"][0].matrix).max() > 1e-6
-    bad = (m.points @ np.diag([1.0, -3.0])).ravel()  # F = diag(2, -2): det F < 0
-    for kernel in ("numpy", "numba"):
-        solid = make_solid(m, 1.3, 150.0, element, 0.7)
-        solid.kernel = kernel
+        solid_out[kernel].append(solid.evaluate(u0))  # pressure linearised about u1
+        prony = _item("prony", element, m, u0)
+        prony.solid.kernel = kernel
+        prony_out[kernel] = [prony.evaluate(u1), prony.evaluate(u1, False)]
+        bad = (m.points @ np.diag([1.0, -3.0])).ravel()  # F = diag(2, -2): det F < 0
         with pytest.raises(FloatingPointError, match="det F <= 0"):
             solid.evaluate(bad)
+    _assert_same(solid_out["numpy"], solid_out["numba"])
+    _assert_same(prony_out["numpy"], prony_out["numba"])
+    # the linearised pressure differs from the exact one, and the history stress is not
+    # zero: both terms are exercised
+    assert np.abs(solid_out["numba"][3].matrix - solid_out["numba"][0].matrix).max() > 1e-6
+    assert np.abs(prony._history_stress()[0]).max() > 1e-3

@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/bench_solid_kernel.py [--part kernel scene] [--h 0.4 0.25 0.2]
+    python benchmarks/bench_continuum_kernel.py [--part kernel scene] [--h 0.4 0.25 0.2]
         [--repeat 9] [--scene SCENE] [--scene-h 0.4] [--rounds 1]
 
 Parts (each prints a markdown table):
@@ -38,7 +38,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _common import machine_line, table_head  # noqa: E402
 
-from fem.physics import solid_kernel  # noqa: E402
+from fem.physics import continuum_kernel  # noqa: E402
 from fem.physics.solid import NearlyIncompressibleSolid  # noqa: E402
 from fem.problem.scene import build, load_scene  # noqa: E402
 from fem.solve.linsolve import single_threaded_blas  # noqa: E402
@@ -127,13 +127,13 @@ def main(argv=None) -> int:
     p.add_argument("--scene-h", type=float, default=0.4, help="um")
     p.add_argument("--rounds", type=int, default=1)
     a = p.parse_args(argv)
-    if solid_kernel.KERNEL != "numba":
+    if continuum_kernel.KERNEL != "numba":
         print("numba is not installed (pip install -e '.[fast]'), or FEM_KERNEL=numpy: "
               "nothing to compare")
         return 0
     import numba
 
-    print(machine_line("bench_solid_kernel", a.scene.name, f"numba {numba.__version__}"))
+    print(machine_line("bench_continuum_kernel", a.scene.name, f"numba {numba.__version__}"))
     if "kernel" in a.part:
         kernel_part(a.scene, a.h, a.repeat)
     if "scene" in a.part:
