@@ -14,6 +14,16 @@ a fold), the fold-size error on recalled frames (median |error| and share within
 and the depth error against fem's depth (below the undeformed surface) and against the
 depth below the frame-edge surface. Nothing is tuned: the renderer's settings are the
 defaults of :class:`afmconfocal.virtual.Microscope`.
+
+Fold truth for the confocal criteria (first table, "what a confocal sees"): fem's
+geometric crease (``crease_size_m`` of the renderer's truth: the deformed surface's
+faces closed to below 0.1 µm, half the skin, with or without fem's self-contact pairs,
+all slits of a frame together): a fold frame has a crease ≥ 1 µm, a fold-free frame
+neither self-contact nor a crease ≥ 0.3 µm, and the size is compared with the crease.
+fem's self-contact fold size (``fold_size_m``) is tabulated beside it: recall of fem's
+folds ≥ 1 µm, false positives among frames without self-contact, size against fem's.
+Faces 0.01-0.05 µm apart image like faces in contact (two skins of 0.2 µm and a PSF of
+0.13 / 0.67 µm), so only the crease is a truth the image can be held to.
 """
 
 from __future__ import annotations
@@ -50,6 +60,7 @@ def measure(result, snr: float, seed: int, mode: str, depth_from: str = "referen
         "self_contact": tr["self_contact"], "true_size_m": tr["fold_size_m"],
         "crease_m": tr["crease_size_m"],
         "found": est["fold_detected"].to_numpy(bool),
+        "kind": est["fold_kind"].to_numpy(str) if "fold_kind" in est else "",
         "size_m": est["fold_size_m"].to_numpy(float),
         "depth_err_m": est["depth_m"].to_numpy(float) - tr["depth_m"],
         "depth_edges_err_m": est["depth_m"].to_numpy(float) - tr["depth_edges_m"],
@@ -92,8 +103,34 @@ def main() -> None:
     report(rows, time.perf_counter() - t0)
 
 
+def summary(rows: pd.DataFrame) -> None:
+    """The acceptance table: per SNR, against the crease and against fem's self-contact."""
+    print("\n| SNR | recall, crease ≥ 1 µm | FP, no self-contact and crease < 0.3 µm | "
+          "size within 0.3 µm of the crease (of crease frames) | size error vs crease, "
+          "median of found (µm) | recall, fem fold ≥ 1 µm | FP, no self-contact | "
+          "size within 0.3 µm of fem's (of fem fold frames) | depth error median / p90 (µm) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for snr, g in rows.groupby("snr"):
+        vis = g[g.crease_m >= 1e-6]
+        free_c = g[~g.self_contact & (g.crease_m < 0.3e-6)]
+        tf, free = g[g.true_fold], g[~g.self_contact]
+        e_c = np.abs(vis.size_m - vis.crease_m)
+        e_f = np.abs(tf.size_m - tf.true_size_m)
+        d = np.abs(g.depth_err_m.dropna()) * 1e6
+
+        def pc(x: pd.Series, n: int) -> str:
+            return f"{x.mean():.0%} of {n}" if n else "–"
+        print(f"| {snr:g} | {pc(vis.found, len(vis))} | {pc(free_c.found, len(free_c))} | "
+              f"{pc(e_c <= 0.3e-6, len(vis))} | "
+              f"{np.median(e_c[vis.found]) * 1e6 if vis.found.any() else np.nan:.2f} | "
+              f"{pc(tf.found, len(tf))} | {pc(free.found, len(free))} | "
+              f"{pc(e_f <= 0.3e-6, len(tf))} | "
+              f"{np.median(d):.3f} / {np.percentile(d, 90):.3f} |")
+
+
 def report(rows: pd.DataFrame, wall: float) -> None:
     """Print the tables of the module docstring from the per-frame rows."""
+    summary(rows)
     print("\n| result | frames | frames with fold ≥ 1 µm | fem fold size range (µm) |")
     print("|---|---|---|---|")
     for name, g in rows[rows.snr == rows.snr.iloc[0]].groupby("result", sort=False):

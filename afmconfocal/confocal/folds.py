@@ -57,6 +57,11 @@ class FoldResult:
         Median dark-line contrast along the line (fraction of the plateau).
     score : float
         Contrast over the noise of the response.
+    kind : str
+        ``"line"``: a dark line in the PDMS (:func:`detect_fold`); ``"wall"``: a slit
+        closed along the sphere's wall, seen as a bump of its outline
+        (:func:`afmconfocal.confocal.wall_slit.detect_wall_slit`; ``contrast`` is then the
+        bump's height, m).
     """
 
     detected: bool = False
@@ -68,6 +73,7 @@ class FoldResult:
     angle_deg: float = float("nan")
     contrast: float = float("nan")
     score: float = 0.0
+    kind: str = "line"
 
 
 def dark_line_response(image: np.ndarray, sigma_px: float) -> np.ndarray:

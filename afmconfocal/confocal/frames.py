@@ -37,6 +37,7 @@ from afmconfocal.confocal.surface import (
     normalise_frame,
     orient_air_top,
 )
+from afmconfocal.confocal.wall_slit import detect_wall_slit
 
 __all__ = ["FrameResult", "analyse_frame", "fill_nonfinite", "FLAGS", "DEFAULT_RADIUS_M"]
 
@@ -89,7 +90,13 @@ def fill_nonfinite(frame: np.ndarray) -> tuple[np.ndarray, int]:
 
 @dataclass(frozen=True)
 class FrameResult:
-    """Everything measured in one frame (SI units; see the module docstring)."""
+    """Everything measured in one frame (SI units; see the module docstring).
+
+    ``wall_slits`` are the slits closed along the sphere's wall on its +x and −x side
+    (:func:`afmconfocal.confocal.wall_slit.detect_wall_slit`), candidates only: the stack
+    analysis (:func:`afmconfocal.confocal.pipeline.apply_wall_slits`) makes the leading
+    one the frame's ``fold`` where no dark line was found and the slit persists.
+    """
 
     frame: int
     center_x_m: float = float("nan")
@@ -106,6 +113,7 @@ class FrameResult:
     fold: FoldResult = field(default_factory=FoldResult)
     fold_side: str = ""
     fold_under_probe: bool = False
+    wall_slits: tuple[FoldResult, FoldResult] = (FoldResult(), FoldResult())
     snr: float = float("nan")
     flags: tuple[str, ...] = ()
     flipped: bool = False
@@ -310,6 +318,7 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
     lead_h, trail_h = (h_right, h_left) if lead_sign >= 0 else (h_left, h_right)
     lead_x, trail_x = (xs[ir], xs[il]) if lead_sign >= 0 else (xs[il], xs[ir])
     fold = FoldResult()
+    wall = (FoldResult(), FoldResult())
     a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
     if "no_sphere" not in flags:
         a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
@@ -322,6 +331,10 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                    # measured contact edges stop at a fold's mouth)
                    "contact_x_m": (fit.xc - a_hz + 0.6e-6, fit.xc + a_hz - 0.6e-6)}
         fold = detect_fold(norm, rows, dx_m, dz_act, fit.xc, **kw)
+        # slits closed along the sphere's wall on either side (the stack decides which
+        # side leads and whether the slit persists: pipeline.apply_wall_slits)
+        wall = tuple(detect_wall_slit(norm, dx_m, dz_act, (fit.xc, fit.zc, fit.radius), s)
+                     for s in (1, -1))
     side = ""
     under = False
     if fold.detected:
@@ -332,7 +345,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                        far_field_z_m=ff.z_inf_m,
                        contact_lead_height_m=float(lead_h), contact_trail_height_m=float(trail_h),
                        contact_lead_x_m=float(lead_x), contact_trail_x_m=float(trail_x),
-                       fold=fold, fold_side=side, fold_under_probe=under, snr=lev.snr,
+                       fold=fold, fold_side=side, fold_under_probe=under, wall_slits=wall,
+                       snr=lev.snr,
                        flags=tuple(flags),
                        flipped=flipped, surface_x_m=xs, surface_z_m=zs, contour_x_m=cont_x,
                        contour_z_m=cont_z)

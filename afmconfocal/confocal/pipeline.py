@@ -37,7 +37,7 @@ from afmconfocal.confocal.track import DEFAULT_TRACK_LAMBDA, track_series
 from afmconfocal.io.stack import Stack, load_stack
 
 __all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", "FRAME_COLUMNS",
-           "fold_size_before_pull_under", "apply_track", "TRACK_MODES"]
+           "fold_size_before_pull_under", "apply_track", "apply_wall_slits", "TRACK_MODES"]
 
 #: Stack-level sphere tracking modes (:func:`apply_track`).
 TRACK_MODES = ("none", "smooth", "smooth+folds")
@@ -77,6 +77,31 @@ def _swap_sides(r: FrameResult) -> FrameResult:
                                contact_trail_x_m=r.contact_lead_x_m, fold_side=side)
 
 
+def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int = 1
+                     ) -> list[FrameResult]:
+    """Frames without a dark-line fold take the leading wall slit, where it persists.
+
+    A slit closed along the sphere's wall (:mod:`afmconfocal.confocal.wall_slit`) on the
+    leading side (``lead_sign`` +1: +x) becomes the frame's fold when the frame has no
+    dark-line fold and at least one of the ``persist`` frames before or after it has a
+    fold or a leading wall slit: a fold lasts over several frames of a slide, a bump of
+    the noisy outline does not (one frame alone, or a stack of one frame, keeps none).
+    The dark-line fold takes precedence: along its mouth the outline bulges too.
+    """
+    k = 0 if lead_sign >= 0 else 1
+    wall = [r.wall_slits[k].detected for r in results]
+    line = [r.fold.detected for r in results]
+    out = []
+    for i, r in enumerate(results):
+        w = r.wall_slits[k]
+        near = [j for j in range(i - persist, i + persist + 1)
+                if j != i and 0 <= j < len(results)]
+        if not line[i] and w.detected and any(wall[j] or line[j] for j in near):
+            r = dataclasses.replace(r, fold=w, fold_side="lead", fold_under_probe=False)
+        out.append(r)
+    return out
+
+
 def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: float | None,
                   axial_scale: float, calibration: AxialCalibration | None) -> pd.DataFrame:
     """One row per frame (columns in the module docstring)."""
@@ -101,7 +126,8 @@ def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: flo
             "fold_side": r.fold_side, "fold_under_probe": r.fold_under_probe,
             "fold_mouth_x_m": f.mouth_x_m, "fold_mouth_z_m": f.mouth_z_m,
             "fold_tip_x_m": f.tip_x_m, "fold_tip_z_m": f.tip_z_m, "fold_angle_deg": f.angle_deg,
-            "fold_contrast": f.contrast, "snr": r.snr, "axial_scale": axial_scale,
+            "fold_contrast": f.contrast, "fold_kind": f.kind if f.detected else "",
+            "snr": r.snr, "axial_scale": axial_scale,
             "axial_scale_estimate": calibration.estimated if calibration else np.nan,
         })
     df = pd.DataFrame(rows)
@@ -262,6 +288,7 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     sign = lead_sign if lead_sign is not None else _lead_sign(results, stack.pixel_size_x_m)
     if sign < 0:
         results = [_swap_sides(r) for r in results]
+    results = apply_wall_slits(results, sign)
     cal = None
     if radius is not None:
         # bottom curvature radius k·R of the ellipse fit (k = f_true / f_assumed)
