@@ -29,6 +29,7 @@ settled on real annotated frames.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -49,7 +50,8 @@ class FoldResult:
     ----------
     detected : bool
     length_m : float
-        Mouth-to-tip length along the self-contact line (NaN when none).
+        Fold size: mouth-to-tip length along the self-contact line, summed over the
+        fold's branches (slits sharing its mouth; NaN when none), m.
     mouth_x_m, mouth_z_m, tip_x_m, tip_z_m : float
     angle_deg : float
         Angle of the line from the vertical (positive: tip towards +x).
@@ -62,6 +64,11 @@ class FoldResult:
         closed along the sphere's wall, seen as a bump of its outline
         (:func:`afmconfocal.confocal.wall_slit.detect_wall_slit`; ``contrast`` is then the
         bump's height, m).
+    n_branches : int
+        Number of slits summed in ``length_m`` (mouth, tip, angle and contrast are the
+        strongest one's).
+    longest_m : float
+        Length of the longest branch, m.
     """
 
     detected: bool = False
@@ -74,6 +81,8 @@ class FoldResult:
     contrast: float = float("nan")
     score: float = 0.0
     kind: str = "line"
+    n_branches: int = 1
+    longest_m: float = float("nan")
 
 
 def dark_line_response(image: np.ndarray, sigma_px: float) -> np.ndarray:
@@ -310,7 +319,8 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 circle_m: tuple[float, float, float] | None = None,
                 contact_half_m: float = 0.0, refine_all: bool = False,
                 tip_taper_m: float = 0.25e-6, free_window_m: tuple[float, float] = (0.6e-6, 2.5e-6),
-                mouth_dip_m: float = 0.35e-6, tip_from_m: float = 0.5e-6
+                mouth_dip_m: float = 0.35e-6, tip_from_m: float = 0.5e-6,
+                branch_mouth_m: float = 2.5e-6, branch_tip_m: float = 0.8e-6
                 ) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
@@ -390,6 +400,13 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         the one the synthetic stacks make (:mod:`afmconfocal.synth.confocal_render`).
     refine_all : bool, default False
         With ``refine``, fit the line model to every fold, not only under the probe.
+    branch_mouth_m, branch_tip_m : float, default 2.5 µm, 0.8 µm
+        Multi-branch folds (two slits from one mouth with a tongue of PDMS between them,
+        "Λ"): every other line that passes the detection on its own, whose mouth lies
+        within ``branch_mouth_m`` of the strongest line's (the second slit of a Λ meets the
+        surface down the probe's wall, 1.5-2 µm from the first) and whose tip lies more than
+        ``branch_tip_m`` from every branch's tip, adds its length to the fold size (the
+        sum of the slits, like half the contour of the closed stretch); m.
 
     Returns
     -------
@@ -433,7 +450,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
     near = np.unique(lab[weak & (depth < attach_m / dx_m)])
     cand = np.intersect1d(strong_lab, near)
     cand = cand[cand > 0]
-    best = FoldResult()
+    found: list[FoldResult] = []
     for lbl in cand:
         rr, cc = np.nonzero(lab == lbl)
         if rr.size < 4:
@@ -518,9 +535,34 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
             if out is not None:
                 mr, mc, ur, uc, s_tip, _ = out
         length = float(s_tip * dx_m)
-        if length >= min_length_m and score >= min_score and score > best.score:
+        if length >= min_length_m and score >= min_score:
             mx, mz = (c0 + mc) * dx_m, (r0 - 0.5 + (mr + 0.5) * row_scale) * dz_act_m
             tx, tz = mx + s_tip * uc * dx_m, mz + s_tip * ur * dx_m
-            best = FoldResult(True, length, mx, mz, tx, tz, float(np.degrees(np.arctan2(uc, ur))),
-                              plateau, float(score))
-    return best
+            found.append(FoldResult(True, length, mx, mz, tx, tz,
+                                    float(np.degrees(np.arctan2(uc, ur))), plateau,
+                                    float(score), longest_m=length))
+    return _branches(found, branch_mouth_m, branch_tip_m)
+
+
+def _branches(found: list[FoldResult], mouth_m: float, tip_m: float) -> FoldResult:
+    """The strongest line, its length summed with the other lines of the same fold.
+
+    Lines in order of score; a line joins the fold when its mouth lies within
+    ``mouth_m`` of the strongest line's mouth and its tip more than ``tip_m`` from the
+    tips of the lines already in it (a second slit, not the same one seen twice).
+    """
+    if not found:
+        return FoldResult()
+    found = sorted(found, key=lambda f: -f.score)
+    best = found[0]
+    tips = [(best.tip_x_m, best.tip_z_m)]
+    total, longest = best.length_m, best.length_m
+    for f in found[1:]:
+        if np.hypot(f.mouth_x_m - best.mouth_x_m, f.mouth_z_m - best.mouth_z_m) > mouth_m:
+            continue
+        if min(np.hypot(f.tip_x_m - x, f.tip_z_m - z) for x, z in tips) <= tip_m:
+            continue
+        tips.append((f.tip_x_m, f.tip_z_m))
+        total += f.length_m
+        longest = max(longest, f.length_m)
+    return dataclasses.replace(best, length_m=total, n_branches=len(tips), longest_m=longest)

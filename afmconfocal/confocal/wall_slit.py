@@ -169,5 +169,5 @@ def detect_wall_slit(norm: np.ndarray, dx_m: float, dz_act_m: float,
         tx, tz = xc + side * r_out * np.sin(t_lo), zc + r_out * np.cos(t_lo)
         best = FoldResult(True, length, mx, mz, tx, tz,
                           float(np.degrees(np.arctan2(tx - mx, tz - mz))), float(height), score,
-                          "wall")
+                          "wall", longest_m=length)
     return best
