@@ -153,17 +153,29 @@ def test_virtual_stack_depth_within_50nm(result, stack8):
     assert np.median(np.abs(fit["depth_m"] - rows["depth_m"])) > 1e-6
 
 
-@pytest.mark.xfail(strict=True, reason="known: fem's 1.0-1.3 um folds of this h = 0.5 um run "
-                   "are closed slits along the sphere's leading wall with a 0.2-0.3 um PDMS "
-                   "flap between slit and probe: 0 of 6 counted frames found at SNR 8 "
-                   "(0 % of 13 on the full run, SNR 4-16); docs/notes/confocal-fem.md")
 def test_virtual_fold_found_by_the_estimator(result, stack8):
+    """fem's 1.0-1.3 µm folds of this h = 0.5 µm run are closed slits along the sphere's
+    leading wall with a 0.2-0.3 µm PDMS flap between slit and probe: no dark line of
+    their own, a bump of the sphere's outline (the wall-slit detector). At SNR 8 every
+    frame with a counted fem fold and every frame with a closed crease ≥ 1 µm is found
+    (13 of 13 measured); the size against the crease (all slits of the frame): median
+    error 0.46 µm measured."""
     from afmconfocal.confocal import analyse_record
 
     st, rows, ref, _ = stack8
     est = analyse_record(st, radius=result.radius_m, reference=ref).table
+    found = est["fold_detected"].to_numpy(bool)
     counted = rows["fold_detected"].to_numpy(bool)
-    assert est["fold_detected"].to_numpy(bool)[counted].mean() >= 0.95
+    assert counted.sum() >= 5
+    assert found[counted].mean() >= 0.95
+    crease = rows["crease_size_m"].to_numpy()
+    vis = crease >= 1e-6
+    assert vis.sum() >= 10 and found[vis].mean() >= 0.95
+    assert (est["fold_kind"][vis & found] == "wall").mean() >= 0.9
+    err = np.abs(est["fold_size_m"].to_numpy() - crease)[vis & found]
+    assert np.median(err) < 0.7e-6
+    # frames without a crease of 0.3 µm show none
+    assert not found[crease < 0.3e-6].any()
 
 
 def test_virtual_no_fold_reported_on_non_folding_runs(fem_results):
