@@ -17,7 +17,11 @@ depletion). Per frame, in a region of interest around the sphere:
    cusp-ended line fitted to the image deficit along the axis. Without the sphere:
    the axis meets the opened column surface, the tip at the half-maximum of the
    response along it;
-5. fold size = mouth-to-tip distance along the line, m.
+5. fold size = mouth-to-tip distance along the line, m, summed over the lines that
+   share the fold's mouth region (the slits of a multi-branch fold; :func:`_branches`).
+
+Slits closed against the probe's wall (a thin PDMS flap between slit and probe, no
+dark line of their own) are found by :mod:`afmconfocal.confocal.wall_slit`.
 
 Validated on synthetic folds only (see ``docs/benchmarks.md``): a line about
 0.5 µm wide with 90 % contrast, closing to a cusp over its last 0.25 µm, is found

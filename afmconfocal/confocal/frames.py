@@ -11,7 +11,9 @@ which follows overhangs and folds back on itself, for the sphere fit and in the
 result; 600 trials). The far field (each frame's ``z∞ + C/r`` fit, or a given
 pre-contact reference level, :mod:`.reference`) and the fold search use the column
 surface in both; the fold's mouth is placed on the undisturbed surface (the fitted sphere
-inside the contact, the free surface extrapolated from beyond the mouth outside).
+inside the contact, the free surface extrapolated from beyond the mouth outside). Slits
+closed against the probe's wall, which show no dark line of their own, are candidates per
+side (:mod:`.wall_slit`); the stack analysis keeps the leading one where it persists.
 Accuracy and timing in ``docs/benchmarks.md``.
 """
 

@@ -34,7 +34,10 @@ fold size (half the contour length of the surface stretch enclosed by self-conta
 surfaces part) and tip (the point half-way along the stretch), and whether the fold
 counts (size ≥ fem's threshold ``max(min_size, min_elements·h)``); and the geometric
 crease size (:func:`crease_size`: faces closed to below 0.1 µm, with or without fem's
-contact pairs).
+contact pairs). The crease is the fold truth of what a confocal sees (faces 0.01-0.05 µm
+apart image like faces in contact; all slits of the frame together): the confocal fold
+criteria (``benchmarks/bench_virtual_confocal.py``, ``tests/virtual``) are held to it, and
+fem's self-contact fold (``fold_size_m``, ``fold_detected``) is kept beside it.
 """
 
 from __future__ import annotations
