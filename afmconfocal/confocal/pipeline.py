@@ -87,8 +87,18 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
     fold or a leading wall slit: a fold lasts over several frames of a slide, a bump of
     the noisy outline does not (one frame alone, or a stack of one frame, keeps none).
     The dark-line fold takes precedence: along its mouth the outline bulges too.
+
+    The side: where the stack's dark-line folds open (the side of the sphere centre that
+    most of their mouths lie on, given at least two), else ``lead_sign``. The drift of
+    the sphere centre that ``lead_sign`` defaults to says nothing when the probe stays in
+    the field of view (a stage-scanned stack: the fitted centre wanders by 0.1-0.3 µm as
+    the outline changes, either way).
     """
-    k = 0 if lead_sign >= 0 else 1
+    mouths = [np.sign(r.fold.mouth_x_m - r.center_x_m) for r in results
+              if r.fold.detected and r.fold.kind == "line"
+              and np.isfinite(r.fold.mouth_x_m - r.center_x_m)]
+    side = float(np.sign(np.sum(mouths))) if len(mouths) >= 2 else 0.0
+    k = 0 if (side or lead_sign) >= 0 else 1
     wall = [r.wall_slits[k].detected for r in results]
     line = [r.fold.detected for r in results]
     out = []

@@ -105,7 +105,7 @@ def detect_wall_slit(norm: np.ndarray, dx_m: float, dz_act_m: float,
         The bump's top above the lowest excess between it and the contact line, m.
     air_m : float, default 1 µm
         Excess beyond which the outline is air (the contact line); the scan stops at the
-        first angle beyond it.
+        first angle from which the excess stays beyond it.
     base_deg, smooth_deg : float
         Baseline span from the bottom and the running-mean width of the excess, degrees.
     blur_m : float, default 0.5 µm
@@ -131,9 +131,11 @@ def detect_wall_slit(norm: np.ndarray, dx_m: float, dz_act_m: float,
     if base_sel.sum() < 3:
         return FoldResult()
     base = float(np.median(e[base_sel]))
-    # stop at the contact line: the first angle whose excess is air (or unknown)
-    stop = np.nonzero(~np.isfinite(e) | (e > base + air_m))[0]
-    n = int(stop[0]) if stop.size else e.size
+    # stop at the contact line: the first angle from which the outline is air (or unknown)
+    # for good; a slit next to the wall may stand out by more than air_m before it
+    air = ~np.isfinite(e) | (e > base + air_m)
+    good = np.flip(np.logical_and.accumulate(np.flip(air)))
+    n = int(np.argmax(good)) if good.any() else e.size
     if n < 5:
         return FoldResult()
     k = max(1, int(round(smooth_deg / max(ang[1] - ang[0], 1e-9))))

@@ -112,3 +112,21 @@ def test_wall_slits_kept_where_they_persist_on_the_leading_side():
     assert apply_wall_slits([_fr(0, wall_plus=True)], 1)[0].fold.detected is False
     # frames are not changed in place
     assert dataclasses.replace(res[2]).fold.detected is False
+
+
+def test_wall_slit_side_from_the_dark_line_folds():
+    """With dark-line folds opening on −x in two frames, the −x wall slits are taken
+    whatever ``lead_sign`` says (the centre's drift is noise on a stage-scanned stack)."""
+    line = FoldResult(True, 2e-6, mouth_x_m=20e-6, mouth_z_m=5e-6, score=5.0)
+    w = FoldResult(True, 1.5e-6, kind="wall", score=2.0, longest_m=1.5e-6)
+    res = [FrameResult(0, center_x_m=25e-6, fold=line),
+           FrameResult(1, center_x_m=25e-6, fold=line),
+           FrameResult(2, center_x_m=25e-6, wall_slits=(FoldResult(), w)),
+           FrameResult(3, center_x_m=25e-6, wall_slits=(w, w))]
+    out = apply_wall_slits(res, 1)
+    assert out[2].fold.kind == "wall" and out[3].fold.kind == "wall"
+    # one line fold is no evidence: lead_sign decides (+x), where frame 2 has no slit and
+    # frame 3's slit has no neighbour with one
+    out = apply_wall_slits(res[1:], 1)
+    assert not out[1].fold.detected and not out[2].fold.detected
+    assert apply_wall_slits(res[1:], -1)[1].fold.kind == "wall"
