@@ -88,17 +88,21 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
     the noisy outline does not (one frame alone, or a stack of one frame, keeps none).
     The dark-line fold takes precedence: along its mouth the outline bulges too.
 
-    The side: where the stack's dark-line folds open (the side of the sphere centre that
-    most of their mouths lie on, given at least two), else ``lead_sign``. The drift of
-    the sphere centre that ``lead_sign`` defaults to says nothing when the probe stays in
-    the field of view (a stage-scanned stack: the fitted centre wanders by 0.1-0.3 µm as
-    the outline changes, either way).
+    The side: the one with more frames of fold evidence (dark-line folds opening on that
+    side of the sphere centre, plus wall-slit candidates on it), else ``lead_sign``. The
+    drift of the sphere centre that ``lead_sign`` defaults to says nothing when the probe
+    stays in the field of view (a stage-scanned stack: the fitted centre wanders by
+    0.1-0.3 µm as the outline changes, either way).
     """
-    mouths = [np.sign(r.fold.mouth_x_m - r.center_x_m) for r in results
-              if r.fold.detected and r.fold.kind == "line"
-              and np.isfinite(r.fold.mouth_x_m - r.center_x_m)]
-    side = float(np.sign(np.sum(mouths))) if len(mouths) >= 2 else 0.0
-    k = 0 if (side or lead_sign) >= 0 else 1
+    votes = {1: 0, -1: 0}
+    for r in results:
+        d = r.fold.mouth_x_m - r.center_x_m
+        if r.fold.detected and r.fold.kind == "line" and np.isfinite(d) and d != 0:
+            votes[1 if d > 0 else -1] += 1
+        votes[1] += int(r.wall_slits[0].detected)
+        votes[-1] += int(r.wall_slits[1].detected)
+    side = 1 if votes[1] > votes[-1] else -1 if votes[-1] > votes[1] else lead_sign
+    k = 0 if side >= 0 else 1
     wall = [r.wall_slits[k].detected for r in results]
     line = [r.fold.detected for r in results]
     out = []

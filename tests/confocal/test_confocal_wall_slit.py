@@ -104,29 +104,33 @@ def test_wall_slits_kept_where_they_persist_on_the_leading_side():
            _fr(7, wall_minus=True), _fr(8, wall_minus=True)]
     out = apply_wall_slits(res, 1)
     kinds = [r.fold.kind if r.fold.detected else "" for r in out]
-    # 0: alone; 2-3: a pair; 4-5: the dark line wins; 6: next to a line fold; 7-8: trailing
+    # 0: alone; 2-3: a pair; 4-5: the dark line wins; 6: next to a line fold; 7-8: −x
     assert kinds == ["", "", "wall", "wall", "line", "line", "wall", "", ""]
     assert out[2].fold_side == "lead"
+    # +x has more evidence (5 candidates against 2), whatever lead_sign says
     back = apply_wall_slits(res, -1)
-    assert [r.fold.kind if r.fold.detected else "" for r in back][7:] == ["wall", "wall"]
+    assert [r.fold.kind if r.fold.detected else "" for r in back] == kinds
     assert apply_wall_slits([_fr(0, wall_plus=True)], 1)[0].fold.detected is False
     # frames are not changed in place
     assert dataclasses.replace(res[2]).fold.detected is False
 
 
-def test_wall_slit_side_from_the_dark_line_folds():
-    """With dark-line folds opening on −x in two frames, the −x wall slits are taken
-    whatever ``lead_sign`` says (the centre's drift is noise on a stage-scanned stack)."""
+def test_wall_slit_side_from_the_fold_evidence():
+    """The side with more fold evidence (dark-line mouths on it, wall-slit candidates on
+    it) is taken whatever ``lead_sign`` says (the centre's drift is noise on a
+    stage-scanned stack); a tie leaves it to ``lead_sign``."""
     line = FoldResult(True, 2e-6, mouth_x_m=20e-6, mouth_z_m=5e-6, score=5.0)
     w = FoldResult(True, 1.5e-6, kind="wall", score=2.0, longest_m=1.5e-6)
     res = [FrameResult(0, center_x_m=25e-6, fold=line),
            FrameResult(1, center_x_m=25e-6, fold=line),
            FrameResult(2, center_x_m=25e-6, wall_slits=(FoldResult(), w)),
            FrameResult(3, center_x_m=25e-6, wall_slits=(w, w))]
-    out = apply_wall_slits(res, 1)
+    out = apply_wall_slits(res, 1)          # −x: 2 mouths + 2 candidates against 1
     assert out[2].fold.kind == "wall" and out[3].fold.kind == "wall"
-    # one line fold is no evidence: lead_sign decides (+x), where frame 2 has no slit and
-    # frame 3's slit has no neighbour with one
-    out = apply_wall_slits(res[1:], 1)
-    assert not out[1].fold.detected and not out[2].fold.detected
-    assert apply_wall_slits(res[1:], -1)[1].fold.kind == "wall"
+    plus = [FrameResult(i, center_x_m=25e-6, wall_slits=(w, FoldResult())) for i in range(3)]
+    plus.append(FrameResult(3, center_x_m=25e-6, fold=line))   # one mouth on −x
+    out = apply_wall_slits(plus, -1)        # +x: 3 candidates against 1 mouth
+    assert [r.fold.kind for r in out] == ["wall", "wall", "wall", "line"]
+    tie = [FrameResult(0, wall_slits=(w, w)), FrameResult(1, wall_slits=(w, w))]
+    assert all(r.fold.detected for r in apply_wall_slits(tie, -1))
+    assert apply_wall_slits(tie, -1)[0].fold is w
