@@ -159,7 +159,7 @@ def test_virtual_fold_found_by_the_estimator(result, stack8):
     their own, a bump of the sphere's outline (the wall-slit detector). At SNR 8 every
     frame with a counted fem fold and every frame with a closed crease ≥ 1 µm is found
     (13 of 13 measured); the size against the crease (all slits of the frame): median
-    error 0.46 µm measured."""
+    error 0.36 µm measured."""
     from afmconfocal.confocal import analyse_record
 
     st, rows, ref, _ = stack8
@@ -176,6 +176,37 @@ def test_virtual_fold_found_by_the_estimator(result, stack8):
     assert np.median(err) < 0.7e-6
     # frames without a crease of 0.3 µm show none
     assert not found[crease < 0.3e-6].any()
+
+
+def test_virtual_fold_found_at_snr4_and_16(result):
+    """The same run at SNR 4 (a hard case: the wall's bump is 0.3-0.8 µm against an
+    outline noise of 0.07 µm) and 16, three noise seeds each: recall of crease ≥ 1 µm frames
+    ≥ 75 % at SNR 4 (33 of 39 measured) and ≥ 95 % at SNR 16 (39 of 39), size error median
+    against the crease < 0.8 µm (per seed 0.26-0.80 / 0.31-0.34 µm measured), no fold in
+    the frame without a crease."""
+    from afmconfocal.confocal import analyse_record
+
+    for snr, rec_min in ((4, 0.75), (16, 0.95)):
+        m = replace(MICROSCOPE, snr=snr)
+        hit, err, fp = [], [], []
+        for seed in (1, 2, 3):
+            rng = np.random.default_rng(seed)
+            frames, rows, dt = render_stack(result, rng, m)
+            ref, _ = render_reference(result, rng, m)
+            rows = pd.DataFrame(rows)
+            st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
+                       frame_times_s=np.arange(len(frames)) * dt)
+            est = analyse_record(st, radius=result.radius_m, reference=ref).table
+            found = est["fold_detected"].to_numpy(bool)
+            crease = rows["crease_size_m"].to_numpy()
+            vis = crease >= 1e-6
+            hit.append(found[vis])
+            err.append(np.abs(est["fold_size_m"].to_numpy() - crease)[vis & found])
+            fp.append(found[crease < 0.3e-6])
+        hit, err, fp = np.concatenate(hit), np.concatenate(err), np.concatenate(fp)
+        assert hit.size >= 30 and hit.mean() >= rec_min, snr
+        assert np.median(err) < 0.8e-6, snr
+        assert not fp.any(), snr
 
 
 def test_virtual_no_fold_reported_on_non_folding_runs(fem_results):
