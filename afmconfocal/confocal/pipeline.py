@@ -77,8 +77,8 @@ def _swap_sides(r: FrameResult) -> FrameResult:
                                contact_trail_x_m=r.contact_lead_x_m, fold_side=side)
 
 
-def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int = 1
-                     ) -> list[FrameResult]:
+def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int = 1,
+                     vote: bool = True) -> list[FrameResult]:
     """Frames without a dark-line fold take the leading wall slit, where it persists.
 
     A slit closed along the sphere's wall (:mod:`afmconfocal.confocal.wall_slit`) on the
@@ -88,11 +88,12 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
     the noisy outline does not (one frame alone, or a stack of one frame, keeps none).
     The dark-line fold takes precedence: along its mouth the outline bulges too.
 
-    The side: the one with more frames of fold evidence (dark-line folds opening on that
-    side of the sphere centre, plus wall-slit candidates on it), else ``lead_sign``. The
-    drift of the sphere centre that ``lead_sign`` defaults to says nothing when the probe
-    stays in the field of view (a stage-scanned stack: the fitted centre wanders by
-    0.1-0.3 µm as the outline changes, either way).
+    The side (``vote``, the default when the stack's leading side was not given): the one
+    with more frames of fold evidence (dark-line folds opening on that side of the sphere
+    centre, plus wall-slit candidates on it), else ``lead_sign``. The drift of the sphere
+    centre that ``lead_sign`` defaults to says nothing when the probe stays in the field
+    of view (a stage-scanned stack: the fitted centre wanders by 0.1-0.3 µm as the
+    outline changes, either way). ``vote=False``: the ``lead_sign`` side.
     """
     votes = {1: 0, -1: 0}
     for r in results:
@@ -101,8 +102,11 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
             votes[1 if d > 0 else -1] += 1
         votes[1] += int(r.wall_slits[0].detected)
         votes[-1] += int(r.wall_slits[1].detected)
-    side = 1 if votes[1] > votes[-1] else -1 if votes[-1] > votes[1] else lead_sign
+    side = lead_sign
+    if vote and votes[1] != votes[-1]:
+        side = 1 if votes[1] > votes[-1] else -1
     k = 0 if side >= 0 else 1
+    label = "lead" if side * lead_sign > 0 else "trail"
     wall = [r.wall_slits[k].detected for r in results]
     line = [r.fold.detected for r in results]
     out = []
@@ -111,7 +115,7 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
         near = [j for j in range(i - persist, i + persist + 1)
                 if j != i and 0 <= j < len(results)]
         if not line[i] and w.detected and any(wall[j] or line[j] for j in near):
-            r = dataclasses.replace(r, fold=w, fold_side="lead", fold_under_probe=False)
+            r = dataclasses.replace(r, fold=w, fold_side=label, fold_under_probe=False)
         out.append(r)
     return out
 
@@ -302,7 +306,7 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     sign = lead_sign if lead_sign is not None else _lead_sign(results, stack.pixel_size_x_m)
     if sign < 0:
         results = [_swap_sides(r) for r in results]
-    results = apply_wall_slits(results, sign)
+    results = apply_wall_slits(results, sign, vote=lead_sign is None)
     cal = None
     if radius is not None:
         # bottom curvature radius k·R of the ellipse fit (k = f_true / f_assumed)

@@ -131,6 +131,10 @@ def test_wall_slit_side_from_the_fold_evidence():
     plus.append(FrameResult(3, center_x_m=25e-6, fold=line))   # one mouth on −x
     out = apply_wall_slits(plus, -1)        # +x: 3 candidates against 1 mouth
     assert [r.fold.kind for r in out] == ["wall", "wall", "wall", "line"]
+    assert out[0].fold_side == "trail"      # lead_sign −1 means −x leads: +x trails
+    # a leading side given by the caller is kept
+    kept = apply_wall_slits(plus, -1, vote=False)
+    assert [r.fold.kind if r.fold.detected else "" for r in kept] == ["", "", "", "line"]
     tie = [FrameResult(0, wall_slits=(w, w)), FrameResult(1, wall_slits=(w, w))]
     assert all(r.fold.detected for r in apply_wall_slits(tie, -1))
     assert apply_wall_slits(tie, -1)[0].fold is w
