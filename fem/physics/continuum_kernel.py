@@ -28,7 +28,7 @@ import os
 
 import numpy as np
 
-__all__ = ["KERNEL", "available", "geometry_arrays", "overstress_response", "solid_response"]
+__all__ = ["KERNEL", "geometry_arrays", "overstress_response", "solid_response"]
 
 #: Which kernel the continuum items run: ``"numba"`` (compiled) or ``"numpy"`` (the fallback).
 #: numba itself is imported, and the loop compiled (or loaded from numba's cache), at the
@@ -42,11 +42,6 @@ def geometry_arrays(geo) -> tuple:
     kernel takes them (C-contiguous, ``dofs`` int64)."""
     return tuple(np.ascontiguousarray(a) for a in
                  (geo.dofs.astype(np.int64), geo.dNdX, geo.dV, geo.volume))
-
-
-def available() -> bool:
-    """True when the compiled kernel is in use (numba importable, not switched off)."""
-    return KERNEL == "numba"
 
 
 def _continuum_loop(u, dofs, dNdX, dV, volume, kcd, mu, kappa, p_t, use_p_t, volumetric,

@@ -77,6 +77,7 @@ class NearlyIncompressibleSolid(Item):
         #: :mod:`fem.physics.continuum_kernel`)
         self.kernel = continuum_kernel.KERNEL
         self._kcd = None  # int G^T (d cof F/dF) G dV per element (compiled kernel)
+        self._arrays = None
 
     # -- item interface -------------------------------------------------------------
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
@@ -121,6 +122,14 @@ class NearlyIncompressibleSolid(Item):
         Ke += (vol["dp"] / geo.volume)[:, None, None] * b[:, :, None] * b[:, None, :]
         return Evaluation(energy, vector, Ke.ravel())
 
+    @property
+    def kernel_arrays(self) -> tuple:
+        """The geometry as the compiled kernel takes it (built at the first use; the
+        Prony item on this substrate shares it)."""
+        if self._arrays is None:
+            self._arrays = continuum_kernel.geometry_arrays(self.geometry)
+        return self._arrays
+
     def _evaluate_compiled(self, u: np.ndarray, matrix: bool) -> Evaluation:
         """:meth:`evaluate` by the compiled kernel (the same terms, one pass)."""
         geo = self.geometry
@@ -128,7 +137,6 @@ class NearlyIncompressibleSolid(Item):
             ne, ng = geo.dV.shape
             cd = np.broadcast_to(CofactorDerivative, (ne, ng, 4, 4))
             self._kcd = np.ascontiguousarray(geo.element_stiffness(cd))
-            self._arrays = continuum_kernel.geometry_arrays(geo)
         p_t = None
         if matrix:
             ue = u[geo.dofs]
@@ -137,7 +145,7 @@ class NearlyIncompressibleSolid(Item):
                 dv = np.einsum("ei,ei->e", b0, ue - ue0)
                 p_t = volumetric((v0 + dv) / geo.volume, self.kappa)[1]
         energy, fe, Ke, b, Jbar = continuum_kernel.solid_response(
-            u, self._arrays, self._kcd, self.mu, self.kappa, p_t, matrix)
+            u, self.kernel_arrays, self._kcd, self.mu, self.kappa, p_t, matrix)
         vector = geo.assemble(fe, self.n_dofs)
         if not matrix:
             return Evaluation(energy, vector)

@@ -90,7 +90,6 @@ class PronyOverstress(Item):
         self.S1_n = np.zeros(shape)
         self.time = self.t_n = 0.0
         self.n_dofs = solid.n_dofs
-        self._arrays = None  # the geometry as the compiled kernel takes it
 
     def pattern(self) -> tuple[np.ndarray, np.ndarray]:
         return self.solid.pattern()
@@ -115,10 +114,8 @@ class PronyOverstress(Item):
         geo = self.solid.geometry
         if self.solid.kernel == "numba":  # the substrate's kernel (continuum_kernel)
             Sh, mu_g = self._history_stress()
-            if self._arrays is None:
-                self._arrays = continuum_kernel.geometry_arrays(geo)
-            energy, fe, Ke = continuum_kernel.overstress_response(u, self._arrays, mu_g, Sh,
-                                                                  matrix)
+            energy, fe, Ke = continuum_kernel.overstress_response(
+                u, self.solid.kernel_arrays, mu_g, Sh, matrix)
             vector = geo.assemble(fe, self.n_dofs)
             return Evaluation(energy, vector, Ke.ravel() if matrix else None)
         res = element_response(geo, u, self._law(), matrix)
