@@ -13,7 +13,7 @@ import time
 import numpy as np
 import scipy
 
-__all__ = ["machine", "machine_line", "table_head"]
+__all__ = ["machine", "machine_line", "median_ms", "table_head"]
 
 
 def machine() -> dict[str, str]:
@@ -36,6 +36,16 @@ def machine_line(name: str, *details: str) -> str:
             f"OMP_NUM_THREADS={m['OMP_NUM_THREADS']}, python {m['python']}, numpy {m['numpy']}, "
             f"scipy {m['scipy']}, afmconfocal {m['afmconfocal']}")
     return line + ("; " + "; ".join(details) if details else "")
+
+
+def median_ms(f, repeat: int) -> float:
+    """Median wall time of ``repeat`` calls of ``f()``, in ms."""
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
 
 
 def table_head(*columns: str) -> str:

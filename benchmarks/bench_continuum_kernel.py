@@ -36,7 +36,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _common import machine_line, table_head  # noqa: E402
+from _common import machine_line, median_ms, table_head  # noqa: E402
 
 from fem.physics import continuum_kernel  # noqa: E402
 from fem.physics.solid import NearlyIncompressibleSolid  # noqa: E402
@@ -46,14 +46,6 @@ from fem.solve.linsolve import single_threaded_blas  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
 
-
-def _median_ms(f, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
 
 
 def kernel_part(scene_path: Path, hs: list[float], repeat: int) -> None:
@@ -70,8 +62,8 @@ def kernel_part(scene_path: Path, hs: list[float], repeat: int) -> None:
             for kernel in ("numpy", "numba"):
                 solid.kernel = kernel
                 ev = solid.evaluate(u)  # warm-up (compilation, first-call allocations)
-                t = _median_ms(lambda s=solid, x=u: s.evaluate(x), repeat)
-                r = _median_ms(lambda s=solid, x=u: s.evaluate(x, False), repeat)
+                t = median_ms(lambda s=solid, x=u: s.evaluate(x), repeat)
+                r = median_ms(lambda s=solid, x=u: s.evaluate(x, False), repeat)
                 diff = 0.0
                 if ref is None:
                     ref = ev

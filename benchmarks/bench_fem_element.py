@@ -32,7 +32,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _common import machine_line, table_head
+from _common import machine_line, median_ms, table_head
 
 from fem.post.output import Recorder, summary  # noqa: E402
 from fem.problem.scene import Scene, build, load_scene  # noqa: E402
@@ -44,14 +44,6 @@ SCENE = ROOT / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
 ELEMENTS = ("q1p0", "q1p0r")
 R, MU = 8.5e-6, 1.89e3
 
-
-def _median_ms(f, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
 
 
 def cost(repeat: int) -> None:
@@ -69,8 +61,8 @@ def cost(repeat: int) -> None:
             model.update(float(built.path.t_end) * 0.5)
             with single_threaded_blas():
                 model.evaluate(u, matrix=True)
-                t_k = _median_ms(lambda: model.evaluate(u, matrix=True), repeat)  # noqa: B023
-                t_r = _median_ms(lambda: model.evaluate(u, matrix=False), repeat)  # noqa: B023
+                t_k = median_ms(lambda: model.evaluate(u, matrix=True), repeat)  # noqa: B023
+                t_r = median_ms(lambda: model.evaluate(u, matrix=False), repeat)  # noqa: B023
             base = base or t_k
             print(f"| {h * 1e6:g} | {el} | {built.mesh.n_cells} | {model.n_dofs} | {t_k:.1f} | "
                   f"{t_r:.1f} | {t_k / base:.2f} |", flush=True)

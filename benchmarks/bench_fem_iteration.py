@@ -24,28 +24,19 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from _common import machine_line, table_head
+from _common import machine_line, median_ms, table_head
 
 from fem.problem.scene import build, load_scene  # noqa: E402
 from fem.solve.linsolve import single_threaded_blas  # noqa: E402
 
 SCENE = Path(__file__).resolve().parents[1] / "fem" / "scenes" / "paper_fig5_sigma5p5.toml"
 
-
-def _median_ms(f, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
 
 
 def iteration_costs(scene_path: Path, h: float, fine_depth: float,
@@ -60,8 +51,8 @@ def iteration_costs(scene_path: Path, h: float, fine_depth: float,
     model.update(float(built.path.t_end) * 0.5)
     with single_threaded_blas():
         model.evaluate(u, matrix=True)  # warm-up (first-call allocations)
-        t_tangent = _median_ms(lambda: model.evaluate(u, matrix=True), repeat)
-        t_residual = _median_ms(lambda: model.evaluate(u, matrix=False), repeat)
+        t_tangent = median_ms(lambda: model.evaluate(u, matrix=True), repeat)
+        t_residual = median_ms(lambda: model.evaluate(u, matrix=False), repeat)
         _, _, K = model.evaluate(u, matrix=True)
         b = np.random.default_rng(0).standard_normal(int(model.free.sum()))
         lin = model.linear
@@ -70,8 +61,8 @@ def iteration_costs(scene_path: Path, h: float, fine_depth: float,
             lin._was_indefinite = indefinite  # True: straight to the block LDL^T
             model.solve(K, b)
 
-        t_chol = _median_ms(lambda: factor(False), repeat)
-        t_block = _median_ms(lambda: factor(True), repeat)
+        t_chol = median_ms(lambda: factor(False), repeat)
+        t_block = median_ms(lambda: factor(True), repeat)
     band = (getattr(lin, "_band", None) or {}).get("w", "-")
     return {"mesh": f"{built.mesh.nx - 1} x {built.mesh.ny - 1}", "dofs": model.n_dofs,
             "band": band, "tangent": t_tangent, "residual": t_residual,

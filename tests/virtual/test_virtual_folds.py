@@ -108,8 +108,14 @@ def test_virtual_stack_snr_and_probe_position(result, stack):
 @pytest.fixture(scope="module")
 def stack8(result):
     """SNR 8 stack and two pre-contact reference frames (same noise stream)."""
-    m = replace(MICROSCOPE, snr=8)
-    rng = np.random.default_rng(1)
+    return _recorded(result, replace(MICROSCOPE, snr=8), 1)
+
+
+def _recorded(result, m, seed: int):
+    """The stack of ``result`` through microscope ``m`` (noise seed ``seed``), its truth
+    rows and the pre-contact reference frames (same noise stream): ``(stack, rows, ref,
+    ref_rows)``."""
+    rng = np.random.default_rng(seed)
     frames, rows, dt = render_stack(result, rng, m)
     ref, ref_rows = render_reference(result, rng, m)
     st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
@@ -190,12 +196,7 @@ def test_virtual_fold_found_at_snr4_and_16(result):
         m = replace(MICROSCOPE, snr=snr)
         hit, err, fp = [], [], []
         for seed in (1, 2, 3):
-            rng = np.random.default_rng(seed)
-            frames, rows, dt = render_stack(result, rng, m)
-            ref, _ = render_reference(result, rng, m)
-            rows = pd.DataFrame(rows)
-            st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
-                       frame_times_s=np.arange(len(frames)) * dt)
+            st, rows, ref, _ = _recorded(result, m, seed)
             est = analyse_record(st, radius=result.radius_m, reference=ref).table
             found = est["fold_detected"].to_numpy(bool)
             crease = rows["crease_size_m"].to_numpy()
@@ -218,12 +219,7 @@ def test_virtual_no_fold_reported_on_non_folding_runs(fem_results):
     m = replace(MICROSCOPE, snr=8)
     for path in fem_results.values():
         res = load_result(path)
-        rng = np.random.default_rng(2)
-        frames, rows, dt = render_stack(res, rng, m)
-        ref, _ = render_reference(res, rng, m)
-        rows = pd.DataFrame(rows)
-        st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
-                   frame_times_s=np.arange(len(frames)) * dt)
+        st, rows, ref, _ = _recorded(res, m, 2)
         est = analyse_record(st, radius=res.radius_m, reference=ref).table
         free.append(~rows["self_contact"].to_numpy(bool)
                     & (rows["crease_size_m"].to_numpy() < 0.3e-6))
