@@ -145,13 +145,13 @@ class PipelineSummary:
                    else ""))
 
 
-_LEVEL = Rule("str", choices=tuple(LEVELS))
-_PIPELINE_LEVEL = Rule("str", choices=(*LEVELS, "auto"))
+#: A level name, or "auto" (the cheapest level meeting [pipeline] tolerance)
+_LEVEL = Rule("str", choices=(*LEVELS, "auto"))
 _SELF_CONTACT = Rule("str", choices=("auto", "on", "off"))
 #: The keys of each single table of a pipeline file and what they accept.
 _TABLE_KEYS: dict[str, dict[str, Rule]] = {
     "pipeline": {"name": Rule("str"), "data": Rule("str"), "rheology": Rule("str"),
-                 "prony": Rule("str"), "level": _PIPELINE_LEVEL, "jobs": Rule("int", ge=1),
+                 "prony": Rule("str"), "level": _LEVEL, "jobs": Rule("int", ge=1),
                  "scheduler": Rule("str")},
     "simulate": {"from": Rule("str", choices=("lateral",)), "viscoelastic": Rule("bool"),
                  "sigma_max": Rule("float", gt=0), "delta_f": Rule("float", gt=0),
@@ -161,7 +161,7 @@ _TABLE_KEYS: dict[str, dict[str, Rule]] = {
     "report": {"title": Rule("str"), "snapshots": Rule("int", ge=0),
                "check_level": Rule("bool")},
     "fold_map": {"W_ad": Rule("float", gt=0), "d_over_R": Rule("float", gt=0, lt=1),
-                 "v": Rule("float", gt=0), "level": _PIPELINE_LEVEL,
+                 "v": Rule("float", gt=0), "level": _LEVEL,
                  "slide_distance": Rule("float", gt=0), "viscoelastic": Rule("bool"),
                  "sigma_lo": Rule("float", gt=0), "sigma_hi": Rule("float", gt=0),
                  "steps": Rule("int", ge=0)},
@@ -174,7 +174,7 @@ _INTERFACE_RULES: dict[str, Rule] = {
 _SWEEP_RULES: dict[str, Rule] = {
     "d_over_R": Rule("float", gt=0, lt=1), "v": Rule("float", gt=0),
     "sigma_max": Rule("float", gt=0), "W_ad": Rule("float", gt=0),
-    "delta_f": Rule("float", gt=0), "levels": _PIPELINE_LEVEL,
+    "delta_f": Rule("float", gt=0), "levels": _LEVEL,
     "surface_element": Rule("float", gt=0), "mesh_shift": Rule("float"), "name": Rule("str"),
     "slide_distance": Rule("float", gt=0),
     "viscoelastic": Rule("bool"), "self_contact": _SELF_CONTACT, "reversible": Rule("bool"),
@@ -227,6 +227,8 @@ def _check_file(path: Path, d: dict) -> None:
             _check_interfaces(values["interface"], src)
             values = {k: v for k, v in values.items() if k != "interface"}
         check_keys(values, rules, source=src, table=name)
+    if "pipeline" not in d:  # "auto" in [fold_map] or a sweep still needs the tolerance
+        _check_level_tolerance({}, src, _uses_auto(d))
     if "scene" in d:
         check_tables(d["scene"], source=src, prefix="scene.")
     if "fit_interface" in d:

@@ -201,6 +201,10 @@ def test_pipeline_auto_in_fold_map_and_sweep_levels(tmp_path):
     p.write_text(toml_text(d))
     with pytest.raises(SceneError, match=r"in \[sweep 1\]"):
         load_pipeline(p)
+    del d["pipeline"]  # no [pipeline] table at all: the same refusal
+    p.write_text(toml_text(d))
+    with pytest.raises(SceneError, match=r"in \[sweep 1\]"):
+        load_pipeline(p)
 
 
 # -- what a level may claim ---------------------------------------------------------------
