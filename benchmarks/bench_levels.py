@@ -37,10 +37,11 @@ from afmconfocal.simulate.store import SceneStore, scene_hash
 from afmconfocal.workflow.accuracy import peak_reached
 
 #: Reference element size (m) and its mesh shifts (fractions of an element).
-REF_H = 0.25e-6
+REF_H = 0.2e-6
 REF_SHIFTS = (0.0, 0.5)
 #: Element size (m) of each measured level, and the shifts of its reference-scene runs.
-LEVEL_H = {"fast": 1.0e-6, "folds": 0.5e-6, "standard": 0.4e-6, "fine": 0.3e-6}
+LEVEL_H = {"fast": 1.0e-6, "folds": 0.5e-6, "standard": 0.4e-6, "fine": 0.3e-6,
+           "precise": 0.25e-6}
 LEVEL_SHIFTS = (0.0, 0.25, 0.5)
 
 #: name → (role, d/R, v m/s, σ_max Pa, δ_f m, slide distance m)
@@ -154,6 +155,8 @@ LEVEL_DEFS = {
                            "converged mesh; folds classified"),
     "standard": (0.4e-6, 1e-8, "comparisons: F_peak within the errors stated, folds "
                                "classified"),
+    "precise": (0.25e-6, 1e-8, "close to the converged mesh at less cost: F_peak within the "
+                               "errors stated; folds classified"),
     "converged": (0.2e-6, 1e-9, "the paper's mesh; in the paper box F_peak is converged to "
                                 "about ±10 % (the spread over mesh shifts), not better"),
 }
@@ -366,13 +369,15 @@ def cmd_table(args) -> int:
               "scenes": e["scenes"],
               "fold_outcome_agreement": (f"{sum(agrees)} of {len(agrees)}" if agrees else "–")
               + (f"; {cited}" if cited else "")}
-        if name == "converged":
-            lv["note"] = ("not run on the reference set (too costly on the shared machine); "
-                          "in the paper box its F_peak spreads 578–679 nN (±8 %) over four "
+        if name == "converged" and h == REF_H:
+            lv["note"] = ("the reference set's own element size (its errors are not measured "
+                          "against a finer mesh; its spread over the reference's mesh shifts "
+                          "is); in the paper box its F_peak spreads 578–679 nN (±8 %) over four "
                           "mesh shifts, every shift folds before the peak, fold at the peak "
                           "1.55–2.78 µm: " + PAPER_BOX["source"])
-            lv["spread"] = {"F_peak": 0.078, "x_peak": None}
-            lv["classifies_folds"] = True  # the paper box's reference itself
+            if lv["spread"]["F_peak"] is None:
+                lv["spread"] = {"F_peak": 0.078, "x_peak": None}
+            lv["classifies_folds"] = True  # the reference itself
         if not lv["classifies_folds"]:
             lv["guarantee"] = (guarantee.split(";")[0] if name != "folds" else
                                "meant to classify folds at the least cost") + (
@@ -446,8 +451,11 @@ def cmd_table(args) -> int:
         doc = {"schema": "afmconfocal.levels/1",
                "measured": {
                    "date": m["date"], "machine": f"{m['host']}, {m['cpu']}, {m['cores']} "
-                   "cores shared by ~6 sessions (wall times are upper bounds; DOFs and "
-                   "Newton iterations do not depend on the load)",
+                   "cores; the runs of 2026-12-21 14:59-16:06 UTC (session 11, numpy kernel) "
+                   "shared by ~6 sessions, the 0.2 um runs and the 0.25 um runs at shift 0.25 "
+                   "(19:26-19:45 UTC, session 12, compiled kernel) two at a time alone: wall "
+                   "times are upper bounds and not comparable between the two; DOFs and Newton "
+                   "iterations do not depend on the load",
                    "command": "python benchmarks/bench_levels.py run --store DIR && "
                               "python benchmarks/bench_levels.py table --store DIR "
                               "--json afmconfocal/simulate/levels.json",
