@@ -8,7 +8,9 @@ missing; an interrupted run resumes):
 ``python benchmarks/bench_levels.py run --store DIR [--jobs 2] [--budget S]``
     simulates the reference set (two scenes at the reference element size with mesh
     shifts, each level with mesh shifts) and the check set (four scenes outside it: other
-    d/R, v, σ_max, δ_f; each level and the reference size, unshifted), cheapest first.
+    d/R, v, σ_max, δ_f; each level unshifted, the reference size with its mesh shifts, so
+    that a check scene's reference outcome is known to be unanimous or not), cheapest
+    first.
 
 ``python benchmarks/bench_levels.py table --store DIR [--json afmconfocal/simulate/levels.json]``
     prints the level table (errors against the reference median, spread over shifts,
@@ -44,15 +46,27 @@ LEVEL_H = {"fast": 1.0e-6, "folds": 0.5e-6, "standard": 0.4e-6, "fine": 0.3e-6,
            "precise": 0.25e-6}
 LEVEL_SHIFTS = (0.0, 0.25, 0.5)
 
-#: name → (role, d/R, v m/s, σ_max Pa, δ_f m, slide distance m)
+#: name → (role, d/R, v m/s, σ_max Pa, δ_f m, slide distance m). The reference set holds
+#: the two session-11 scenes (mesh shifts at every size) and, since session 13, the four
+#: scenes that were its check set then (unshifted at each level, two shifts at the reference
+#: size): among them δ_f = 1 µm, whose 1.5 µm cohesive zone the first two did not span. The
+#: check set is four new scenes inside that measured range (cohesive zone ≥ 1.5 µm).
 SCENES: dict[str, tuple[str, float, float, float, float, float]] = {
     "ref_nofold": ("reference", 0.4, 1e-6, 2.5e3, 2e-6, 10e-6),
     "ref_fold": ("reference", 0.4, 1e-6, 8e3, 2e-6, 20e-6),
-    "chk_dR0.2": ("check", 0.2, 1e-6, 2.5e3, 2e-6, 10e-6),
-    "chk_v3": ("check", 0.4, 3e-6, 2.5e3, 2e-6, 10e-6),
-    "chk_sigma4_dR0.3": ("check", 0.3, 1e-6, 4e3, 2e-6, 12e-6),
-    "chk_df1_sigma5": ("check", 0.4, 1e-6, 5e3, 1e-6, 12e-6),
+    "chk_dR0.2": ("reference", 0.2, 1e-6, 2.5e3, 2e-6, 10e-6),
+    "chk_v3": ("reference", 0.4, 3e-6, 2.5e3, 2e-6, 10e-6),
+    "chk_sigma4_dR0.3": ("reference", 0.3, 1e-6, 4e3, 2e-6, 12e-6),
+    "chk_df1_sigma5": ("reference", 0.4, 1e-6, 5e3, 1e-6, 12e-6),
+    "chk13_dR0.35_sigma3": ("check", 0.35, 1e-6, 3e3, 2e-6, 10e-6),
+    "chk13_v2_sigma4_df1.5": ("check", 0.4, 2e-6, 4e3, 1.5e-6, 12e-6),
+    "chk13_dR0.25_sigma6_df1.5": ("check", 0.25, 1e-6, 6e3, 1.5e-6, 12e-6),
+    "chk13_sigma6_df1.2": ("check", 0.4, 1e-6, 6e3, 1.2e-6, 14e-6),
 }
+#: Reference scenes run unshifted at each level (the session-11 check scenes): name → shifts
+#: of their level runs
+LEVEL_SHIFTS_OF = {n: (0.0,) for n in ("chk_dR0.2", "chk_v3", "chk_sigma4_dR0.3",
+                                       "chk_df1_sigma5")}
 
 #: Hold (s): the substrate is elastic, so a hold changes nothing but the cost
 HOLD = 1.0
@@ -91,9 +105,10 @@ def plan() -> list[dict]:
     runs = []
     for name, (role, *_rest) in SCENES.items():
         for h in LEVEL_H.values():
-            for s in (LEVEL_SHIFTS if role == "reference" else (0.0,)):
+            for s in (LEVEL_SHIFTS_OF.get(name, LEVEL_SHIFTS) if role == "reference"
+                      else (0.0,)):
                 runs.append(bench_scene(name, h, s))
-        for s in (REF_SHIFTS if role == "reference" else (0.0,)):
+        for s in REF_SHIFTS:  # a check scene's reference too: is its outcome unanimous?
             runs.append(bench_scene(name, REF_H, s))
     return sorted(runs, key=_tier)
 
