@@ -169,31 +169,44 @@ def _profile_tip(resp: np.ndarray, pts: np.ndarray, mr: float, mc: float, ur: fl
 
 
 def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_from: float,
-              taper: float) -> float | None:
+              taper: float, cap: float = 0.0) -> float | None:
     """Tip ``L`` of a blurred cusp-ended line fitted to a deficit profile along it.
 
     Model (the line runs up through the mouth at ``s = 0``): ``A · T(s − L)``, with
     ``T = G_σ ⊛ f`` and ``f(u) = min(1, −u / taper)^{3/2}`` for ``u ≤ 0``, 0 beyond
     the tip (the slit's width, to which a line narrower than the PSF owes its
     deficit; zero at the tip), ``G_σ`` the blur along the line. A by linear least
-    squares for each L on a 0.1 px grid, over ``s_from ≤ s ≤ L + 3σ``; None when it
-    fails. The half-maximum of the profile lies at the end of a line only when the
+    squares for each L on a 0.1 px grid, over ``s_from ≤ s ≤ L + cap + 3σ``; None when
+    it fails. The half-maximum of the profile lies at the end of a line only when the
     line is much longer than the blur along it (σ ≈ 0.55 µm at 30° from the vertical
     here): half the peak of a 1.2 µm line lies 0.2-0.4 µm beyond its tip.
+
+    ``cap > 0`` (px): the line is instead the dye-free band of the two unlabelled skins
+    (thickness ``cap``) on the slit's closed faces. The band keeps its width ``2·cap`` to
+    the slit's tip ``L`` and ends in the skin around the tip, a half disk of radius
+    ``cap``: ``f(u) = 1`` for ``u ≤ 0``, ``sqrt(1 − (u / cap)²)`` for ``0 < u < cap`` (the
+    chord's share of the band's width: a band narrower than the blur across it darkens
+    its centre in proportion to its width), 0 beyond; ``taper`` is not used. ``L`` is
+    then the slit's tip, not the dark band's end (``cap`` further).
     """
     if sigma <= 0 or s.size < 5 or not np.isfinite(s_guess):
         return None
     # template T(u) on a fine grid (px)
     du = 0.05
-    u = np.arange(-6 * sigma - taper - 2.0, 6 * sigma + 2.0, du)
-    f = np.clip(-u / taper, 0.0, 1.0) ** 1.5 if taper > 0 else (u <= 0).astype(float)
+    u = np.arange(-6 * sigma - taper - 2.0, 6 * sigma + cap + 2.0, du)
+    if cap > 0:
+        f = np.where(u <= 0, 1.0, np.sqrt(np.clip(1.0 - (u / cap) ** 2, 0.0, None)))
+    elif taper > 0:
+        f = np.clip(-u / taper, 0.0, 1.0) ** 1.5
+    else:
+        f = (u <= 0).astype(float)
     k = np.arange(-int(np.ceil(4 * sigma / du)), int(np.ceil(4 * sigma / du)) + 1) * du
     ker = np.exp(-0.5 * (k / sigma) ** 2)
     t_u = np.convolve(f, ker / ker.sum(), "same")
     t_u[u < -4 * sigma - taper] = 1.0              # the line continues (no edge effect)
-    lengths = np.arange(max(1.0, 0.4 * s_guess), 1.3 * s_guess + 2.0, 0.1)
+    lengths = np.arange(max(1.0, 0.4 * s_guess - cap), 1.3 * s_guess + 2.0, 0.1)
     m = np.interp(s[None, :] - lengths[:, None], u, t_u, left=1.0, right=0.0)
-    use = (s[None, :] >= s_from) & (s[None, :] <= lengths[:, None] + 3 * sigma)
+    use = (s[None, :] >= s_from) & (s[None, :] <= lengths[:, None] + cap + 3 * sigma)
     n_use = use.sum(axis=1)
     mm = np.where(use, m, 0.0)
     y = np.where(use, prof[None, :], 0.0)
@@ -324,8 +337,8 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 contact_half_m: float = 0.0, refine_all: bool = False,
                 tip_taper_m: float = 0.25e-6, free_window_m: tuple[float, float] = (0.6e-6, 2.5e-6),
                 mouth_dip_m: float = 0.35e-6, tip_from_m: float = 0.5e-6,
-                branch_mouth_m: float = 2.5e-6, branch_tip_m: float = 0.8e-6
-                ) -> FoldResult:
+                branch_mouth_m: float = 2.5e-6, branch_tip_m: float = 0.8e-6,
+                skin_m: float = 0.0) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
     Parameters
@@ -519,7 +532,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 sig = float(np.sqrt(blur_sigma_z_m ** 2 * ur * ur + blur_sigma_x_m ** 2 * uc * uc))
                 sp, dp = _tip_along(1.0 - iso, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
                 end = _cusp_end(sp, dp, sig / dx_m, t1[0], tip_from_m / dx_m,
-                                tip_taper_m / dx_m)
+                                tip_taper_m / dx_m, skin_m / dx_m)
                 tip = (end if end is not None else t1[0], plateau)
         if tip is None:
             # the tip found on the detector's axis, seen from the (moved) mouth

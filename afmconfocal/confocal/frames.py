@@ -169,8 +169,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
                   lead_sign: int = 1, saturation: float | None = None,
                   min_depth_m: float = 0.1e-6, rng: np.random.Generator | None = None,
                   rim_thickness_m: float = 0.0, psf_sigma_x_m: float = 0.13e-6,
-                  fold_refine: bool = False, reference_z_m: float | None = None
-                  ) -> FrameResult:
+                  fold_refine: bool = False, reference_z_m: float | None = None,
+                  skin_thickness_m: float = 0.0) -> FrameResult:
     """Analyse one x-z frame.
 
     Parameters
@@ -209,6 +209,11 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
         Undeformed surface level from pre-contact frames (actual z downward, air on
         top, m; :func:`afmconfocal.confocal.reference.reference_level`): the depth is
         measured from it instead of the far-field fit of this frame.
+    skin_thickness_m : float, default 0
+        Unlabelled skin on the PDMS surface (no dye within this distance of any face), m.
+        A closed slit is then a dye-free band of two skins that ends one skin beyond the
+        slit's tip (:func:`.folds.detect_fold`, ``skin_m``); 0: a line closing to a cusp
+        (``tip_taper_m``), the synthetic stacks' model.
 
     Returns
     -------
@@ -326,7 +331,8 @@ def analyse_frame(frame: np.ndarray, index: int, *, dx_m: float, dz_m: float,
         a_hz = float(np.sqrt(fit.radius * max(depth, 0.0)))
         kw: dict = {"circle_m": (fit.xc, fit.zc, fit.radius), "contact_half_m": a_hz,
                     "blur_sigma_z_m": _edge_sigma(norm, rows, far) * dz_act,
-                    "blur_sigma_x_m": float(np.hypot(psf_sigma_x_m, dx_m))}
+                    "blur_sigma_x_m": float(np.hypot(psf_sigma_x_m, dx_m)),
+                    "skin_m": float(skin_thickness_m)}
         if fold_refine:
             kw |= {"refine": True, "tip_taper_m": 0.25e-6,
                    # under the probe: within the Hertz contact radius sqrt(R d) (the

@@ -256,7 +256,8 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
                    mode: str = "fast", lead_sign: int | None = None,
                    progress: Callable[[Iterable], Iterable] | None = None,
                    track: str | None = None,
-                   reference: Stack | np.ndarray | float | None = None) -> StackAnalysis:
+                   reference: Stack | np.ndarray | float | None = None,
+                   skin_thickness_m: float | None = None) -> StackAnalysis:
     """Analyse every frame of a loaded stack.
 
     Parameters
@@ -283,6 +284,11 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         (actual z downward from the first row centre, air on top, m). Default: each
         frame's own far-field fit (``z∞ + C/r``, a 3D far field), which needs
         undisturbed free surface in the field of view.
+    skin_thickness_m : float, optional
+        Unlabelled skin of the PDMS surface (no dye within this distance of a face), m:
+        fold sizes then use the dye-free band of a closed slit's two skins
+        (:func:`~afmconfocal.confocal.frames.analyse_frame`). Default 0 (no skin: a
+        dark line closing to a cusp).
 
     Returns
     -------
@@ -301,7 +307,8 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         it = progress(it)
     results = [analyse_frame(stack.frames[i], i, dx_m=stack.pixel_size_x_m,
                              dz_m=stack.pixel_size_z_m, axial_scale=f, radius_m=radius,
-                             mode=mode, reference_z_m=None if ref is None else ref.z_m)
+                             mode=mode, reference_z_m=None if ref is None else ref.z_m,
+                             skin_thickness_m=_skin(skin_thickness_m))
                for i in it]
     sign = lead_sign if lead_sign is not None else _lead_sign(results, stack.pixel_size_x_m)
     if sign < 0:
@@ -316,6 +323,17 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     if track in ("smooth", "smooth+folds"):
         table = apply_track(table, radius, track_folds=track == "smooth+folds")
     return StackAnalysis(table, results, cal, f, sign, stack, ref)
+
+
+def _skin(skin_thickness_m: float | None) -> float:
+    """The skin thickness of :func:`analyse_record` (None: 0), checked."""
+    if skin_thickness_m is None:
+        return 0.0
+    t = float(skin_thickness_m)
+    if not (np.isfinite(t) and 0.0 <= t < 2e-6):
+        raise ValueError(f"skin_thickness_m must be a finite thickness in [0, 2 µm), m; "
+                         f"got {skin_thickness_m!r}")
+    return t
 
 
 def _reference(reference: Stack | np.ndarray | float | None, stack: Stack,
