@@ -31,13 +31,15 @@ import numpy as np
 import pandas as pd
 
 from afmconfocal.confocal.axial import DEFAULT_AXIAL_SCALE, AxialCalibration, calibrate_axial_scale
+from afmconfocal.confocal.folds import FoldResult
 from afmconfocal.confocal.frames import FrameResult, analyse_frame
 from afmconfocal.confocal.reference import ReferenceLevel, reference_level
 from afmconfocal.confocal.track import DEFAULT_TRACK_LAMBDA, track_series
 from afmconfocal.io.stack import Stack, load_stack
 
 __all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", "FRAME_COLUMNS",
-           "fold_size_before_pull_under", "apply_track", "apply_wall_slits", "TRACK_MODES"]
+           "fold_size_before_pull_under", "apply_track", "apply_wall_slits", "wall_extension",
+           "TRACK_MODES"]
 
 #: Stack-level sphere tracking modes (:func:`apply_track`).
 TRACK_MODES = ("none", "smooth", "smooth+folds")
@@ -116,8 +118,48 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
                 if j != i and 0 <= j < len(results)]
         if not line[i] and w.detected and any(wall[j] or line[j] for j in near):
             r = dataclasses.replace(r, fold=w, fold_side=label, fold_under_probe=False)
+        elif line[i] and w.detected:
+            r = dataclasses.replace(r, fold=wall_extension(r.fold, w, r.center_x_m,
+                                                           r.center_z_m, r.radius_m, side))
         out.append(r)
     return out
+
+
+def _wall_angle(x_m: float, z_m: float, xc_m: float, zc_m: float) -> float:
+    """Angle of a point from the sphere's bottom, seen from its centre, rad."""
+    return float(np.arctan2(abs(x_m - xc_m), z_m - zc_m))
+
+
+def wall_extension(line: FoldResult, wall: FoldResult, xc_m: float, zc_m: float,
+                   radius_m: float, side: int, *, join_m: float = 0.3e-6) -> FoldResult:
+    """A dark-line fold continued up the sphere's wall by the wall slit it leaves from.
+
+    A slit that runs along the probe's wall before it leaves it shows two parts: where
+    it has left the wall, a dark line (:func:`.folds.detect_fold`, whose mouth is placed
+    where the line's axis meets the sphere or the free surface); along the wall, a bump
+    of the sphere's outline (:func:`.wall_slit.detect_wall_slit`). When the line's mouth
+    lies on the wall slit's span (its angle from the sphere's bottom between the bump's
+    tip and mouth angles, ``join_m`` of wall tolerance) and the bump reaches beyond it
+    towards the contact line, the fold is the line plus that arc of wall (``R Δθ``;
+    ``kind`` ``"line+wall"``, ``n_branches`` + 1). Otherwise ``line`` unchanged. The line
+    must open on the wall slit's side (``side``, +1: +x) of the sphere centre.
+    """
+    if not (line.detected and wall.detected and line.kind == "line"):
+        return line
+    if np.sign(line.mouth_x_m - xc_m) != np.sign(side):
+        return line
+    t_line = _wall_angle(line.mouth_x_m, line.mouth_z_m, xc_m, zc_m)
+    t_tip = _wall_angle(wall.tip_x_m, wall.tip_z_m, xc_m, zc_m)
+    t_mouth = _wall_angle(wall.mouth_x_m, wall.mouth_z_m, xc_m, zc_m)
+    tol = join_m / radius_m
+    if not (t_tip - tol <= t_line <= t_mouth):
+        return line
+    arc = radius_m * (t_mouth - max(t_line, t_tip))
+    if not np.isfinite(arc) or arc <= 0:
+        return line
+    return dataclasses.replace(line, length_m=line.length_m + float(arc), kind="line+wall",
+                               n_branches=line.n_branches + 1,
+                               mouth_x_m=wall.mouth_x_m, mouth_z_m=wall.mouth_z_m)
 
 
 def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: float | None,
