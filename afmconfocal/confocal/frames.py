@@ -56,6 +56,8 @@ FLAGS = {
     "axial_scale_mismatch": "free-radius fits disagree with the known radius (stack level)",
     "off_track": "the frame's own sphere fit departs from the stack-level track (stack level)",
     "nonfinite_pixels": "NaN or inf pixels, filled from their finite neighbours",
+    "isolated_fold": "a dark line no neighbouring frame shows (noise; not reported, stack "
+                     "level)",
 }
 
 

@@ -80,8 +80,15 @@ def _swap_sides(r: FrameResult) -> FrameResult:
 
 
 def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int = 1,
-                     vote: bool = True) -> list[FrameResult]:
+                     vote: bool = True, persist_lines: bool = True) -> list[FrameResult]:
     """Frames without a dark-line fold take the leading wall slit, where it persists.
+
+    ``persist_lines`` (stacks of three frames or more): a dark-line fold is kept only when
+    one of the ``persist`` frames before or after it has a dark-line fold or a wall-slit
+    candidate on either side; otherwise it is dropped and the frame flagged
+    ``isolated_fold`` (at SNR 4 the noise makes 1.4-3 µm lines in single frames; a fold
+    lasts over frames). A dark-line fold continued up the wall by the leading wall slit
+    it leaves from takes that arc too (:func:`wall_extension`).
 
     A slit closed along the sphere's wall (:mod:`afmconfocal.confocal.wall_slit`) on the
     leading side (``lead_sign`` +1: +x) becomes the frame's fold when the frame has no
@@ -116,6 +123,14 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
         w = r.wall_slits[k]
         near = [j for j in range(i - persist, i + persist + 1)
                 if j != i and 0 <= j < len(results)]
+        if (persist_lines and line[i] and len(results) >= 3
+                and not any(line[j] or r2.wall_slits[0].detected or r2.wall_slits[1].detected
+                            for j in near for r2 in (results[j],))):
+            # a dark line no neighbouring frame shows, not even as a wall slit: noise
+            r = dataclasses.replace(r, fold=FoldResult(), fold_side="", fold_under_probe=False,
+                                    flags=r.flags + ("isolated_fold",))
+            out.append(r)
+            continue
         if not line[i] and w.detected and any(wall[j] or line[j] for j in near):
             r = dataclasses.replace(r, fold=w, fold_side=label, fold_under_probe=False)
         elif line[i] and w.detected:
