@@ -1,13 +1,16 @@
 """What the confocal estimator achieves on stacks rendered from fem results (the virtual lab).
 
     python benchmarks/bench_virtual_confocal.py RESULT_DIR [RESULT_DIR ...] [--snr 4 8 16]
-        [--seeds 2] [--mode fast] [--depth-from reference|fit]
+        [--seeds 2] [--mode fast] [--depth-from reference|fit] [--skin stated|none]
 
 Each result is rendered (``afmconfocal.virtual.confocal``) at each SNR and noise seed and
 analysed by :func:`afmconfocal.confocal.analyse_record` with only the probe radius given and,
 by default (``--depth-from reference``), two pre-contact reference frames of the same
 field of view (:func:`afmconfocal.virtual.confocal.render_reference`, the surface imaged
-before the probe touches it; ``--depth-from fit``: each frame's own far-field fit).
+before the probe touches it; ``--depth-from fit``: each frame's own far-field fit) and,
+by default (``--skin stated``), the sample's stated unlabelled skin thickness (the
+microscope's ``skin_thickness_m``, a property of the sample like the probe radius: the
+fold sizes use the end of a closed slit's two-skin band; ``--skin none``: the cusp model).
 Per SNR: fold recall (frames where fem has a counted fold of ≥ 1 µm, found by the
 estimator), false positives (frames without self-contact in fem, where the estimator reports
 a fold), the fold-size error on recalled frames (median |error| and share within 0.3 µm),
@@ -43,15 +46,16 @@ from afmconfocal.virtual.confocal import render_reference, render_stack
 
 
 def measure(result, snr: float, seed: int, mode: str, depth_from: str = "reference",
-            track: str | None = None) -> pd.DataFrame:
+            track: str | None = None, skin: str = "stated") -> pd.DataFrame:
     m = replace(MICROSCOPE, snr=snr)
     rng = np.random.default_rng(seed)
     frames, truth, dt = render_stack(result, rng, m)
     ref = render_reference(result, rng, m)[0] if depth_from == "reference" else None
     st = Stack(frames=frames, pixel_size_x_m=m.dx_m, pixel_size_z_m=m.dz_m,
                frame_times_s=np.arange(len(frames)) * dt)
-    est = analyse_record(st, radius=result.radius_m, mode=mode, reference=ref,
-                         track=track).table
+    est = analyse_record(st, radius=result.radius_m, mode=mode, reference=ref, track=track,
+                         skin_thickness_m=m.skin_thickness_m if skin == "stated" else None
+                         ).table
     tr = pd.DataFrame(truth)
     return pd.DataFrame({
         "result": result.name, "snr": snr, "seed": seed, "frame": tr["frame"],
@@ -83,6 +87,8 @@ def main() -> None:
     ap.add_argument("--depth-from", default="reference", choices=("reference", "fit"))
     ap.add_argument("--track", choices=("none", "smooth"),
                     help="stack-level sphere track (default: the mode's)")
+    ap.add_argument("--skin", default="stated", choices=("stated", "none"),
+                    help="give the analysis the sample's skin thickness (default) or not")
     ap.add_argument("--csv", help="also write the per-frame rows here")
     ap.add_argument("--from-csv", action="store_true",
                     help="RESULTS are per-frame CSVs of earlier runs: only print the tables")
@@ -92,10 +98,12 @@ def main() -> None:
         report(rows, float("nan"))
         return
     print(machine_line("bench_virtual_confocal", f"mode {a.mode}", f"seeds {a.seeds}",
-                       f"depth from {a.depth_from}", f"track {a.track or 'default'}"))
+                       f"depth from {a.depth_from}", f"track {a.track or 'default'}",
+                       f"skin {a.skin}"))
     results = [load_result(p) for p in a.results]
     t0 = time.perf_counter()
-    rows = pd.concat([measure(r, snr, seed, a.mode, a.depth_from, a.track) for r in results
+    rows = pd.concat([measure(r, snr, seed, a.mode, a.depth_from, a.track, a.skin)
+                      for r in results
                       for snr in a.snr for seed in range(a.seed0, a.seed0 + a.seeds)],
                      ignore_index=True)
     if a.csv:
