@@ -418,8 +418,8 @@ def _reference(reference: Stack | np.ndarray | float | None, stack: Stack,
 def analyse_stack(path: str | Path, *, radius: float | None = None,
                   axial_scale: float | None = None, mode: str = "fast",
                   track: str | None = None,
-                  reference: str | Path | Stack | np.ndarray | float | None = None
-                  ) -> pd.DataFrame:
+                  reference: str | Path | Stack | np.ndarray | float | None = None,
+                  skin_thickness_m: float | None = None) -> pd.DataFrame:
     """Load a stack file and return the per-frame table.
 
     Parameters
@@ -436,6 +436,8 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
     reference : path, Stack, ndarray or float, optional
         Pre-contact reference frames (a stack file or as :func:`analyse_record` takes
         them) or the undeformed surface level, m; default: far-field fits.
+    skin_thickness_m : float, optional
+        Unlabelled skin of the PDMS surface, m (:func:`analyse_record`); default none.
 
     Returns
     -------
@@ -450,4 +452,5 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
     if isinstance(reference, (str, Path)):
         reference = load_stack(reference)
     return analyse_record(load_stack(path), radius=radius, axial_scale=axial_scale,
-                          mode=mode, track=track, reference=reference).table
+                          mode=mode, track=track, reference=reference,
+                          skin_thickness_m=skin_thickness_m).table
