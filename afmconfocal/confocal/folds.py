@@ -19,6 +19,8 @@ depletion). Per frame, in a region of interest around the sphere:
    response along it;
 5. fold size = mouth-to-tip distance along the line, m, summed over the lines that
    share the fold's mouth region (the slits of a multi-branch fold; :func:`_branches`).
+   With an unlabelled skin stated (``skin_m``) the line is the dye-free band of the
+   slit's two skins and its tip lies one skin short of the band's end.
 
 Slits closed against the probe's wall (a thin PDMS flap between slit and probe, no
 dark line of their own) are found by :mod:`afmconfocal.confocal.wall_slit`.
@@ -424,6 +426,13 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         surface down the probe's wall, 1.5-2 µm from the first) and whose tip lies more than
         ``branch_tip_m`` from every branch's tip, adds its length to the fold size (the
         sum of the slits, like half the contour of the closed stretch); m.
+    skin_m : float, default 0
+        Unlabelled skin on every face, m. With ``skin_m > 0`` a closed slit is the dye-free
+        band of its two faces' skins, ``2·skin_m`` wide to the slit's tip and ending in
+        the skin around the tip (a half disk of radius ``skin_m``): the tip model is that
+        band's end (:func:`_cusp_end`, ``cap``) instead of the cusp, and the size runs
+        to the slit's tip, ``skin_m`` short of the band's end. 0: the cusp
+        (``tip_taper_m``).
 
     Returns
     -------
