@@ -31,13 +31,15 @@ import numpy as np
 import pandas as pd
 
 from afmconfocal.confocal.axial import DEFAULT_AXIAL_SCALE, AxialCalibration, calibrate_axial_scale
+from afmconfocal.confocal.folds import FoldResult
 from afmconfocal.confocal.frames import FrameResult, analyse_frame
 from afmconfocal.confocal.reference import ReferenceLevel, reference_level
 from afmconfocal.confocal.track import DEFAULT_TRACK_LAMBDA, track_series
 from afmconfocal.io.stack import Stack, load_stack
 
 __all__ = ["analyse_stack", "analyse_record", "StackAnalysis", "results_table", "FRAME_COLUMNS",
-           "fold_size_before_pull_under", "apply_track", "apply_wall_slits", "TRACK_MODES"]
+           "fold_size_before_pull_under", "apply_track", "apply_wall_slits", "wall_extension",
+           "TRACK_MODES"]
 
 #: Stack-level sphere tracking modes (:func:`apply_track`).
 TRACK_MODES = ("none", "smooth", "smooth+folds")
@@ -78,8 +80,15 @@ def _swap_sides(r: FrameResult) -> FrameResult:
 
 
 def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int = 1,
-                     vote: bool = True) -> list[FrameResult]:
+                     vote: bool = True, persist_lines: bool = True) -> list[FrameResult]:
     """Frames without a dark-line fold take the leading wall slit, where it persists.
+
+    ``persist_lines`` (stacks of three frames or more): a dark-line fold is kept only when
+    one of the ``persist`` frames before or after it has a dark-line fold or a wall-slit
+    candidate on either side; otherwise it is dropped and the frame flagged
+    ``isolated_fold`` (at SNR 4 the noise makes 1.4-3 µm lines in single frames; a fold
+    lasts over frames). A dark-line fold continued up the wall by the leading wall slit
+    it leaves from takes that arc too (:func:`wall_extension`).
 
     A slit closed along the sphere's wall (:mod:`afmconfocal.confocal.wall_slit`) on the
     leading side (``lead_sign`` +1: +x) becomes the frame's fold when the frame has no
@@ -114,10 +123,58 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
         w = r.wall_slits[k]
         near = [j for j in range(i - persist, i + persist + 1)
                 if j != i and 0 <= j < len(results)]
+        if (persist_lines and line[i] and len(results) >= 3
+                and not any(line[j] or r2.wall_slits[0].detected or r2.wall_slits[1].detected
+                            for j in near for r2 in (results[j],))):
+            # a dark line no neighbouring frame shows, not even as a wall slit: noise
+            r = dataclasses.replace(r, fold=FoldResult(), fold_side="", fold_under_probe=False,
+                                    flags=r.flags + ("isolated_fold",))
+            out.append(r)
+            continue
         if not line[i] and w.detected and any(wall[j] or line[j] for j in near):
             r = dataclasses.replace(r, fold=w, fold_side=label, fold_under_probe=False)
+        elif line[i] and w.detected:
+            r = dataclasses.replace(r, fold=wall_extension(r.fold, w, r.center_x_m,
+                                                           r.center_z_m, r.radius_m, side))
         out.append(r)
     return out
+
+
+def _wall_angle(x_m: float, z_m: float, xc_m: float, zc_m: float) -> float:
+    """Angle of a point from the sphere's bottom, seen from its centre, rad."""
+    return float(np.arctan2(abs(x_m - xc_m), z_m - zc_m))
+
+
+def wall_extension(line: FoldResult, wall: FoldResult, xc_m: float, zc_m: float,
+                   radius_m: float, side: int, *, join_m: float = 0.3e-6) -> FoldResult:
+    """A dark-line fold continued up the sphere's wall by the wall slit it leaves from.
+
+    A slit that runs along the probe's wall before it leaves it shows two parts: where
+    it has left the wall, a dark line (:func:`.folds.detect_fold`, whose mouth is placed
+    where the line's axis meets the sphere or the free surface); along the wall, a bump
+    of the sphere's outline (:func:`.wall_slit.detect_wall_slit`). When the line's mouth
+    lies on the wall slit's span (its angle from the sphere's bottom between the bump's
+    tip and mouth angles, ``join_m`` of wall tolerance) and the bump reaches beyond it
+    towards the contact line, the fold is the line plus that arc of wall (``R Δθ``;
+    ``kind`` ``"line+wall"``, ``n_branches`` + 1). Otherwise ``line`` unchanged. The line
+    must open on the wall slit's side (``side``, +1: +x) of the sphere centre.
+    """
+    if not (line.detected and wall.detected and line.kind == "line"):
+        return line
+    if np.sign(line.mouth_x_m - xc_m) != np.sign(side):
+        return line
+    t_line = _wall_angle(line.mouth_x_m, line.mouth_z_m, xc_m, zc_m)
+    t_tip = _wall_angle(wall.tip_x_m, wall.tip_z_m, xc_m, zc_m)
+    t_mouth = _wall_angle(wall.mouth_x_m, wall.mouth_z_m, xc_m, zc_m)
+    tol = join_m / radius_m
+    if not (t_tip - tol <= t_line <= t_mouth):
+        return line
+    arc = radius_m * (t_mouth - max(t_line, t_tip))
+    if not np.isfinite(arc) or arc <= 0:
+        return line
+    return dataclasses.replace(line, length_m=line.length_m + float(arc), kind="line+wall",
+                               n_branches=line.n_branches + 1,
+                               mouth_x_m=wall.mouth_x_m, mouth_z_m=wall.mouth_z_m)
 
 
 def results_table(results: list[FrameResult], times_s: np.ndarray, radius_m: float | None,
@@ -256,7 +313,8 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
                    mode: str = "fast", lead_sign: int | None = None,
                    progress: Callable[[Iterable], Iterable] | None = None,
                    track: str | None = None,
-                   reference: Stack | np.ndarray | float | None = None) -> StackAnalysis:
+                   reference: Stack | np.ndarray | float | None = None,
+                   skin_thickness_m: float | None = None) -> StackAnalysis:
     """Analyse every frame of a loaded stack.
 
     Parameters
@@ -283,6 +341,11 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         (actual z downward from the first row centre, air on top, m). Default: each
         frame's own far-field fit (``z∞ + C/r``, a 3D far field), which needs
         undisturbed free surface in the field of view.
+    skin_thickness_m : float, optional
+        Unlabelled skin of the PDMS surface (no dye within this distance of a face), m:
+        fold sizes then use the dye-free band of a closed slit's two skins
+        (:func:`~afmconfocal.confocal.frames.analyse_frame`). Default 0 (no skin: a
+        dark line closing to a cusp).
 
     Returns
     -------
@@ -301,7 +364,8 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
         it = progress(it)
     results = [analyse_frame(stack.frames[i], i, dx_m=stack.pixel_size_x_m,
                              dz_m=stack.pixel_size_z_m, axial_scale=f, radius_m=radius,
-                             mode=mode, reference_z_m=None if ref is None else ref.z_m)
+                             mode=mode, reference_z_m=None if ref is None else ref.z_m,
+                             skin_thickness_m=_skin(skin_thickness_m))
                for i in it]
     sign = lead_sign if lead_sign is not None else _lead_sign(results, stack.pixel_size_x_m)
     if sign < 0:
@@ -316,6 +380,17 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     if track in ("smooth", "smooth+folds"):
         table = apply_track(table, radius, track_folds=track == "smooth+folds")
     return StackAnalysis(table, results, cal, f, sign, stack, ref)
+
+
+def _skin(skin_thickness_m: float | None) -> float:
+    """The skin thickness of :func:`analyse_record` (None: 0), checked."""
+    if skin_thickness_m is None:
+        return 0.0
+    t = float(skin_thickness_m)
+    if not (np.isfinite(t) and 0.0 <= t < 2e-6):
+        raise ValueError(f"skin_thickness_m must be a finite thickness in [0, 2 µm), m; "
+                         f"got {skin_thickness_m!r}")
+    return t
 
 
 def _reference(reference: Stack | np.ndarray | float | None, stack: Stack,
@@ -343,8 +418,8 @@ def _reference(reference: Stack | np.ndarray | float | None, stack: Stack,
 def analyse_stack(path: str | Path, *, radius: float | None = None,
                   axial_scale: float | None = None, mode: str = "fast",
                   track: str | None = None,
-                  reference: str | Path | Stack | np.ndarray | float | None = None
-                  ) -> pd.DataFrame:
+                  reference: str | Path | Stack | np.ndarray | float | None = None,
+                  skin_thickness_m: float | None = None) -> pd.DataFrame:
     """Load a stack file and return the per-frame table.
 
     Parameters
@@ -361,6 +436,8 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
     reference : path, Stack, ndarray or float, optional
         Pre-contact reference frames (a stack file or as :func:`analyse_record` takes
         them) or the undeformed surface level, m; default: far-field fits.
+    skin_thickness_m : float, optional
+        Unlabelled skin of the PDMS surface, m (:func:`analyse_record`); default none.
 
     Returns
     -------
@@ -375,4 +452,5 @@ def analyse_stack(path: str | Path, *, radius: float | None = None,
     if isinstance(reference, (str, Path)):
         reference = load_stack(reference)
     return analyse_record(load_stack(path), radius=radius, axial_scale=axial_scale,
-                          mode=mode, track=track, reference=reference).table
+                          mode=mode, track=track, reference=reference,
+                          skin_thickness_m=skin_thickness_m).table
