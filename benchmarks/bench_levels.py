@@ -438,6 +438,24 @@ def cmd_table(args) -> int:
                   f"{100 * lv['errors']['F_peak']:.1f} | "
                   f"{100 * ex:.1f} | {100 * lv['errors']['x_peak']:.1f} | "
                   f"{'–' if fa is None else fa} | {'PASS' if ok else 'FAIL'} |")
+    # how each level's claims held outside the reference set, kept with the level
+    for lname, lv in levels_out.items():
+        rows = [r for r in check_rows if r["level"] == lname]
+        if rows:
+            lv["checked"] = {"scenes": len(rows), "passed": sum(r["pass"] for r in rows),
+                             "F_peak_max": max(r["F_peak_error"] for r in rows),
+                             "x_peak_max": max(r["x_peak_error"] for r in rows),
+                             "fold_disagrees": sum(r["fold_agrees"] is False for r in rows)}
+    print("\nEach level's claims outside the reference set:\n")
+    print(table_head("level", "claimed F_peak error (%)", "check scenes passed",
+                     "largest F_peak error there (%)", "largest x_peak error there (%)",
+                     "fold outcome differs"))
+    for lname, lv in levels_out.items():
+        c = lv.get("checked")
+        if c:
+            print(f"| {lname} | {100 * lv['errors']['F_peak']:.1f} | {c['passed']} of "
+                  f"{c['scenes']} | {100 * c['F_peak_max']:.1f} | {100 * c['x_peak_max']:.1f} | "
+                  f"{c['fold_disagrees']} |")
     # level = "auto" with a 5 % F_peak tolerance on the same scenes
     from afmconfocal.simulate.levels import _level, choose_level
 

@@ -73,6 +73,10 @@ class Level:
     evidence : str
         ``"measured"`` (this level's runs are in the reference set), ``"cited"`` (from
         docs/benchmarks.md) or ``"not measured"``.
+    checked : mapping
+        How its claims held on the check scenes outside the reference set: ``scenes``,
+        ``passed``, the largest ``F_peak_max`` / ``x_peak_max`` errors there (fractions)
+        and ``fold_disagrees``; empty where not checked.
     """
 
     name: str
@@ -85,6 +89,7 @@ class Level:
     cost: Mapping[str, float | None] = field(default_factory=dict)
     evidence: str = "not measured"
     note: str = ""
+    checked: Mapping[str, float] = field(default_factory=dict)
 
     def settings(self) -> dict[str, float]:
         """The scene settings (``surface_element`` m, ``rtol``)."""
@@ -107,7 +112,7 @@ def _level(name: str, d: Mapping, source: str) -> Level:
                      guarantee=str(d.get("guarantee", "")), errors=dict(d.get("errors", {})),
                      spread=dict(d.get("spread", {})), cost=dict(d.get("cost", {})),
                      evidence=str(d.get("evidence", "not measured")),
-                     note=str(d.get("note", "")))
+                     note=str(d.get("note", "")), checked=dict(d.get("checked", {})))
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{source}: level {name!r}: {exc!r}") from None
 
@@ -194,6 +199,20 @@ def _misses(lv: Level, tol: Mapping) -> list[str]:
     return out
 
 
+def _checked(lev: Level) -> str:
+    """How ``lev``'s claims held outside the reference set, as a clause ('' unchecked)."""
+    c = lev.checked
+    if not c or not c.get("scenes"):
+        return ""
+    out = (f"; outside the reference set its claims held on {c['passed']:g} of "
+           f"{c['scenes']:g} check scenes")
+    if c["passed"] < c["scenes"]:
+        out += (f" (F_peak off by up to {100 * c['F_peak_max']:.3g} % there"
+                + (f", fold outcome differed on {c['fold_disagrees']:g}"
+                   if c.get("fold_disagrees") else "") + ")")
+    return out
+
+
 def choose_level(tolerance, *, table: Mapping[str, Level] | None = None,
                  source: str = "tolerance") -> LevelChoice:
     """The cheapest level whose measured errors meet ``tolerance`` (``level = "auto"``).
@@ -226,6 +245,7 @@ def choose_level(tolerance, *, table: Mapping[str, Level] | None = None,
                    f"cheapest whose measured errors meet the tolerance: {got or 'ok'}{folds}")
             if rejected:
                 why += "; cheaper levels miss it: " + "; ".join(rejected)
+            why += _checked(lev)
             return LevelChoice(level=name, reason=why, tolerance=tol)
         rejected.append(f"{name} ({', '.join(miss)})")
     for key in tol:  # name the first key no level meets

@@ -91,6 +91,41 @@ def test_auto_picks_the_cheapest_level_meeting_the_tolerance():
     assert L.choose_level({"F_peak": 0.011, "fold_outcome": True}, table=TABLE).level == "fine"
 
 
+def test_auto_says_how_the_levels_claims_held_outside_the_reference_set():
+    """The choice's reason says on how many check scenes the level's claims held, and by
+    how much they were missed there; a level held everywhere says so without numbers."""
+    import dataclasses
+
+    table = dict(TABLE)
+    table["mid"] = dataclasses.replace(TABLE["mid"], checked={
+        "scenes": 4, "passed": 2, "F_peak_max": 0.116, "x_peak_max": 0.09,
+        "fold_disagrees": 1})
+    ch = L.choose_level({"F_peak": 0.05}, table=table)
+    assert ch.level == "mid"
+    assert ch.reason.endswith("held on 2 of 4 check scenes (F_peak off by up to 11.6 % there, "
+                              "fold outcome differed on 1)")
+    table["mid"] = dataclasses.replace(TABLE["mid"], checked={
+        "scenes": 4, "passed": 4, "F_peak_max": 0.03, "x_peak_max": 0.02})
+    assert L.choose_level({"F_peak": 0.05}, table=table).reason.endswith(
+        "held on 4 of 4 check scenes")
+    assert "check scenes" not in L.choose_level({"F_peak": 0.05}, table=TABLE).reason
+
+
+def test_the_levels_file_states_each_levels_check_scenes():
+    """levels.json keeps, per level, how its claims held on the check scenes, recomputed
+    here from the file's check rows."""
+    d = json.loads(L.LEVELS_FILE.read_text())
+    for name, v in d["levels"].items():
+        rows = [r for r in d["checks"] if r["level"] == name]
+        if not rows:
+            assert "checked" not in v
+            continue
+        c = v["checked"]
+        assert (c["scenes"], c["passed"]) == (len(rows), sum(r["pass"] for r in rows))
+        assert c["F_peak_max"] == pytest.approx(max(r["F_peak_error"] for r in rows))
+        assert L.levels()[name].checked["passed"] == c["passed"]
+
+
 def test_an_unmeetable_tolerance_names_the_key_and_the_best_level():
     with pytest.raises(SceneError) as e:
         L.choose_level({"F_peak": 0.001}, table=TABLE)
