@@ -104,6 +104,12 @@ class Item(abc.ABC):
         ``"ok"``, nothing to correct."""
         return "ok"
 
+    def step_error(self) -> float:
+        """The error of the state last checked by :meth:`correct` relative to the item's
+        tolerance (1 at the tolerance), from which the solver sizes the next increment
+        (``SolverOptions.step_control = "error"``). Default: 0.0, no estimate."""
+        return 0.0
+
     def adapt(self, harder: bool) -> None:
         """Adaptive regularisation: stiffen after a failed short increment (``harder``),
         relax after an easy one (``SolverOptions.adapt_below``). Default: none."""
@@ -124,4 +130,5 @@ class Item(abc.ABC):
 
 
 #: The hooks with no-op defaults, which the solver calls only on items that override them.
-HOOKS = ("update", "admissible", "commit", "revert", "correct", "adapt", "freeze")
+HOOKS = ("update", "admissible", "commit", "revert", "correct", "step_error", "adapt",
+         "freeze")

@@ -249,6 +249,7 @@ class CohesiveInterface(Item):
                              f"'implex': {tangent!r}")
         self.tangent = tangent
         self.implex_tolerance = float(implex_tolerance)
+        self._error = 0.0  # implex lag of the last checked state / implex_tolerance
         n = len(probe.nodes)
         self.A = probe.length
         self.dofs = probe.dofs
@@ -289,16 +290,22 @@ class CohesiveInterface(Item):
         solver's minimum (``small_step``), freeze the implicit damage and return
         ``"corrected"`` so the solver solves the increment again (a fixed-point
         correction: e.g. a vanishing strength fails at once, as it must)."""
+        self._error = 0.0
         if self.tangent != "implex" or not self.bonded.any():
             return "ok"
         d, n = self._separation(u)
         D = np.where(self.bonded & ~self.fresh, self._law(*self._components(d, n))[4], self.D_ex)
-        if float(np.abs(D - self.D_ex).max()) <= self.implex_tolerance:
+        self._error = float(np.abs(D - self.D_ex).max()) / self.implex_tolerance
+        if self._error <= 1.0:
             return "ok"
         if not small_step:
             return "reject"
         self.D_ex = np.maximum(D, self.D)
         return "corrected"
+
+    def step_error(self) -> float:
+        """The implex damage lag of the last checked state over ``implex_tolerance``."""
+        return self._error
 
     def revert(self) -> None:
         self._trial = None

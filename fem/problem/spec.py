@@ -340,6 +340,7 @@ _SOLVER_RULES: dict[str, Rule] = {
     "relax_shift": Rule("float", gt=0), "relax_max_shift": Rule("float", gt=0),
     "relax_raise": Rule("float", gt=1), "relax_newton": Rule("float", gt=0),
     "indefinite": Rule("str", choices=("lu", "shift")),
+    "step_control": Rule("str", choices=("iterations", "error")),
 }
 
 #: Every scene table and its class.

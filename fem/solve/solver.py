@@ -79,6 +79,15 @@ class SolverOptions:
     with ``max_scale = 64``); on the paper's 5.5 kPa fold creep at 0.25 um it does not
     save time (docs/benchmarks.md), so it is off in the paper scenes.
 
+    ``step_control`` is ``"iterations"`` (the next increment grows by ``growth`` after
+    an easy one, a failed one is cut by ``cutback``) or ``"error"``: as that, but sized
+    also from the items' error estimates (:meth:`Model.step_error`, the implex damage
+    lag over its tolerance, ``rho``), as an ODE integrator sizes its steps: an increment
+    rejected for its error is cut to ``0.8 / rho`` of itself where that is shorter than
+    ``cutback`` (at least 0.1), and after a converged one the next is at most
+    ``0.8 / rho`` times it (at least half), so that the increments follow the damage
+    front instead of being rejected at it.
+
     ``linear_solver`` names the back end (:func:`fem.solve.backends.solver_factory`);
     ``linear_threads`` is the MKL thread count of PARDISO (the banded solver and SuperLU
     run single-threaded).
@@ -131,6 +140,7 @@ class SolverOptions:
     relax_raise: float = 3.0
     relax_newton: float = 30.0
     indefinite: str = "lu"
+    step_control: str = "iterations"
 
     def __post_init__(self):
         if self.linear_solver not in BACKENDS:
@@ -145,6 +155,9 @@ class SolverOptions:
         if self.indefinite not in ("lu", "shift"):
             raise ValueError(f"[solver] indefinite must be 'lu' or 'shift', not "
                              f"{self.indefinite!r}")
+        if self.step_control not in ("iterations", "error"):
+            raise ValueError(f"[solver] step_control must be 'iterations' or 'error', not "
+                             f"{self.step_control!r}")
 
 
 @dataclass
@@ -225,6 +238,11 @@ class Model:
         ``"ok"``, ``"corrected"`` (solve the increment again) or ``"reject"`` (cut back)."""
         out = [it.correct(u, small_step) for it in self.hooked["correct"]]
         return "reject" if "reject" in out else "corrected" if "corrected" in out else "ok"
+
+    def step_error(self) -> float:
+        """The largest of the items' errors of the last checked state relative to their
+        tolerances (:meth:`fem.core.items.Item.step_error`; 0 where none estimates one)."""
+        return max((it.step_error() for it in self.hooked["step_error"]), default=0.0)
 
     def adapt(self, harder: bool) -> None:
         """Items' adaptive regularisation (see ``SolverOptions.adapt_below``)."""
@@ -586,8 +604,15 @@ def run(
         return _run(model, path, opts, on_converged, progress)
 
 
+#: Cut-back reason of an increment that an item's check rejected
+_OUTRAN = "an item's history outran the increment"
+#: Error-based step control (``step_control = "error"``): the target error over tolerance
+_SAFETY = 0.8
+
+
 def _run(model, path, opts, on_converged, progress) -> RunResult:
     t_wall = time.perf_counter()
+    by_error = opts.step_control == "error"
     u = np.zeros(model.n_dofs)
     t, dt = 0.0, opts.initial_increment
     breaks = path.breakpoints()
@@ -634,7 +659,7 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                     break
                 if state == "reject" or k == opts.max_corrections:
                     res.success = False
-                    res.message = ("an item's history outran the increment" if state == "reject"
+                    res.message = (_OUTRAN if state == "reject"
                                    else "item corrections did not settle")
                     break
                 res = solve(model, res.u, opts, patient=small)  # with the corrected history
@@ -643,6 +668,8 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 n_cut += 1
                 failures[res.message] = failures.get(res.message, 0) + 1
                 dt = step * opts.cutback
+                if by_error and res.message == _OUTRAN and (rho := model.step_error()) > 1:
+                    dt = step * min(opts.cutback, max(0.1, _SAFETY / rho))
                 model.update(t)
                 model.revert()
                 if step < opts.adapt_below * opts.max_increment:
@@ -663,6 +690,8 @@ def _run(model, path, opts, on_converged, progress) -> RunResult:
                 dt = max(dt, step) * opts.growth if step >= 0.999 * dt else dt
                 if step >= opts.adapt_below * opts.max_increment:
                     model.adapt(False)
+            if by_error and (rho := model.step_error()) > 0:
+                dt = min(dt, step * max(0.5, _SAFETY / rho))
             dt = min(dt, opts.max_increment)
             if progress is not None:
                 progress(t)

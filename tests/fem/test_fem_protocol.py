@@ -81,7 +81,8 @@ def test_fem_item_hooks_found_once_per_item():
     from fem.physics.solid import NearlyIncompressibleSolid
 
     assert {h for h in HOOKS if CohesiveInterface.overrides(h)} == {"update", "commit",
-                                                                     "revert", "correct"}
+                                                                     "revert", "correct",
+                                                                     "step_error"}
     assert {h for h in HOOKS if ViscousDamping.overrides(h)} == {"update", "commit", "adapt"}
     assert {h for h in HOOKS if SelfContact.overrides(h)} == {"commit", "revert", "freeze"}
     assert {h for h in HOOKS if RigidCircleContact.overrides(h)} == {"update", "commit"}
