@@ -6,8 +6,8 @@ Two steps (the runs are cached by scene hash in ``--store``, so a rerun only add
 missing; an interrupted run resumes):
 
 ``python benchmarks/bench_levels.py run --store DIR [--jobs 2] [--budget S]``
-    simulates the reference set (two scenes at the reference element size with mesh
-    shifts, each level with mesh shifts) and the check set (four scenes outside it: other
+    simulates the reference set (six scenes at the reference element size with mesh
+    shifts, each level with mesh shifts on two of them, unshifted on four) and the check set (four scenes outside it: other
     d/R, v, σ_max, δ_f; each level unshifted, the reference size with its mesh shifts, so
     that a check scene's reference outcome is known to be unanimous or not), cheapest
     first.
@@ -486,8 +486,11 @@ def cmd_table(args) -> int:
                    "date": m["date"], "machine": f"{m['host']}, {m['cpu']}, {m['cores']} "
                    "cores; the runs of 2026-12-21 14:59-16:06 UTC (session 11, numpy kernel) "
                    "shared by ~6 sessions, the 0.2 um runs and the 0.25 um runs at shift 0.25 "
-                   "(19:26-19:45 UTC, session 12, compiled kernel) two at a time alone: wall "
-                   "times are upper bounds and not comparable between the two; DOFs and Newton "
+                   "(19:26-19:45 UTC, session 12, compiled kernel) two at a time alone, the "
+                   "session-13 runs (20:20-21:30 UTC: the new check scenes, the 0.2 um runs at "
+                   "shift 0.5 of the scenes that joined the reference set, ref_fold at 0.25 um "
+                   "shift 0.25; compiled kernel) two to four at a time beside another session: "
+                   "wall times are upper bounds and not comparable between them; DOFs and Newton "
                    "iterations do not depend on the load",
                    "command": "python benchmarks/bench_levels.py run --store DIR && "
                               "python benchmarks/bench_levels.py table --store DIR "
