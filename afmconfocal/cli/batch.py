@@ -41,6 +41,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="sample Poisson ratio for the indentation fits (default 0.5)")
     p.add_argument("--max-depth", type=float, metavar="D",
                    help="fit indentations up to this depth, m (default: the whole approach)")
+    p.add_argument("--skin-thickness-um", type=float, metavar="UM",
+                   help="unlabelled skin of the PDMS surface of the confocal stacks in µm "
+                   "(e.g. 0.2; as in afmconfocal confocal); default: no skin")
+    p.add_argument("--skin-files", default="*", metavar="GLOB",
+                   help="stacks the skin applies to (glob on the name relative to DIR; "
+                   "default: every stack)")
     p.add_argument("--jobs", type=int, default=None,
                    help="worker processes (default: CPUs, at most 4)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG per curve")
@@ -49,7 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afmconfocal.workflow.batch import default_jobs, run_batch
+    from afmconfocal.cli.confocal import skin_m
+    from afmconfocal.workflow.batch import StackOptions, default_jobs, run_batch
 
     if args.jobs is None:
         args.jobs = default_jobs()
@@ -57,12 +64,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"afmconfocal batch: error: {args.dir}: no such file or folder", file=sys.stderr)
         return 2
     try:
+        confocal = StackOptions(skin_thickness_m=skin_m(args), files=args.skin_files)
         s = run_batch(args.dir, args.out, calibration=args.calibration, radius=args.radius,
                       lateral_speed=args.lateral_speed, jobs=args.jobs, plots=not args.no_plots,
                       progress=not args.quiet, spring_constant=args.spring_constant,
                       sensitivity=args.sensitivity, kind=args.kind,
                       indentation={"model": args.model, "poisson_ratio": args.poisson_ratio,
-                                   "max_depth_m": args.max_depth})
+                                   "max_depth_m": args.max_depth},
+                      confocal=confocal)
     except ValueError as exc:
         print(f"afmconfocal batch: error: {exc}", file=sys.stderr)
         return 2

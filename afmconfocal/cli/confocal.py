@@ -48,6 +48,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "flagged off_track); 'smooth+folds' also tracks the fold size through each fold "
                    "episode (best on long stacks); default: smooth in the precise mode, none "
                    "in fast")
+    p.add_argument("--skin-thickness-um", type=float, metavar="UM",
+                   help="unlabelled skin of the PDMS surface in µm (no dye within this "
+                   "distance of a face, e.g. 0.2): fold sizes then model a closed slit as "
+                   "a dye-free band of two skins ending one skin beyond the slit's tip; "
+                   "default: no skin (a dark line closing to a cusp)")
     p.add_argument("--pixel-size-x", type=float, metavar="M", help="lateral pixel size in m")
     p.add_argument("--pixel-size-z", type=float, metavar="M", help="nominal z step in m")
     p.add_argument("--frame-interval", type=float, metavar="S", help="frame interval in s")
@@ -63,6 +68,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 #: Largest plausible length for --radius and the pixel sizes, m: a larger value is
 #: almost surely micrometres typed where metres are meant.
 MAX_LENGTH_M = 1e-3
+#: --skin-thickness-um must be below this, µm (the analysis' own bound, 2 µm).
+MAX_SKIN_UM = 2.0
+#: A positive --skin-thickness-um below this, µm (1 nm), is metres typed where µm are meant.
+MIN_SKIN_UM = 1e-3
 
 
 def _check_flags(args: argparse.Namespace) -> None:
@@ -79,6 +88,21 @@ def _check_flags(args: argparse.Namespace) -> None:
         if length and v > MAX_LENGTH_M:
             raise ValueError(f"{flag} {v:g} is in metres ({v:g} m is implausible); for "
                              f"{v:g} µm write {v:g}e-6")
+    skin_m(args)
+
+
+def skin_m(args: argparse.Namespace) -> float | None:
+    """``--skin-thickness-um`` in m (None when not given); ValueError naming the flag."""
+    v = getattr(args, "skin_thickness_um", None)
+    if v is None:
+        return None
+    if 0.0 < v < MIN_SKIN_UM:  # metres typed where µm are meant
+        raise ValueError(f"--skin-thickness-um is in µm ({v:g} µm is implausible); for "
+                         f"{v:g} m write {v * 1e6:g}")
+    if not (math.isfinite(v) and 0.0 <= v < MAX_SKIN_UM):
+        raise ValueError(f"--skin-thickness-um must be a thickness in µm in "
+                         f"[0, {MAX_SKIN_UM:g}), not {v:g}")
+    return v * 1e-6
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,14 +134,15 @@ def run(args: argparse.Namespace) -> int:
     try:
         res = analyse_record(stack, radius=args.radius, axial_scale=args.axial_scale,
                              mode=args.mode, progress=progress, track=args.track,
-                             reference=reference)
+                             reference=reference, skin_thickness_m=skin_m(args))
     except (ValueError, IndexError, ArithmeticError, MemoryError) as exc:
         # what the checks above did not foresee: still one line naming the file
         print(f"afmconfocal confocal: error: {args.stack}: analysis failed "
               f"({type(exc).__name__}: {exc})", file=sys.stderr)
         return 2
     write_stack_outputs(res, args.out, source=str(args.stack), mode=args.mode, track=args.track,
-                        radius=args.radius, overlays=not args.no_overlay)
+                        radius=args.radius, overlays=not args.no_overlay,
+                        skin_thickness_m=skin_m(args))
     cal = res.calibration
     if cal is not None and cal.mismatch:
         print(f"afmconfocal confocal: warning: {args.stack}: free-radius fits suggest an axial "

@@ -28,14 +28,17 @@ def _json_num(v: float | None) -> float | None:
 
 
 def stack_summary(res: StackAnalysis, *, source: str, mode: str, track: str | None,
-                  radius: float | None) -> dict[str, Any]:
-    """The ``summary.json`` object of an analysed stack (SI units)."""
+                  radius: float | None, skin_thickness_m: float | None = None
+                  ) -> dict[str, Any]:
+    """The ``summary.json`` object of an analysed stack (SI units; ``skin_thickness_m``:
+    the surface skin the fold sizes were measured with, None: none)."""
     stack, table, cal = res.stack, res.table, res.calibration
     return {
         "file": source, "n_frames": stack.n_frames, "mode": mode,
         "track": track or ("smooth" if mode == "precise" else "none"),
         "pixel_size_x_m": stack.pixel_size_x_m, "pixel_size_z_m": stack.pixel_size_z_m,
         "axial_scale": res.axial_scale, "radius_m": radius,
+        "skin_thickness_m": skin_thickness_m,
         "axial_scale_estimate": _json_num(cal.estimated) if cal else None,
         "axial_scale_spread": _json_num(cal.spread) if cal else None,
         "axial_scale_mismatch": bool(cal.mismatch) if cal else None,
@@ -48,7 +51,8 @@ def stack_summary(res: StackAnalysis, *, source: str, mode: str, track: str | No
 
 def write_stack_outputs(res: StackAnalysis, out: str | Path, *, source: str, mode: str = "fast",
                         track: str | None = None, radius: float | None = None,
-                        overlays: bool = True) -> dict[str, Any]:
+                        overlays: bool = True,
+                        skin_thickness_m: float | None = None) -> dict[str, Any]:
     """Write ``frames.csv``, ``summary.json`` and (``overlays``) the overlay images to ``out``.
 
     Parameters
@@ -59,7 +63,7 @@ def write_stack_outputs(res: StackAnalysis, out: str | Path, *, source: str, mod
         The folder (created).
     source : str
         The stack file, for the summary.
-    mode, track, radius :
+    mode, track, radius, skin_thickness_m :
         The options the stack was analysed with, for the summary.
     overlays : bool
         Also draw the fitted sphere, surface and fold on every frame.
@@ -74,7 +78,8 @@ def write_stack_outputs(res: StackAnalysis, out: str | Path, *, source: str, mod
     table = res.table
     cols = list(FRAME_COLUMNS) + [c for c in table.columns if c not in FRAME_COLUMNS]
     write_text(out / "frames.csv", table[cols].to_csv(index=False, float_format="%.6g"))
-    summary = stack_summary(res, source=source, mode=mode, track=track, radius=radius)
+    summary = stack_summary(res, source=source, mode=mode, track=track, radius=radius,
+                            skin_thickness_m=skin_thickness_m)
     write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
     if overlays:
         from afmconfocal.confocal.overlay import write_overlays

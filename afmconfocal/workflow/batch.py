@@ -56,8 +56,9 @@ from afmconfocal.util.atomic import output_lock, write_text
 from afmconfocal.util.procpool import process_pool
 from afmconfocal.workflow.cache import AnalysisCache, file_digest
 
-__all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "analyse_stack_file",
-           "find_files", "classify", "reference_digest", "run_batch", "probe_radius"]
+__all__ = ["BatchResult", "BatchSummary", "COLUMNS", "FileScan", "StackOptions",
+           "analyse_stack_file", "find_files", "classify", "reference_digest", "run_batch",
+           "probe_radius"]
 
 #: Columns of ``curves.csv`` (SI units in the names).
 COLUMNS = ["file", "curve", "kind", "d_over_R", "v_m_per_s", "F_peak_N", "x_peak_m",
@@ -66,6 +67,53 @@ COLUMNS = ["file", "curve", "kind", "d_over_R", "v_m_per_s", "F_peak_N", "x_peak
 #: Columns an indentation fit fills (keys of IndentationFit.as_row()).
 INDENTATION_COLUMNS = ("E_Pa", "E_err_Pa", "contact_point_m", "indentation_max_m", "model",
                        "fit_rms_N")
+
+
+@dataclass(frozen=True)
+class StackOptions:
+    """How the batch analyses its confocal stacks (the ``[confocal]`` table of a pipeline,
+    ``afmconfocal batch --skin-thickness-um``), checked once when made.
+
+    Attributes
+    ----------
+    skin_thickness_m : float or None
+        Unlabelled skin of the PDMS surface (no dye within this distance of a face), m: a
+        stated property of the sample's labelling, like the probe radius. Fold sizes then
+        use the closed slit's dye-free band of two skins
+        (:func:`afmconfocal.confocal.pipeline.analyse_record`). None (the default): no
+        skin, a dark line closing to a cusp.
+    files : str
+        Glob on a stack's name (relative to the batch folder, else its file name) the
+        skin applies to; other stacks get none. Default every stack.
+    """
+
+    skin_thickness_m: float | None = None
+    files: str = "*"
+
+    def __post_init__(self) -> None:
+        from afmconfocal.confocal.pipeline import _skin
+
+        if self.skin_thickness_m is not None:
+            _skin(self.skin_thickness_m)  # ValueError naming skin_thickness_m
+            object.__setattr__(self, "skin_thickness_m", float(self.skin_thickness_m))
+        if not isinstance(self.files, str) or not self.files:
+            raise ValueError(f"files must be a non-empty glob, not {self.files!r}")
+
+    def skin_for(self, path: str | Path, root: str | Path) -> float | None:
+        """The skin thickness for the stack ``path`` of a batch over ``root``, m (None:
+        none stated, or ``files`` does not match it)."""
+        import fnmatch
+
+        if self.skin_thickness_m is None:
+            return None
+        p = Path(path)
+        try:
+            name = p.resolve().relative_to(Path(root).resolve()).as_posix()
+        except ValueError:
+            name = p.name
+        if fnmatch.fnmatch(name, self.files) or fnmatch.fnmatch(p.name, self.files):
+            return self.skin_thickness_m
+        return None
 
 
 @dataclass
@@ -224,6 +272,8 @@ class FileScan:
         Its analysis-cache key (content and options), when a cache is used.
     radius_m : float or None
         The probe radius the file was analysed with, m.
+    skin_thickness_m : float or None
+        The surface skin a stack was analysed with, m (:class:`StackOptions`).
     """
 
     path: Path
@@ -235,6 +285,7 @@ class FileScan:
     cached: bool = False
     key: str | None = None
     radius_m: float | None = None
+    skin_thickness_m: float | None = None
 
 
 @dataclass
@@ -262,10 +313,10 @@ class BatchResult:
 def _scan(task: tuple) -> FileScan:
     """Read and analyse one file as far as it goes without the lateral calibration (runs in a
     worker process). Whatever a damaged file raises becomes its error row."""
-    path, kind, root, mu, radius, speed, plots, make_plots, load_opts, indent = task
+    path, kind, root, mu, radius, speed, plots, make_plots, load_opts, indent, skin = task
     try:
         if kind == "stack":
-            return _scan_stack(path, radius)
+            return _scan_stack(path, radius, skin)
         return _scan_curves(path, root, mu, radius, speed, plots, make_plots, load_opts, indent)
     except Exception as exc:  # one bad file never ends the batch (MemoryError included)
         return FileScan(path, [_row(path, None, "confocal" if kind == "stack" else "unknown",
@@ -445,10 +496,12 @@ def _jkr_approach_columns(curve: Curve, radius: float, indent: dict) -> dict:
             "indentation_max_m": r.indentation_max_m, "model": "jkr", "fit_rms_N": r.fit_rms_N}
 
 
-def analyse_stack_file(path: str | Path, radius: float | None):
+def analyse_stack_file(path: str | Path, radius: float | None,
+                       skin_thickness_m: float | None = None):
     """The :class:`~afmconfocal.confocal.StackAnalysis` of a stack file, its depth from the
     pre-contact reference stack beside it (:func:`~afmconfocal.io.registry.reference_stack`)
-    when there is one, else from far-field fits.
+    when there is one, else from far-field fits; fold sizes with the surface skin
+    ``skin_thickness_m`` (m; None: none, :class:`StackOptions`).
 
     Raises
     ------
@@ -460,7 +513,8 @@ def analyse_stack_file(path: str | Path, radius: float | None):
 
     ref = reference_stack(path)
     return analyse_record(load_stack(path), radius=radius,
-                          reference=None if ref is None else load_stack(ref))
+                          reference=None if ref is None else load_stack(ref),
+                          skin_thickness_m=skin_thickness_m)
 
 
 def reference_digest(path: str | Path) -> str | None:
@@ -470,9 +524,9 @@ def reference_digest(path: str | Path) -> str | None:
     return None if ref is None else file_digest(ref)
 
 
-def _scan_stack(path: Path, radius: float | None) -> FileScan:
+def _scan_stack(path: Path, radius: float | None, skin: float | None = None) -> FileScan:
     try:
-        res = analyse_stack_file(path, radius)
+        res = analyse_stack_file(path, radius, skin)
     except (LoaderError, ValueError) as exc:
         return FileScan(path, [_row(path, None, "confocal", error=str(exc))])
     return FileScan(path, [_stack_row(path, res.table)], stack=res, frames=res.table)
@@ -571,11 +625,13 @@ def _from_cache(path: Path, meta: dict, arrays: dict[str, np.ndarray]) -> FileSc
 def _cache_options(task: tuple) -> dict:
     """What a file's analysis depends on besides its bytes (not where it lies, so that a moved
     data folder is not analysed again; its plots, if any, are named as before)."""
-    path, kind, root, mu, radius, speed, plots, make_plots, load_opts, indent = task
+    path, kind, root, mu, radius, speed, plots, make_plots, load_opts, indent, skin = task
     return {"kind": kind, "mu": mu, "radius_m": radius, "speed_m_per_s": speed,
             "load": load_opts, "indentation": indent,
             "plots": str(plots) if make_plots else None,
-            "reference": reference_digest(path) if kind == "stack" else None}
+            "reference": reference_digest(path) if kind == "stack" else None,
+            # only when stated: the keys of analyses without a skin stay as they were
+            **({"skin_thickness_m": skin} if skin is not None else {})}
 
 
 def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progress: bool
@@ -626,7 +682,7 @@ def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progre
             if keys[n] and not any(r["error"] for r in scan.rows):  # failures are retried
                 cache.put(keys[n], *_to_cache(scan))
     for scan, task, key in zip(scans, tasks, keys, strict=True):
-        scan.radius_m, scan.key = task[4], key
+        scan.radius_m, scan.key, scan.skin_thickness_m = task[4], key, task[10]
     return scans  # type: ignore[return-value]
 
 
@@ -635,7 +691,8 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
               jobs: int = 1, plots: bool = True, progress: bool = True,
               spring_constant: float | None = None, sensitivity: float | None = None,
               kind: str | None = None, indentation: dict | None = None,
-              cache: str | Path | None = None) -> BatchSummary:
+              cache: str | Path | None = None,
+              confocal: StackOptions | None = None) -> BatchSummary:
     """Process every file under ``root`` into ``out`` (see the module docstring).
 
     Each file is read once: lateral tests are kept as :class:`~afmconfocal.lateral.LateralRecord`
@@ -664,8 +721,15 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
     cache : str or Path, optional
         Folder of an :class:`~afmconfocal.workflow.cache.AnalysisCache`: files whose content
         and options were analysed before are read from it, not analysed again.
+    confocal : StackOptions, optional
+        How the confocal stacks are analysed (the surface skin); default
+        ``StackOptions()``: no skin.
     """
     root, out = Path(root), Path(out)
+    if confocal is None:
+        confocal = StackOptions()
+    elif not isinstance(confocal, StackOptions):
+        raise ValueError(f"confocal must be a StackOptions, not {confocal!r}")
     for name, v in (("radius", radius), ("lateral_speed", lateral_speed),
                     ("spring_constant", spring_constant), ("sensitivity", sensitivity)):
         if v is not None and not (np.isfinite(v) and v > 0):
@@ -679,11 +743,12 @@ def run_batch(root: str | Path, out: str | Path, *, calibration: str | Path | No
     _indentation_options(1.0, indent)  # bad options fail here, once, not per curve
     with output_lock(out):
         return _run_batch(root, out, calibration, radius, lateral_speed, jobs, plots, progress,
-                          spring_constant, sensitivity, indent, cache)
+                          spring_constant, sensitivity, indent, cache, confocal)
 
 
 def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, plots,
-               progress, spring_constant, sensitivity, indent, cache) -> BatchSummary:
+               progress, spring_constant, sensitivity, indent, cache,
+               confocal: StackOptions) -> BatchSummary:
     t0 = time.perf_counter()
     plot_dir = out / "plots"
     load_opts = {k: v for k, v in (("spring_constant", spring_constant),
@@ -697,7 +762,9 @@ def _run_batch(root: Path, out: Path, calibration, radius, lateral_speed, jobs, 
     given = load_calibration(calibration) if calibration is not None else None
     mu = given.mu_ref if given is not None else 0.4
     tasks = [(f, file_kind, root, mu, probe_radius(f, root, radius), lateral_speed,
-              plot_dir / stems[f], plots, load_opts, indent) for f, file_kind in found]
+              plot_dir / stems[f], plots, load_opts, indent,
+              confocal.skin_for(f, root) if file_kind == "stack" else None)
+             for f, file_kind in found]
     scans = _scan_all(tasks, None if cache is None else AnalysisCache(cache), jobs, progress)
     if given is not None:
         cal = given

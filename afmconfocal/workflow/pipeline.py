@@ -54,6 +54,12 @@ A pipeline file (paths relative to the file)::
     sigma_max = [1e3, 20e3]
     delta_f = [0.5e-6, 5e-6]
 
+    [confocal]                     # how the batch analyses confocal stacks (optional)
+    skin_thickness = 2e-7          # unlabelled skin of the PDMS surface, m (the sample's
+                                   # stated labelling; omit: no skin, the cusp model)
+    files = "*_confocal.tif"       # the stacks it applies to (glob on the name relative
+                                   # to `data`; default every stack)
+
     [report]
     title = "Sample data: measured and simulated"
     check_level = true             # rerun one scene at the next finer level: the
@@ -85,6 +91,7 @@ from afmconfocal.simulate.levels import NOT_RESOLVED, resolves_folds
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
 from afmconfocal.simulate.store import SceneStore
 from afmconfocal.util.atomic import check_out_dir, output_lock, write_text
+from afmconfocal.workflow.batch import StackOptions
 from afmconfocal.workflow.cache import file_key, fresh, mark
 from fem.problem.spec import Rule, SceneError, check_keys, check_tables
 
@@ -115,6 +122,8 @@ class Pipeline:
     tolerance: dict = field(default_factory=dict)
     level_choice: str | None = None
     fit_interface: dict = field(default_factory=dict)
+    #: ``[confocal]``: how the batch analyses its stacks
+    confocal: StackOptions = field(default_factory=StackOptions)
 
 
 # [[expect]] keys matched against a scene's meta (value within 1e-6 relative)
@@ -160,6 +169,8 @@ _TABLE_KEYS: dict[str, dict[str, Rule]] = {
                  "reversible": Rule("bool"), "damping": Rule("float", ge=0)},
     "report": {"title": Rule("str"), "snapshots": Rule("int", ge=0),
                "check_level": Rule("bool")},
+    # skin: m, below 2 µm (analyse_record's bound; 0.2 for 0.2 µm fails here)
+    "confocal": {"skin_thickness": Rule("float", ge=0, lt=2e-6), "files": Rule("str")},
     "fold_map": {"W_ad": Rule("float", gt=0), "d_over_R": Rule("float", gt=0, lt=1),
                  "v": Rule("float", gt=0), "level": _LEVEL,
                  "slide_distance": Rule("float", gt=0), "viscoelastic": Rule("bool"),
@@ -200,7 +211,7 @@ def _check_file(path: Path, d: dict) -> None:
     """Every table and key of a parsed pipeline file (raises :class:`SceneError`)."""
     src = str(path)
     tables = {"pipeline", "simulate", "sweep", "fold_map", "report", "scene", "expect",
-              "fit_interface"}
+              "fit_interface", "confocal"}
     for name in d:
         if name not in tables:
             near = difflib.get_close_matches(str(name), sorted(tables), n=1, cutoff=0.5)
@@ -386,9 +397,17 @@ def load_pipeline(path: str | Path) -> Pipeline:
                   expect=list(d.get("expect", [])),
                   tolerance=dict(p.get("tolerance", {})),
                   level_choice=None if choice is None else choice.reason,
-                  fit_interface=d.get("fit_interface", {}))
+                  fit_interface=d.get("fit_interface", {}),
+                  confocal=_confocal_options(d.get("confocal", {}), str(path)))
     _check_scenes(pl)
     return pl
+
+
+def _confocal_options(c: dict, src: str) -> StackOptions:
+    """The checked ``[confocal]`` table as :class:`StackOptions` (raises SceneError)."""
+    if "files" in c and not c["files"]:
+        raise SceneError("must be a non-empty glob", source=src, table="confocal", key="files")
+    return StackOptions(skin_thickness_m=c.get("skin_thickness"), files=c.get("files", "*"))
 
 
 def _auto_levels(levels, chosen: str):
@@ -570,7 +589,7 @@ def _run_locked(pl: Pipeline, out: Path, progress: bool, t0: float) -> PipelineS
     if pl.data is not None:
         t = time.perf_counter()
         b = run_batch(pl.data, out / "batch", progress=progress, jobs=pl.jobs,
-                      cache=out / "cache" / "analysis")
+                      cache=out / "cache" / "analysis", confocal=pl.confocal)
         batch = b.result
         table = batch.table
         summary.files, summary.failures = b.files, len(b.failed)
@@ -913,18 +932,19 @@ def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
     frames: list[Path] = []
     for name, scan in batch.stacks.items():
         dest = out / Path(name).stem
-        radius = scan.radius_m
+        radius, skin = scan.radius_m, scan.skin_thickness_m
         key = file_key(name, {"confocal": "fast", "radius_m": radius,
-                              "reference": reference_digest(name)})
+                              "reference": reference_digest(name),
+                              **({"skin_thickness_m": skin} if skin is not None else {})})
         if not fresh(dest, key, (dest / "frames.csv",)):
             res = scan.stack
             if res is None:  # the batch read it from its cache: analyse it again
                 try:
-                    res = analyse_stack_file(name, radius)
+                    res = analyse_stack_file(name, radius, skin)
                 except (LoaderError, ValueError) as exc:
                     print(f"afmconfocal run: confocal: {exc}", file=sys.stderr)
                     continue
-            write_stack_outputs(res, dest, source=name, radius=radius)
+            write_stack_outputs(res, dest, source=name, radius=radius, skin_thickness_m=skin)
             mark(dest, key)
         pngs = sorted(dest.glob("overlay_*.png"))
         if pngs:
