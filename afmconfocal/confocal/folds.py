@@ -340,7 +340,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
                 tip_taper_m: float = 0.25e-6, free_window_m: tuple[float, float] = (0.6e-6, 2.5e-6),
                 mouth_dip_m: float = 0.35e-6, tip_from_m: float = 0.5e-6,
                 branch_mouth_m: float = 2.5e-6, branch_tip_m: float = 0.8e-6,
-                skin_m: float = 0.0) -> FoldResult:
+                skin_m: float = 0.0, weak_branches: bool = True) -> FoldResult:
     """Find the longest dark self-contact line attached to the surface near the sphere.
 
     Parameters
@@ -477,6 +477,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
     cand = np.intersect1d(strong_lab, near)
     cand = cand[cand > 0]
     found: list[FoldResult] = []
+    iso_mouths: list[tuple[float, float, float, float, int]] = []
     for lbl in cand:
         rr, cc = np.nonzero(lab == lbl)
         if rr.size < 4:
@@ -567,7 +568,78 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
             found.append(FoldResult(True, length, mx, mz, tx, tz,
                                     float(np.degrees(np.arctan2(uc, ur))), plateau,
                                     float(score), longest_m=length))
+            iso_mouths.append((mr, mc, mr + s_tip * ur, mc + s_tip * uc, int(lbl)))
+    if weak_branches and circle_m is not None and found:
+        k = int(np.argmax([f.score for f in found]))
+        mr, mc, tr_, tc_, lbl0 = iso_mouths[k]
+        used = {m[4] for m in iso_mouths}
+        sig = lambda a, b: float(np.sqrt(blur_sigma_z_m ** 2 * a * a  # noqa: E731
+                                         + blur_sigma_x_m ** 2 * b * b)) / dx_m
+        extra = _weak_branches(lab, n_lab, used, resp, 1.0 - iso, mr, mc, (tr_, tc_),
+                               reach_px=branch_mouth_m / dx_m, tip_px=branch_tip_m / dx_m,
+                               min_px=min_length_m / dx_m, from_px=tip_from_m / dx_m,
+                               taper_px=tip_taper_m / dx_m, cap_px=skin_m / dx_m,
+                               s_max=max_depth_m / dx_m, sigma=sig)
+        if extra:
+            f = found[k]
+            found[k] = dataclasses.replace(
+                f, length_m=f.length_m + float(sum(extra)) * dx_m,
+                n_branches=f.n_branches + len(extra),
+                longest_m=max(f.longest_m, max(extra) * dx_m))
     return _branches(found, branch_mouth_m, branch_tip_m)
+
+
+def _weak_branches(lab: np.ndarray, n_lab: int, used: set[int], resp: np.ndarray,
+                   deficit: np.ndarray, mr: float, mc: float, tip: tuple[float, float], *,
+                   reach_px: float, tip_px: float, min_px: float, from_px: float,
+                   taper_px: float, cap_px: float, s_max: float, sigma) -> list[float]:
+    """Lengths (iso px) of the other slits of a multi-slit fold whose dark ridges pass only
+    the low hysteresis level.
+
+    Two slits leaving one mouth (a Λ, or slits side by side) lie 0.5-1.5 µm apart: at the
+    dark-line filter's scale their two valleys flatten each other's curvature, so the
+    weaker one often stays below the high level that a fold's line must reach on its own.
+    Here every other component of the low-level mask whose nearest pixel lies within
+    ``reach_px`` of the fold's mouth ``(mr, mc)`` (iso px), which runs into the PDMS
+    (its axis from the mouth through its response-weighted centroid at most 70° from the
+    vertical) and spans ≥ ``min_px`` along that axis, is a second slit of the same mouth:
+    its tip is fitted to the image deficit along that axis as the line's
+    (:func:`_cusp_end`, the same skin or cusp model), and it counts when that tip lies
+    more than ``tip_px`` from the line's tip and from the tips already counted.
+    """
+    out: list[float] = []
+    tips = [np.asarray(tip, float)]
+    for lbl in range(1, n_lab):
+        if lbl in used:
+            continue
+        rr, cc = np.nonzero(lab == lbl)
+        if rr.size < 6:
+            continue
+        d = np.hypot(rr - mr, cc - mc)
+        if d.min() > reach_px:
+            continue
+        w = resp[rr, cc].astype(float)
+        cen = np.array([(rr * w).sum(), (cc * w).sum()]) / w.sum()
+        v = cen - np.array([mr, mc])
+        if v[0] <= 0 or v[0] / np.hypot(*v) < np.cos(np.radians(70.0)):
+            continue
+        ur, uc = (float(q) for q in v / np.hypot(*v))
+        span = (np.column_stack([rr, cc]) - [mr, mc]) @ np.array([ur, uc])
+        if span.max() - max(span.min(), 0.0) < min_px:
+            continue
+        pts = np.column_stack([rr, cc]).astype(float)
+        t1 = _profile_tip(deficit, pts, mr, mc, ur, uc, s_max)
+        if t1 is None or t1[0] >= s_max - 1.0:
+            continue
+        sp, dp = _tip_along(deficit, mr, mc, ur, uc, 0.25, s_max)
+        end = _cusp_end(sp, dp, sigma(ur, uc), t1[0], from_px, taper_px, cap_px)
+        L = end if end is not None else t1[0]
+        t = np.array([mr + L * ur, mc + L * uc])
+        if L < min_px or min(np.hypot(*(t - q)) for q in tips) <= tip_px:
+            continue
+        tips.append(t)
+        out.append(float(L))
+    return out
 
 
 def _branches(found: list[FoldResult], mouth_m: float, tip_m: float) -> FoldResult:
@@ -582,7 +654,7 @@ def _branches(found: list[FoldResult], mouth_m: float, tip_m: float) -> FoldResu
     found = sorted(found, key=lambda f: -f.score)
     best = found[0]
     tips = [(best.tip_x_m, best.tip_z_m)]
-    total, longest = best.length_m, best.length_m
+    total, longest, n = best.length_m, best.longest_m, best.n_branches
     for f in found[1:]:
         if np.hypot(f.mouth_x_m - best.mouth_x_m, f.mouth_z_m - best.mouth_z_m) > mouth_m:
             continue
@@ -590,5 +662,6 @@ def _branches(found: list[FoldResult], mouth_m: float, tip_m: float) -> FoldResu
             continue
         tips.append((f.tip_x_m, f.tip_z_m))
         total += f.length_m
-        longest = max(longest, f.length_m)
-    return dataclasses.replace(best, length_m=total, n_branches=len(tips), longest_m=longest)
+        longest = max(longest, f.longest_m)
+        n += f.n_branches
+    return dataclasses.replace(best, length_m=total, n_branches=n, longest_m=longest)
