@@ -216,3 +216,74 @@ def test_a_line_no_neighbour_shows_is_dropped():
     assert two[0].fold.detected
     off = apply_wall_slits([_frame_result(i, i == 2) for i in range(5)], 1, persist_lines=False)
     assert off[2].fold.detected
+
+
+# --- multi-slit folds (a Λ: two slits from one mouth) -------------------------------------
+
+LAMBDA = [(7.0e-6, 10.0, 2e-6), (7.0e-6, -30.0, 2e-6)]   # truth: 4 µm of closed slit
+
+
+def _lambda_sizes(seeds=range(6)) -> tuple[np.ndarray, np.ndarray]:
+    sizes, branches = [], []
+    for seed in seeds:
+        r = analyse_frame(frame(LAMBDA, snr=8, seed=seed), 0, dx_m=DX, dz_m=DZN,
+                          axial_scale=F, radius_m=R, reference_z_m=SURF,
+                          skin_thickness_m=SKIN)
+        f = r.fold
+        sizes.append(f.length_m if f.detected else np.nan)
+        branches.append(f.n_branches if f.detected else 0)
+    return np.array(sizes), np.array(branches)
+
+
+def test_the_drawn_lambda_is_two_bands():
+    """The analytic Λ: two bands of two skins from one mouth, parting by 0.7 µm one µm
+    below it (so a line filter of 0.3 µm sees two valleys that flatten each other)."""
+    ss = 4
+    dye = frame(LAMBDA, dye_only=True, ss=ss)
+    hx, hz = DX / ss, DZ / ss
+    i = int(round((SURF + 1.5e-6 * np.cos(np.radians(10)) + 0.5 * DZ) / hz - 0.5))
+    row = ~dye[i]
+    xs = (np.arange(row.size) + 0.5) * hx - 0.5 * DX - XC
+    dark = xs[row & (xs > 6e-6) & (xs < 9e-6)]   # beyond the sphere (5.6 µm here)
+    # two dark runs, each about two skins wide, ~1 µm apart at 1.5 µm below the mouth
+    gaps = np.flatnonzero(np.diff(dark) > 1.5 * hx)
+    assert gaps.size == 1
+    left, right = dark[: gaps[0] + 1], dark[gaps[0] + 1:]
+    for run in (left, right):
+        assert np.ptp(run) + hx == pytest.approx(2 * SKIN / np.cos(np.radians(20)), abs=0.12e-6)
+    assert 0.7e-6 <= right.mean() - left.mean() <= 1.3e-6
+
+
+def test_lambda_second_slit_from_the_low_level_mask(monkeypatch):
+    """A Λ of two 2 µm slits at SNR 8 (6 seeds): found in every seed; with the other
+    slits taken from the low-level mask (``weak_branches``, the default) the size is
+    closer to the 4 µm truth than the strongest slit alone, in the median by ≥ 0.5 µm
+    (measured below), and no seed is longer than the truth by more than 0.5 µm."""
+    from afmconfocal.confocal import folds
+
+    on, nb = _lambda_sizes()
+    monkeypatch.setitem(folds.detect_fold.__kwdefaults__, "weak_branches", False)
+    off, _ = _lambda_sizes()
+    assert np.isfinite(on).all() and np.isfinite(off).all()
+    err_on, err_off = np.abs(on - 4e-6), np.abs(off - 4e-6)
+    assert np.median(err_off) - np.median(err_on) >= 0.5e-6
+    assert (on - 4e-6).max() <= 0.5e-6
+    assert (nb >= 2).sum() >= 3
+
+
+@pytest.mark.xfail(strict=True, reason="issue 21: a Λ's weaker slit is often not seen and "
+                   "the mouth is misplaced by the second slit's dip (docs/notes/confocal-fem.md, "
+                   "session 13 part 2)")
+def test_lambda_sized_within_0p3um():
+    on, _ = _lambda_sizes(seeds=range(10))
+    assert (np.abs(on - 4e-6) <= 0.3e-6).mean() >= 0.9
+
+
+def test_weak_branches_add_nothing_to_single_slits():
+    """Hard case for the rule: single slits (2 and 3 µm at the contact line, free-surface
+    slits) at SNR 8, 6 seeds each: noise ridges near the mouth must not be summed in."""
+    for slit in ((7.0e-6, 10.0, 2e-6), (7.0e-6, 10.0, 3e-6), (9.0e-6, 0.0, 2e-6)):
+        for seed in range(6):
+            f = _size(frame([slit], snr=8, seed=seed), SKIN)
+            assert f.detected
+            assert f.n_branches == 1, (slit, seed, f.length_m)
