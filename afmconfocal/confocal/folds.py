@@ -18,7 +18,9 @@ depletion). Per frame, in a region of interest around the sphere:
    the axis meets the opened column surface, the tip at the half-maximum of the
    response along it;
 5. fold size = mouth-to-tip distance along the line, m, summed over the lines that
-   share the fold's mouth region (the slits of a multi-branch fold; :func:`_branches`).
+   share the fold's mouth region (the slits of a multi-branch fold; :func:`_branches`),
+   and over the ridges near its mouth that pass only the low level (the weaker slit of
+   a Λ, whose valley the stronger one's flattens: :func:`_weak_branches`).
    With an unlabelled skin stated (``skin_m``) the line is the dye-free band of the
    slit's two skins and its tip lies one skin short of the band's end.
 
@@ -433,6 +435,13 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         band's end (:func:`_cusp_end`, ``cap``) instead of the cusp, and the size runs
         to the slit's tip, ``skin_m`` short of the band's end. 0: the cusp
         (``tip_taper_m``).
+    weak_branches : bool, default True
+        With ``circle_m``: the other slits of a multi-slit fold whose ridges pass only the
+        low hysteresis level (:func:`_weak_branches`: a component of the low-level mask
+        within ``branch_mouth_m`` of the fold's mouth, running into the PDMS, ≥
+        ``min_length_m`` long, its tip fitted from the fold's mouth and more than
+        ``branch_tip_m`` from the counted tips) add their length; False: only lines that
+        pass the detection on their own (:func:`_branches`).
 
     Returns
     -------
