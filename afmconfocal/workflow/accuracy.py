@@ -177,6 +177,10 @@ def level_table(table: Mapping[str, Level] | None = None) -> pd.DataFrame:
             "F_peak spread over shifts (± %)": pct(sp, "F_peak"),
             "wall time (s)": c.get("wall_time_s"), "DOFs": c.get("dofs"),
             "Newton iterations": c.get("newton_iterations"), "evidence": lv.evidence,
+            # how the claims held on the check scenes outside the reference set
+            "check scenes passed": (f"{lv.checked['passed']:g} of {lv.checked['scenes']:g}"
+                                    if lv.checked.get("scenes") else None),
+            "F_peak error on check scenes, largest (%)": pct(lv.checked, "F_peak_max"),
             "guarantee": lv.guarantee})
     return pd.DataFrame(rows)
 

@@ -126,6 +126,20 @@ def test_the_levels_file_states_each_levels_check_scenes():
         assert L.levels()[name].checked["passed"] == c["passed"]
 
 
+def test_the_reports_level_table_says_how_the_claims_held_outside_the_reference_set():
+    from afmconfocal.workflow.accuracy import level_table
+
+    t = level_table().set_index("level")
+    for name, lv in L.levels().items():
+        got = t.loc[name, "check scenes passed"]
+        if lv.checked:
+            assert got == f"{lv.checked['passed']} of {lv.checked['scenes']}"
+            assert t.loc[name, "F_peak error on check scenes, largest (%)"] == pytest.approx(
+                100 * lv.checked["F_peak_max"])
+        else:
+            assert pd.isna(got)
+
+
 def test_an_unmeetable_tolerance_names_the_key_and_the_best_level():
     with pytest.raises(SceneError) as e:
         L.choose_level({"F_peak": 0.001}, table=TABLE)
