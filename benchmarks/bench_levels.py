@@ -7,10 +7,10 @@ missing; an interrupted run resumes):
 
 ``python benchmarks/bench_levels.py run --store DIR [--jobs 2] [--budget S]``
     simulates the reference set (six scenes at the reference element size with mesh
-    shifts, each level with mesh shifts on two of them, unshifted on four) and the check set (four scenes outside it: other
-    d/R, v, σ_max, δ_f; each level unshifted, the reference size with its mesh shifts, so
-    that a check scene's reference outcome is known to be unanimous or not), cheapest
-    first.
+    shifts, each level with mesh shifts on two of them, unshifted on four) and the check
+    set (four scenes outside it: other d/R, v, σ_max, δ_f; each level unshifted, the
+    reference size with its mesh shifts, so that a check scene's reference outcome is
+    known to be unanimous or not), cheapest first.
 
 ``python benchmarks/bench_levels.py table --store DIR [--json afmconfocal/simulate/levels.json]``
     prints the level table (errors against the reference median, spread over shifts,

@@ -68,8 +68,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 #: Largest plausible length for --radius and the pixel sizes, m: a larger value is
 #: almost surely micrometres typed where metres are meant.
 MAX_LENGTH_M = 1e-3
-#: --skin-thickness-um must be below this, µm (the analysis' own bound, 2 µm).
-MAX_SKIN_UM = 2.0
 #: A positive --skin-thickness-um below this, µm (1 nm), is metres typed where µm are meant.
 MIN_SKIN_UM = 1e-3
 
@@ -93,15 +91,18 @@ def _check_flags(args: argparse.Namespace) -> None:
 
 def skin_m(args: argparse.Namespace) -> float | None:
     """``--skin-thickness-um`` in m (None when not given); ValueError naming the flag."""
+    from afmconfocal.confocal.pipeline import MAX_SKIN_M  # the analysis' own bound
+
     v = getattr(args, "skin_thickness_um", None)
     if v is None:
         return None
+    max_um = MAX_SKIN_M * 1e6
     if 0.0 < v < MIN_SKIN_UM:  # metres typed where µm are meant
         raise ValueError(f"--skin-thickness-um is in µm ({v:g} µm is implausible); for "
                          f"{v:g} m write {v * 1e6:g}")
-    if not (math.isfinite(v) and 0.0 <= v < MAX_SKIN_UM):
+    if not (math.isfinite(v) and 0.0 <= v < max_um):
         raise ValueError(f"--skin-thickness-um must be a thickness in µm in "
-                         f"[0, {MAX_SKIN_UM:g}), not {v:g}")
+                         f"[0, {max_um:g}), not {v:g}")
     return v * 1e-6
 
 

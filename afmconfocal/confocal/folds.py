@@ -486,6 +486,12 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
     cand = np.intersect1d(strong_lab, near)
     cand = cand[cand > 0]
     found: list[FoldResult] = []
+
+    def blur_px(ur: float, uc: float) -> float:
+        """The PSF's blur along the unit direction (ur, uc), iso px."""
+        return float(np.sqrt(blur_sigma_z_m ** 2 * ur * ur
+                             + blur_sigma_x_m ** 2 * uc * uc)) / dx_m
+
     iso_mouths: list[tuple[float, float, float, float, int]] = []
     for lbl in cand:
         rr, cc = np.nonzero(lab == lbl)
@@ -548,9 +554,8 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
             if t1 is not None and t1[0] >= max_depth_m / dx_m - 1.0:
                 t1 = None     # the deficit never falls (a faint line over attenuated PDMS)
             if t1 is not None:
-                sig = float(np.sqrt(blur_sigma_z_m ** 2 * ur * ur + blur_sigma_x_m ** 2 * uc * uc))
                 sp, dp = _tip_along(1.0 - iso, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
-                end = _cusp_end(sp, dp, sig / dx_m, t1[0], tip_from_m / dx_m,
+                end = _cusp_end(sp, dp, blur_px(ur, uc), t1[0], tip_from_m / dx_m,
                                 tip_taper_m / dx_m, skin_m / dx_m)
                 tip = (end if end is not None else t1[0], plateau)
         if tip is None:
@@ -582,13 +587,11 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         k = int(np.argmax([f.score for f in found]))
         mr, mc, tr_, tc_, lbl0 = iso_mouths[k]
         used = {m[4] for m in iso_mouths}
-        sig = lambda a, b: float(np.sqrt(blur_sigma_z_m ** 2 * a * a  # noqa: E731
-                                         + blur_sigma_x_m ** 2 * b * b)) / dx_m
         extra = _weak_branches(lab, n_lab, used, resp, 1.0 - iso, mr, mc, (tr_, tc_),
                                reach_px=branch_mouth_m / dx_m, tip_px=branch_tip_m / dx_m,
                                min_px=min_length_m / dx_m, from_px=tip_from_m / dx_m,
                                taper_px=tip_taper_m / dx_m, cap_px=skin_m / dx_m,
-                               s_max=max_depth_m / dx_m, sigma=sig)
+                               s_max=max_depth_m / dx_m, sigma=blur_px)
         if extra:
             f = found[k]
             found[k] = dataclasses.replace(

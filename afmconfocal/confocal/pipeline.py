@@ -124,8 +124,8 @@ def apply_wall_slits(results: list[FrameResult], lead_sign: int, *, persist: int
         near = [j for j in range(i - persist, i + persist + 1)
                 if j != i and 0 <= j < len(results)]
         if (persist_lines and line[i] and len(results) >= 3
-                and not any(line[j] or r2.wall_slits[0].detected or r2.wall_slits[1].detected
-                            for j in near for r2 in (results[j],))):
+                and not any(line[j] or any(w2.detected for w2 in results[j].wall_slits)
+                            for j in near)):
             # a dark line no neighbouring frame shows, not even as a wall slit: noise
             r = dataclasses.replace(r, fold=FoldResult(), fold_side="", fold_under_probe=False,
                                     flags=r.flags + ("isolated_fold",))
@@ -359,13 +359,14 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     f = axial_scale if axial_scale is not None else float(
         stack.metadata.get("axial_scale", DEFAULT_AXIAL_SCALE))
     ref = _reference(reference, stack, f)
+    skin = _skin(skin_thickness_m)
     it: Iterable[int] = range(stack.n_frames)
     if progress is not None:
         it = progress(it)
     results = [analyse_frame(stack.frames[i], i, dx_m=stack.pixel_size_x_m,
                              dz_m=stack.pixel_size_z_m, axial_scale=f, radius_m=radius,
                              mode=mode, reference_z_m=None if ref is None else ref.z_m,
-                             skin_thickness_m=_skin(skin_thickness_m))
+                             skin_thickness_m=skin)
                for i in it]
     sign = lead_sign if lead_sign is not None else _lead_sign(results, stack.pixel_size_x_m)
     if sign < 0:
@@ -382,12 +383,17 @@ def analyse_record(stack: Stack, *, radius: float | None = None, axial_scale: fl
     return StackAnalysis(table, results, cal, f, sign, stack, ref)
 
 
+#: Largest surface skin the analysis takes, m (exclusive): the one bound of the library,
+#: the CLI's ``--skin-thickness-um`` and a pipeline's ``[confocal] skin_thickness``
+MAX_SKIN_M = 2e-6
+
+
 def _skin(skin_thickness_m: float | None) -> float:
     """The skin thickness of :func:`analyse_record` (None: 0), checked."""
     if skin_thickness_m is None:
         return 0.0
     t = float(skin_thickness_m)
-    if not (np.isfinite(t) and 0.0 <= t < 2e-6):
+    if not (np.isfinite(t) and 0.0 <= t < MAX_SKIN_M):
         raise ValueError(f"skin_thickness_m must be a finite thickness in [0, 2 µm), m; "
                          f"got {skin_thickness_m!r}")
     return t

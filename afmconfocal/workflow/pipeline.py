@@ -86,6 +86,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from afmconfocal.confocal.pipeline import MAX_SKIN_M
 from afmconfocal.simulate import Effects, make_scene, run_scenes, scene_from_lateral
 from afmconfocal.simulate.levels import NOT_RESOLVED, resolves_folds
 from afmconfocal.simulate.scenes import LEVELS, PAPER, SLIDE_DISTANCE, merge_scene
@@ -170,7 +171,7 @@ _TABLE_KEYS: dict[str, dict[str, Rule]] = {
     "report": {"title": Rule("str"), "snapshots": Rule("int", ge=0),
                "check_level": Rule("bool")},
     # skin: m, below 2 µm (analyse_record's bound; 0.2 for 0.2 µm fails here)
-    "confocal": {"skin_thickness": Rule("float", ge=0, lt=2e-6), "files": Rule("str")},
+    "confocal": {"skin_thickness": Rule("float", ge=0, lt=MAX_SKIN_M), "files": Rule("str")},
     "fold_map": {"W_ad": Rule("float", gt=0), "d_over_R": Rule("float", gt=0, lt=1),
                  "v": Rule("float", gt=0), "level": _LEVEL,
                  "slide_distance": Rule("float", gt=0), "viscoelastic": Rule("bool"),
