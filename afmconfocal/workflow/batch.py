@@ -630,8 +630,13 @@ def _cache_options(task: tuple) -> dict:
             "load": load_opts, "indentation": indent,
             "plots": str(plots) if make_plots else None,
             "reference": reference_digest(path) if kind == "stack" else None,
-            # only when stated: the keys of analyses without a skin stay as they were
-            **({"skin_thickness_m": skin} if skin is not None else {})}
+            **skin_key(skin)}
+
+
+def skin_key(skin_thickness_m: float | None) -> dict:
+    """The skin's part of a stack analysis' cache key: only when one is stated, so the
+    keys of analyses without a skin stay as they were."""
+    return {} if skin_thickness_m is None else {"skin_thickness_m": skin_thickness_m}
 
 
 def _scan_all(tasks: list[tuple], cache: AnalysisCache | None, jobs: int, progress: bool

@@ -926,7 +926,7 @@ def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
     folder (``frames.csv``, ``summary.json``, overlays) is rewritten only when it changed."""
     from afmconfocal.confocal.outputs import write_stack_outputs
     from afmconfocal.io import LoaderError
-    from afmconfocal.workflow.batch import analyse_stack_file, reference_digest
+    from afmconfocal.workflow.batch import analyse_stack_file, reference_digest, skin_key
 
     if batch is None:
         return []
@@ -936,7 +936,7 @@ def _confocal_frames(batch, out: Path, per_stack: int = 2) -> list[Path]:
         radius, skin = scan.radius_m, scan.skin_thickness_m
         key = file_key(name, {"confocal": "fast", "radius_m": radius,
                               "reference": reference_digest(name),
-                              **({"skin_thickness_m": skin} if skin is not None else {})})
+                              **skin_key(skin)})
         if not fresh(dest, key, (dest / "frames.csv",)):
             res = scan.stack
             if res is None:  # the batch read it from its cache: analyse it again
