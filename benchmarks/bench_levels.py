@@ -62,11 +62,18 @@ SCENES: dict[str, tuple[str, float, float, float, float, float]] = {
     "chk13_v2_sigma4_df1.5": ("check", 0.4, 2e-6, 4e3, 1.5e-6, 12e-6),
     "chk13_dR0.25_sigma6_df1.5": ("check", 0.25, 1e-6, 6e3, 1.5e-6, 12e-6),
     "chk13_sigma6_df1.2": ("check", 0.4, 1e-6, 6e3, 1.2e-6, 14e-6),
+    # session 14: held out from the claims and from the choice of level = "auto" alike
+    "tst14_dR0.3_sigma5_df1.6": ("test", 0.3, 1e-6, 5e3, 1.6e-6, 14e-6),
+    "tst14_v1.5_sigma3.5": ("test", 0.4, 1.5e-6, 3.5e3, 2e-6, 12e-6),
 }
 #: Reference scenes run unshifted at each level (the session-11 check scenes): name → shifts
 #: of their level runs
 LEVEL_SHIFTS_OF = {n: (0.0,) for n in ("chk_dR0.2", "chk_v3", "chk_sigma4_dR0.3",
                                        "chk_df1_sigma5")}
+#: Element sizes (m) run with the ensemble's mesh shifts on every scene, reference and check
+#: (session 14: claims for the median of an ensemble of runs, not for a single run)
+ENSEMBLE_H = (0.3e-6, 0.25e-6)
+ENSEMBLE_SHIFTS = (0.0, 0.5)
 
 #: Hold (s): the substrate is elastic, so a hold changes nothing but the cost
 HOLD = 1.0
@@ -105,8 +112,11 @@ def plan() -> list[dict]:
     runs = []
     for name, (role, *_rest) in SCENES.items():
         for h in LEVEL_H.values():
-            for s in (LEVEL_SHIFTS_OF.get(name, LEVEL_SHIFTS) if role == "reference"
-                      else (0.0,)):
+            shifts = set(LEVEL_SHIFTS_OF.get(name, LEVEL_SHIFTS) if role == "reference"
+                         else (0.0,))
+            if h in ENSEMBLE_H:
+                shifts |= set(ENSEMBLE_SHIFTS)
+            for s in sorted(shifts):
                 runs.append(bench_scene(name, h, s))
         for s in REF_SHIFTS:  # a check scene's reference too: is its outcome unanimous?
             runs.append(bench_scene(name, REF_H, s))
@@ -320,6 +330,56 @@ def _run_row(s: dict) -> dict:
                                   "newton_iterations", "increments")}
 
 
+def _ensemble(runs: dict[float, dict[float, dict]], h: float) -> dict | None:
+    """The median over :data:`ENSEMBLE_SHIFTS` of the runs at size ``h`` (None unless
+    every shift finished): ``F_peak_N``, ``x_peak_m``, the members' fold outcomes."""
+    at = next((v for k, v in runs.items() if abs(k - h) < 1e-12), {})
+    if not all(s in at for s in ENSEMBLE_SHIFTS):
+        return None
+    mem = [at[s] for s in ENSEMBLE_SHIFTS]
+    folds = {_fold(s) for s in mem}
+    return {"F_peak_N": statistics.median(s["F_peak_N"] for s in mem),
+            "x_peak_m": statistics.median(s["x_peak_m"] for s in mem),
+            "fold_before_peak": folds.pop() if len(folds) == 1 else None}
+
+
+def _outside_row(name: str, level: str, runs: list[dict], r: dict, h: float,
+                 claim: dict, classifies: bool) -> dict:
+    """One scene outside the reference set at one level: the worst of ``runs`` against
+    the reference ``r`` and the claimed errors ``claim`` (fractions)."""
+    eF = max(abs(s["F_peak_N"] / r["F_peak_N"] - 1) for s in runs)
+    ex = max(abs(s["x_peak_m"] / r["x_peak_m"] - 1) for s in runs)
+    want = _ref_outcome(r, h)
+    got = [s.get("fold_before_peak") for s in runs]
+    fa = (all(g is not None and bool(g) == want for g in got)
+          if classifies and want is not None else None)
+    return {"scene": name, "level": level, "runs": len(runs),
+            "cohesive_zone_per_h": cohesive_zone_m(name) / h, "F_peak_error": eF,
+            "x_peak_error": ex, "fold_agrees": fa,
+            "pass": eF <= claim["F_peak"] and ex <= claim["x_peak"] and fa is not False}
+
+
+def _held(rows: list[dict]) -> dict:
+    """How claims held on ``rows`` (:func:`_outside_row`)."""
+    return {"scenes": len(rows), "passed": sum(r["pass"] for r in rows),
+            "F_peak_max": max(r["F_peak_error"] for r in rows),
+            "x_peak_max": max(r["x_peak_error"] for r in rows),
+            "fold_disagrees": sum(r["fold_agrees"] is False for r in rows)}
+
+
+def _work(lv: dict) -> float:
+    """A level's machine-independent cost per run: DOFs × Newton iterations (medians
+    over the reference scenes)."""
+    c = lv["cost"]
+    return float(c["dofs"] or 0) * float(c["newton_iterations"] or 0)
+
+
+def _scene_errors(rows: list[dict], level: str, tol: float) -> dict:
+    """scene → F_peak error and pass (within ``tol``) of ``level``'s rows."""
+    return {r["scene"]: {"F_peak_error": r["F_peak_error"], "pass": r["F_peak_error"] <= tol}
+            for r in rows if r["level"] == level}
+
+
 def _mx(v):
     return max(v) if v else None
 
@@ -328,6 +388,7 @@ def cmd_table(args) -> int:
     data = _load(args.store)
     refs = [n for n, v in SCENES.items() if v[0] == "reference"]
     checks = [n for n, v in SCENES.items() if v[0] == "check"]
+    tests = [n for n, v in SCENES.items() if v[0] == "test"]
     print(machine_line("bench_levels table", f"store {args.store}; machine shared by ~6 "
                        "sessions: wall times are upper bounds"))
     print("\nReference set (finest finished size, median over mesh shifts):\n")
@@ -409,12 +470,14 @@ def cmd_table(args) -> int:
               f"{f(lv['spread']['F_peak'])} | {f(c['wall_time_s'], 1, '.0f')} | "
               f"{c['dofs'] or '–'} | {c['newton_iterations'] or '–'} | "
               f"{'yes' if lv['classifies_folds'] else 'no'} |")
-    # the claims on scenes outside the reference set, against the finest size run there
-    print("\nClaims on scenes outside the reference set (against the reference size):\n")
-    print(table_head("scene", "level", "cohesive zone / h", "F_peak error (%)", "claimed (%)",
-                     "x_peak error (%)", "claimed (%)", "fold agrees", "pass"))
-    check_rows = []
-    for name in checks:
+    # the claims on scenes outside the reference set, against the finest size run there:
+    # every run of a level there (each mesh shift) must be within the level's claims
+    print("\nClaims on scenes outside the reference set (against the reference size; the "
+          "worst run over the level's mesh shifts there):\n")
+    print(table_head("scene", "set", "level", "runs", "cohesive zone / h", "F_peak error (%)",
+                     "claimed (%)", "x_peak error (%)", "claimed (%)", "fold agrees", "pass"))
+    check_rows, test_rows = [], []
+    for name in checks + tests:
         ref = _reference(data.get(name, {}))
         if ref is None or ref[0] > REF_H:
             continue
@@ -423,62 +486,124 @@ def cmd_table(args) -> int:
             h = lv["surface_element_m"]
             if h not in data[name] or lv["errors"]["F_peak"] is None:
                 continue
-            s = data[name][h][0.0]
-            eF = abs(s["F_peak_N"] / r["F_peak_N"] - 1)
-            ex = abs(s["x_peak_m"] / r["x_peak_m"] - 1)
-            want = _ref_outcome(r, h)
-            fa = (_fold(s) == want) if lv["classifies_folds"] and want is not None else None
-            ok = (eF <= lv["errors"]["F_peak"] and ex <= lv["errors"]["x_peak"]
-                  and fa is not False)
-            lz = cohesive_zone_m(name) / h
-            check_rows.append({"scene": name, "level": lname, "cohesive_zone_per_h": lz,
-                               "F_peak_error": eF,
-                               "x_peak_error": ex, "fold_agrees": fa, "pass": ok})
-            print(f"| {name} | {lname} | {lz:.1f} | {100 * eF:.1f} | "
-                  f"{100 * lv['errors']['F_peak']:.1f} | "
-                  f"{100 * ex:.1f} | {100 * lv['errors']['x_peak']:.1f} | "
-                  f"{'–' if fa is None else fa} | {'PASS' if ok else 'FAIL'} |")
+            row = _outside_row(name, lname, list(data[name][h].values()), r, h,
+                               lv["errors"], lv["classifies_folds"])
+            (check_rows if name in checks else test_rows).append(row)
+            print(f"| {name} | {SCENES[name][0]} | {lname} | {row['runs']} | "
+                  f"{row['cohesive_zone_per_h']:.1f} | {100 * row['F_peak_error']:.1f} | "
+                  f"{100 * lv['errors']['F_peak']:.1f} | {100 * row['x_peak_error']:.1f} | "
+                  f"{100 * lv['errors']['x_peak']:.1f} | "
+                  f"{'–' if row['fold_agrees'] is None else row['fold_agrees']} | "
+                  f"{'PASS' if row['pass'] else 'FAIL'} |")
     # how each level's claims held outside the reference set, kept with the level
     for lname, lv in levels_out.items():
-        rows = [r for r in check_rows if r["level"] == lname]
-        if rows:
-            lv["checked"] = {"scenes": len(rows), "passed": sum(r["pass"] for r in rows),
-                             "F_peak_max": max(r["F_peak_error"] for r in rows),
-                             "x_peak_max": max(r["x_peak_error"] for r in rows),
-                             "fold_disagrees": sum(r["fold_agrees"] is False for r in rows)}
-    print("\nEach level's claims outside the reference set:\n")
+        for key, rows in (("checked", check_rows), ("tested", test_rows)):
+            rows = [r for r in rows if r["level"] == lname]
+            if rows:
+                lv[key] = _held(rows)
+    print("\nEach level's claims outside the reference set (check / test scenes):\n")
     print(table_head("level", "claimed F_peak error (%)", "check scenes passed",
                      "largest F_peak error there (%)", "largest x_peak error there (%)",
-                     "fold outcome differs"))
+                     "fold outcome differs", "test scenes passed",
+                     "largest F_peak error there (%)"))
     for lname, lv in levels_out.items():
-        c = lv.get("checked")
+        c, t = lv.get("checked"), lv.get("tested") or {}
         if c:
             print(f"| {lname} | {100 * lv['errors']['F_peak']:.1f} | {c['passed']} of "
                   f"{c['scenes']} | {100 * c['F_peak_max']:.1f} | {100 * c['x_peak_max']:.1f} | "
-                  f"{c['fold_disagrees']} |")
-    # level = "auto" with a 5 % F_peak tolerance on the same scenes
+                  f"{c['fold_disagrees']} | "
+                  + (f"{t['passed']} of {t['scenes']} | {100 * t['F_peak_max']:.1f} |" if t
+                     else "– | – |"))
+    # ensembles: the median over the mesh shifts ENSEMBLE_SHIFTS at one size, claimed on
+    # the reference set and checked on the check and test scenes like a single run
+    print(f"\nEnsembles: the median of the runs at mesh shifts {list(ENSEMBLE_SHIFTS)} of an "
+          "element (claims on the reference set; check and test scenes as above):\n")
+    print(table_head("level", "members", "claimed F_peak error (%)", "claimed x_peak error (%)",
+                     "reference scenes", "check scenes passed", "largest F_peak error there (%)",
+                     "test scenes passed", "largest F_peak error there (%)",
+                     "CPU cost / one finest run", "wall cost on 2 cores / one finest run"))
+    finest = min(levels_out.values(), key=lambda v: v["surface_element_m"])
+    unit = _work(finest)
+    for lname, lv in levels_out.items():
+        h = lv["surface_element_m"]
+        if not any(abs(h - e) < 1e-12 for e in ENSEMBLE_H):
+            continue
+        errs = {"F_peak": [], "x_peak": []}
+        for name in refs:
+            ens, ref = _ensemble(data.get(name, {}), h), _reference(data.get(name, {}))
+            if ens is None or ref is None or ref[0] >= h:
+                continue
+            errs["F_peak"].append(abs(ens["F_peak_N"] / ref[1]["F_peak_N"] - 1))
+            errs["x_peak"].append(abs(ens["x_peak_m"] / ref[1]["x_peak_m"] - 1))
+        if not errs["F_peak"]:
+            continue
+        claim = {"F_peak": max(errs["F_peak"]), "x_peak": max(errs["x_peak"])}
+        held = {}
+        for key, names in (("checked", checks), ("tested", tests)):
+            rows = []
+            for name in names:
+                ens, ref = _ensemble(data.get(name, {}), h), _reference(data.get(name, {}))
+                if ens is None or ref is None or ref[0] > REF_H:
+                    continue
+                rows.append(_outside_row(name, lname, [ens], ref[1], h, claim,
+                                         lv["classifies_folds"]))
+            if rows:
+                held[key] = _held(rows)
+                (check_rows if key == "checked" else test_rows).extend(
+                    dict(r, level=f"{lname} x{len(ENSEMBLE_SHIFTS)}") for r in rows)
+        n = len(ENSEMBLE_SHIFTS)
+        lv["ensemble"] = {"shifts": list(ENSEMBLE_SHIFTS), "errors": claim,
+                          "reference_scenes": len(errs["F_peak"]), **held,
+                          "cpu_cost_per_finest_run": n * _work(lv) / unit,
+                          "wall_cost_per_finest_run_2_cores": -(-n // 2) * _work(lv) / unit}
+        c, t = held.get("checked", {}), held.get("tested", {})
+
+        def cell(d):
+            return (f"{d['passed']} of {d['scenes']} | {100 * d['F_peak_max']:.1f}" if d
+                    else "– | –")
+
+        print(f"| {lname} | {n} | {100 * claim['F_peak']:.1f} | {100 * claim['x_peak']:.1f} | "
+              f"{len(errs['F_peak'])} | {cell(c)} | {cell(t)} | "
+              f"{lv['ensemble']['cpu_cost_per_finest_run']:.2f} | "
+              f"{lv['ensemble']['wall_cost_per_finest_run_2_cores']:.2f} |")
+    # level = "auto": the library's rule (single runs: the cheapest level whose errors on
+    # the reference set and on the check scenes meet the tolerance), judged on the test
+    # scenes; beside it the same rule over single runs and ensembles, by CPU cost
     from afmconfocal.simulate.levels import _level, choose_level
 
     table = {n: _level(n, v, "bench") for n, v in levels_out.items()}
     auto = []
-    for tol in (0.05, 0.10, 0.15):  # level = "auto" on the same scenes
+    for tol in (0.05, 0.10, 0.15):
+        entry = {"tolerance": {"F_peak": tol}}
         try:
             ch = choose_level({"F_peak": tol}, table=table)
+            entry.update(picked=ch.level, reason=ch.reason,
+                         cheaper_than_finest=table[ch.level].surface_element_m
+                         > finest["surface_element_m"],
+                         scenes=_scene_errors(test_rows, ch.level, tol))
+            print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {ch.reason}")
         except ValueError as exc:
+            entry.update(picked=None, reason=str(exc))
             print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {exc}")
-            auto.append({"tolerance": {"F_peak": tol}, "picked": None, "reason": str(exc)})
-            continue
-        rows = {r["scene"]: {"F_peak_error": r["F_peak_error"],
-                             "pass": r["F_peak_error"] <= tol}
-                for r in check_rows if r["level"] == ch.level}
-        finest = min(table.values(), key=lambda lv: lv.surface_element_m)
-        auto.append({"tolerance": {"F_peak": tol}, "picked": ch.level, "reason": ch.reason,
-                     "cheaper_than_finest": table[ch.level].surface_element_m
-                     > finest.surface_element_m, "scenes": rows})
-        print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {ch.reason}")
-        for name, r in rows.items():
-            print(f"  {name}: F_peak error {100 * r['F_peak_error']:.2f} % "
+        options = [(_work(lv), lname, lv["errors"]["F_peak"], lv.get("checked", {}))
+                    for lname, lv in levels_out.items() if lv["errors"]["F_peak"] is not None]
+        options += [(len(e["shifts"]) * _work(lv), f"{lname} x{len(e['shifts'])}",
+                     e["errors"]["F_peak"], e.get("checked", {}))
+                    for lname, lv in levels_out.items() if (e := lv.get("ensemble"))]
+        ok = sorted(o for o in options if o[2] <= tol and o[3]
+                    and o[3]["F_peak_max"] <= tol)
+        if ok:
+            work, pick, _claim, _c = ok[0]
+            entry["with_ensembles"] = {"picked": pick, "cpu_cost_per_finest_run": work / unit,
+                                       "scenes": _scene_errors(test_rows, pick, tol)}
+            print(f"  with ensembles: {pick} (CPU {work / unit:.2f} x one finest run)")
+        for name, r in entry.get("scenes", {}).items():
+            print(f"  test scene {name}: F_peak error {100 * r['F_peak_error']:.2f} % "
                   f"{'PASS' if r['pass'] else 'FAIL'}")
+        for name, r in entry.get("with_ensembles", {}).get("scenes", {}).items():
+            print(f"  with ensembles, test scene {name}: F_peak error "
+                  f"{100 * r['F_peak_error']:.2f} % {'PASS' if r['pass'] else 'FAIL'}")
+        auto.append(entry)
     if args.json:
         m = machine()
         doc = {"schema": "afmconfocal.levels/1",

@@ -12,7 +12,8 @@ reference ensemble over the reference scenes; ``None``: not measured. A level th
 classify folds gives no fold outcome: reports show "not resolved at this level".
 
 :func:`choose_level` implements ``level = "auto"``: the cheapest level (coarsest mesh) whose
-measured errors meet a tolerance such as ``{"F_peak": 0.05, "fold_outcome": True}``.
+measured errors meet a tolerance such as ``{"F_peak": 0.05, "fold_outcome": True}``, on the
+reference set and on the check scenes outside it (``checked``).
 """
 
 from __future__ import annotations
@@ -192,11 +193,21 @@ def _misses(lv: Level, tol: Mapping) -> list[str]:
                 out.append("fold_outcome: does not classify folds")
             continue
         got = lv.errors.get(_ERROR_KEY[key])
+        seen = lv.checked.get(f"{key}_max") if key in ("F_peak", "x_peak") else None
         if got is None:
             out.append(f"{key}: not measured")
         elif got > want:
             out.append(f"{key} {_fmt(key, got)} > {_fmt(key, want)}")
+        elif seen is not None and seen > want:
+            out.append(f"{key} {_fmt(key, seen)} > {_fmt(key, want)} on the check scenes")
     return out
+
+
+def _worst(lev: Level, key: str) -> float:
+    """A level's largest measured error for tolerance ``key``: its claim, or its error on
+    the check scenes where that was larger."""
+    seen = lev.checked.get(f"{key}_max") if key in ("F_peak", "x_peak") else None
+    return max(lev.errors[_ERROR_KEY[key]], seen if seen is not None else 0.0)
 
 
 def _checked(lev: Level) -> str:
@@ -215,7 +226,11 @@ def _checked(lev: Level) -> str:
 
 def choose_level(tolerance, *, table: Mapping[str, Level] | None = None,
                  source: str = "tolerance") -> LevelChoice:
-    """The cheapest level whose measured errors meet ``tolerance`` (``level = "auto"``).
+    """The cheapest level whose measured errors meet ``tolerance`` (``level = "auto"``):
+    its claimed errors (the worst run on the reference set) and, where it was checked, its
+    errors on the check scenes outside the reference set (``Level.checked``), so that a
+    level whose claim did not carry over to other scenes is not taken for a tolerance it
+    missed there.
 
     Parameters
     ----------
@@ -253,9 +268,10 @@ def choose_level(tolerance, *, table: Mapping[str, Level] | None = None,
             if key == "fold_outcome":
                 best = "no level classifies folds"
             else:
-                errs = [(lev.errors.get(_ERROR_KEY[key]), n) for n, lev in lv.items()
+                errs = [(_worst(lev, key), n) for n, lev in lv.items()
                         if lev.errors.get(_ERROR_KEY[key]) is not None]
                 best = (f"the best measured is {min(errs)[1]} with {_fmt(key, min(errs)[0])}"
+                        " (on the reference set and the check scenes)"
                         if errs else "no level has it measured")
             raise SceneError(f"no accuracy level meets {key} = {tol[key]!r}: {best}",
                              source=source, table="tolerance", key=key)

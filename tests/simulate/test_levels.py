@@ -100,10 +100,16 @@ def test_auto_says_how_the_levels_claims_held_outside_the_reference_set():
     table["mid"] = dataclasses.replace(TABLE["mid"], checked={
         "scenes": 4, "passed": 2, "F_peak_max": 0.116, "x_peak_max": 0.09,
         "fold_disagrees": 1})
-    ch = L.choose_level({"F_peak": 0.05}, table=table)
+    ch = L.choose_level({"F_peak": 0.15}, table=table)
     assert ch.level == "mid"
     assert ch.reason.endswith("held on 2 of 4 check scenes (F_peak off by up to 11.6 % there, "
                               "fold outcome differed on 1)")
+    # a claim that did not carry over: missed by more than the tolerance on the check
+    # scenes, so the next finer level is taken, and the reason says why
+    ch = L.choose_level({"F_peak": 0.05}, table=table)
+    assert ch.level == "fine"
+    assert "mid (F_peak 11.6 % > 5 % on the check scenes)" in ch.reason
+    assert L.choose_level({"x_peak": 0.05}, table=table).level == "fine"
     table["mid"] = dataclasses.replace(TABLE["mid"], checked={
         "scenes": 4, "passed": 4, "F_peak_max": 0.03, "x_peak_max": 0.02})
     assert L.choose_level({"F_peak": 0.05}, table=table).reason.endswith(
@@ -148,6 +154,15 @@ def test_an_unmeetable_tolerance_names_the_key_and_the_best_level():
         L.choose_level({"F_peak": 0.5, "fold_outcome": True},
                        table={"coarse": TABLE["coarse"]})
     assert e.value.key == "fold_outcome" and "classifies folds" in str(e.value)
+    # met on the reference set but missed on the check scenes: refused, naming the
+    # level's error there
+    import dataclasses
+
+    missed = {"fine": dataclasses.replace(TABLE["fine"], checked={
+        "scenes": 4, "passed": 2, "F_peak_max": 0.078, "x_peak_max": 0.09})}
+    with pytest.raises(SceneError) as e:
+        L.choose_level({"F_peak": 0.05}, table=missed)
+    assert e.value.key == "F_peak" and "fine with 7.8 %" in str(e.value)
     # each key met by some level, but not both by one
     with pytest.raises(SceneError, match="no single accuracy level"):
         L.choose_level({"F_peak": 0.05, "x_peak": 0.05},
