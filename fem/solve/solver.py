@@ -40,12 +40,18 @@ class SolverOptions:
     an increment that has not converged by then: Newton otherwise 2-cycles where the
     selection switches between two iterates.
     An increment whose last three residual norms all exceed ``diverge_factor`` times
-    its first is abandoned as diverging (a cutback after 4 iterations instead of
-    ``max_iterations``), except at the smallest increments (within 4 ``min_increment``).
-    Off by default: it saves iterations in the slow part of a fold snap, but a crease is
-    a subcritical instability and Newton's long way into the creased state is how it
-    nucleates (measured: with a factor of 10 the coarse 8 kPa scene, h = 0.5 um, followed
-    the smooth branch to x = 11 um without a fold; without it the fold forms).
+    its first, from iteration ``diverge_after`` on, is abandoned as diverging (a cutback
+    then instead of after ``max_iterations``), except at the smallest increments (within
+    4 ``min_increment``). Off by default. Early (``diverge_after = 4``) it saves
+    iterations in the slow part of a fold snap, but a crease is a subcritical instability
+    and Newton's long way into the creased state is how it nucleates (measured: with a
+    factor of 10 from iteration 4 the coarse 8 kPa scene, h = 0.5 um, followed the smooth
+    branch to x = 11 um without a fold; without it the fold forms). Late (the paper
+    scenes: factor 10 from iteration 10) it only ends increments that would not have
+    converged anyway, so the run's path is unchanged (docs/notes/speed23.md, session 14:
+    in 1155 logged Newton solves of two folding scenes the longest converged one took 14
+    iterations, and none that converged after iteration 10 was above 1.6 times its first
+    residual there).
     An increment is abandoned as *stalled* (``stall_after`` iterations or more; 0 never)
     when its last ``stall_window`` residual norms all exceed ``stall_factor`` times its
     first and each lies within ``stall_band`` of the one before: after the residual
@@ -124,6 +130,7 @@ class SolverOptions:
     max_corrections: int = 4
     freeze_after: int = 6
     diverge_factor: float = float("inf")
+    diverge_after: int = 4
     stall_after: int = 6
     stall_factor: float = 10.0
     stall_window: int = 4
@@ -319,7 +326,8 @@ def _settled(model: Model, u: np.ndarray, r: np.ndarray, K, it: int, norms: list
 def _hopeless(norms: list, opts: SolverOptions) -> str:
     """``"diverging"``, ``"stalled"``, ``"cycling"`` or ``""``: whether the residual norms
     of an increment show that it will not converge (see :class:`SolverOptions`)."""
-    if len(norms) > 4 and min(norms[-3:]) > opts.diverge_factor * norms[0]:
+    if (len(norms) > max(opts.diverge_after, 3)
+            and min(norms[-3:]) > opts.diverge_factor * norms[0]):
         return "diverging"
     m = opts.stall_window
     if opts.stall_after and len(norms) > max(opts.stall_after, m - 1):
