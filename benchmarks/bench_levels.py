@@ -368,10 +368,10 @@ def _held(rows: list[dict]) -> dict:
 
 
 def _work(lv: dict) -> float:
-    """A level's machine-independent cost per run: DOFs × Newton iterations (medians
-    over the reference scenes)."""
+    """A level's machine-independent cost: DOFs × Newton iterations (medians over the
+    reference scenes) × its runs."""
     c = lv["cost"]
-    return float(c["dofs"] or 0) * float(c["newton_iterations"] or 0)
+    return float(c["dofs"] or 0) * float(c["newton_iterations"] or 0) * c.get("runs", 1)
 
 
 def _scene_errors(rows: list[dict], level: str, tol: float) -> dict:
@@ -514,30 +514,40 @@ def cmd_table(args) -> int:
                   f"{c['fold_disagrees']} | "
                   + (f"{t['passed']} of {t['scenes']} | {100 * t['F_peak_max']:.1f} |" if t
                      else "– | – |"))
-    # ensembles: the median over the mesh shifts ENSEMBLE_SHIFTS at one size, claimed on
-    # the reference set and checked on the check and test scenes like a single run
+    # ensembles: the median over the mesh shifts ENSEMBLE_SHIFTS at one size, a level of
+    # its own (``<level>_ensemble``), claimed on the reference set and checked on the check
+    # and test scenes like a single run
+    n = len(ENSEMBLE_SHIFTS)
     print(f"\nEnsembles: the median of the runs at mesh shifts {list(ENSEMBLE_SHIFTS)} of an "
           "element (claims on the reference set; check and test scenes as above):\n")
-    print(table_head("level", "members", "claimed F_peak error (%)", "claimed x_peak error (%)",
-                     "reference scenes", "check scenes passed", "largest F_peak error there (%)",
-                     "test scenes passed", "largest F_peak error there (%)",
-                     "CPU cost / one finest run", "wall cost on 2 cores / one finest run"))
+    print(table_head("level", "runs", "claimed F_peak error (%)", "claimed x_peak error (%)",
+                     "fold outcome agrees", "reference scenes", "check scenes passed",
+                     "largest F_peak error there (%)", "test scenes passed",
+                     "largest F_peak error there (%)", "CPU / one finest run",
+                     "wall on 2 cores / one finest run"))
     finest = min(levels_out.values(), key=lambda v: v["surface_element_m"])
     unit = _work(finest)
+    ensembles = {}
     for lname, lv in levels_out.items():
         h = lv["surface_element_m"]
         if not any(abs(h - e) < 1e-12 for e in ENSEMBLE_H):
             continue
-        errs = {"F_peak": [], "x_peak": []}
+        errs, agrees, refs_seen = {"F_peak": [], "x_peak": []}, [], set()
         for name in refs:
             ens, ref = _ensemble(data.get(name, {}), h), _reference(data.get(name, {}))
             if ens is None or ref is None or ref[0] >= h:
                 continue
             errs["F_peak"].append(abs(ens["F_peak_N"] / ref[1]["F_peak_N"] - 1))
             errs["x_peak"].append(abs(ens["x_peak_m"] / ref[1]["x_peak_m"] - 1))
+            if (want := _ref_outcome(ref[1], h)) is not None:
+                agrees.append(ens["fold_before_peak"] == want)
+                refs_seen.add(want)
         if not errs["F_peak"]:
             continue
-        claim = {"F_peak": max(errs["F_peak"]), "x_peak": max(errs["x_peak"])}
+        claim = {"F_peak": max(errs["F_peak"]), "x_peak": max(errs["x_peak"]),
+                 "fold_size_m": None}
+        folds = bool(agrees) and all(agrees) and refs_seen == {True, False}
+        ename = f"{lname}_ensemble"
         held = {}
         for key, names in (("checked", checks), ("tested", tests)):
             rows = []
@@ -545,30 +555,38 @@ def cmd_table(args) -> int:
                 ens, ref = _ensemble(data.get(name, {}), h), _reference(data.get(name, {}))
                 if ens is None or ref is None or ref[0] > REF_H:
                     continue
-                rows.append(_outside_row(name, lname, [ens], ref[1], h, claim,
-                                         lv["classifies_folds"]))
+                rows.append(_outside_row(name, ename, [ens], ref[1], h, claim, folds))
             if rows:
                 held[key] = _held(rows)
-                (check_rows if key == "checked" else test_rows).extend(
-                    dict(r, level=f"{lname} x{len(ENSEMBLE_SHIFTS)}") for r in rows)
-        n = len(ENSEMBLE_SHIFTS)
-        lv["ensemble"] = {"shifts": list(ENSEMBLE_SHIFTS), "errors": claim,
-                          "reference_scenes": len(errs["F_peak"]), **held,
-                          "cpu_cost_per_finest_run": n * _work(lv) / unit,
-                          "wall_cost_per_finest_run_2_cores": -(-n // 2) * _work(lv) / unit}
+                (check_rows if key == "checked" else test_rows).extend(rows)
+        shifts = ", ".join(f"{x:g}" for x in ENSEMBLE_SHIFTS)
+        guarantee = (f"the median of {n} runs at mesh shifts {shifts} "
+                     f"of a {h * 1e6:g} µm element: F_peak within the errors stated, less "
+                     "moved by where the nodes lie than one run")
+        ensembles[ename] = {
+            "surface_element_m": h, "rtol": lv["rtol"], "mesh_shifts": list(ENSEMBLE_SHIFTS),
+            "classifies_folds": folds,
+            "guarantee": guarantee + ("" if folds else "; does NOT classify folds (measured)"),
+            "errors": claim, "spread": {"F_peak": None, "x_peak": None},
+            # one run's cost; ``runs`` of them (on 2 cores side by side)
+            "cost": {**lv["cost"], "runs": n}, "evidence": "measured",
+            "scenes": [nm for nm in refs if _ensemble(data.get(nm, {}), h) is not None],
+            "fold_outcome_agreement": f"{sum(agrees)} of {len(agrees)}" if agrees else "–",
+            **held}
         c, t = held.get("checked", {}), held.get("tested", {})
 
         def cell(d):
             return (f"{d['passed']} of {d['scenes']} | {100 * d['F_peak_max']:.1f}" if d
                     else "– | –")
 
-        print(f"| {lname} | {n} | {100 * claim['F_peak']:.1f} | {100 * claim['x_peak']:.1f} | "
-              f"{len(errs['F_peak'])} | {cell(c)} | {cell(t)} | "
-              f"{lv['ensemble']['cpu_cost_per_finest_run']:.2f} | "
-              f"{lv['ensemble']['wall_cost_per_finest_run_2_cores']:.2f} |")
-    # level = "auto": the library's rule (single runs: the cheapest level whose errors on
-    # the reference set and on the check scenes meet the tolerance), judged on the test
-    # scenes; beside it the same rule over single runs and ensembles, by CPU cost
+        print(f"| {ename} | {n} | {100 * claim['F_peak']:.1f} | {100 * claim['x_peak']:.1f} | "
+              f"{ensembles[ename]['fold_outcome_agreement']} | {len(errs['F_peak'])} | "
+              f"{cell(c)} | {cell(t)} | {n * _work(lv) / unit:.2f} | "
+              f"{-(-n // 2) * _work(lv) / unit:.2f} |")
+    levels_out.update(ensembles)
+    # level = "auto": the library's rule (the cheapest level, ensembles included, whose
+    # errors on the reference set and on the check scenes meet the tolerance), judged on
+    # the test scenes, which neither the claims nor the choice saw
     from afmconfocal.simulate.levels import _level, choose_level
 
     table = {n: _level(n, v, "bench") for n, v in levels_out.items()}
@@ -577,32 +595,21 @@ def cmd_table(args) -> int:
         entry = {"tolerance": {"F_peak": tol}}
         try:
             ch = choose_level({"F_peak": tol}, table=table)
+            picked = levels_out[ch.level]
             entry.update(picked=ch.level, reason=ch.reason,
-                         cheaper_than_finest=table[ch.level].surface_element_m
-                         > finest["surface_element_m"],
+                         cpu_per_finest_run=_work(picked) / unit,
+                         wall_per_finest_run_2_cores=_work(picked) / unit
+                         / min(2, picked["cost"].get("runs", 1)),
                          scenes=_scene_errors(test_rows, ch.level, tol))
-            print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {ch.reason}")
+            print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {ch.reason} "
+                  f"(CPU {entry['cpu_per_finest_run']:.2f}, wall on 2 cores "
+                  f"{entry['wall_per_finest_run_2_cores']:.2f} x one run at the finest level)")
         except ValueError as exc:
             entry.update(picked=None, reason=str(exc))
             print(f"\nlevel = \"auto\", tolerance F_peak {100 * tol:g} %: {exc}")
-        options = [(_work(lv), lname, lv["errors"]["F_peak"], lv.get("checked", {}))
-                    for lname, lv in levels_out.items() if lv["errors"]["F_peak"] is not None]
-        options += [(len(e["shifts"]) * _work(lv), f"{lname} x{len(e['shifts'])}",
-                     e["errors"]["F_peak"], e.get("checked", {}))
-                    for lname, lv in levels_out.items() if (e := lv.get("ensemble"))]
-        ok = sorted(o for o in options if o[2] <= tol and o[3]
-                    and o[3]["F_peak_max"] <= tol)
-        if ok:
-            work, pick, _claim, _c = ok[0]
-            entry["with_ensembles"] = {"picked": pick, "cpu_cost_per_finest_run": work / unit,
-                                       "scenes": _scene_errors(test_rows, pick, tol)}
-            print(f"  with ensembles: {pick} (CPU {work / unit:.2f} x one finest run)")
         for name, r in entry.get("scenes", {}).items():
             print(f"  test scene {name}: F_peak error {100 * r['F_peak_error']:.2f} % "
                   f"{'PASS' if r['pass'] else 'FAIL'}")
-        for name, r in entry.get("with_ensembles", {}).get("scenes", {}).items():
-            print(f"  with ensembles, test scene {name}: F_peak error "
-                  f"{100 * r['F_peak_error']:.2f} % {'PASS' if r['pass'] else 'FAIL'}")
         auto.append(entry)
     if args.json:
         m = machine()

@@ -1,7 +1,9 @@
 """Run scenes through :mod:`fem`: one at a time, in a local process pool, or on Dask.
 
 :func:`run_scenes` skips every scene already in the store, so a rerun (or a
-restart after an interruption) simulates only what is missing.
+restart after an interruption) simulates only what is missing. An ensemble scene
+(:mod:`afmconfocal.simulate.ensemble`) is run as its member runs, side by side with the
+other scenes, then stated by their median under its own hash.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from concurrent.futures import as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from afmconfocal.simulate.ensemble import combine, is_ensemble, members
 from afmconfocal.simulate.store import SceneStore, scene_hash
 from afmconfocal.util.procpool import process_pool
 
@@ -35,8 +38,12 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float | 
     Raises
     ------
     ValueError
-        The scene is invalid for fem (the message names the table and key).
+        The scene is invalid for fem (the message names the table and key), or one run
+        of an ensemble scene failed.
     """
+    if is_ensemble(scene):
+        hashes = [_simulate(m, store_root, snapshot_interval)[0] for m in members(scene)]
+        return scene_hash(scene), combine(SceneStore(store_root), scene, hashes)
     h, summary, _ = _simulate(scene, store_root, snapshot_interval)
     return h, summary
 
@@ -130,6 +137,7 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
     rep = SweepReport()
     todo: list[dict] = []
     seen: set[str] = set()
+    ensembles: dict[str, tuple[dict, list[str]]] = {}  # hash → (scene, its runs' hashes)
     for i, sc in enumerate(scenes):
         try:
             h = scene_hash(sc)
@@ -147,16 +155,32 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
             rep.summaries[h] = store.summary(h)
             if rep.summaries[h].get("success") is False:  # reused, and still a failure
                 rep.failed[h] = rep.summaries[h].get("message", "stopped early") + " (reused)"
+        elif is_ensemble(sc):  # its runs join the queue; the ensemble is stated after them
+            runs = members(sc)
+            ensembles[h] = (sc, [scene_hash(m) for m in runs])
+            for m, mh in zip(runs, ensembles[h][1], strict=True):
+                if mh not in seen and not store.done(mh):
+                    todo.append(m)
+                seen.add(mh)
         else:
             todo.append(sc)
-    total = len(seen)
+    total = rep.reused + len(todo) + len(ensembles)
     done = rep.reused
     if progress:
         progress(done, total)
 
+    runs_of = {mh for _sc, mhs in ensembles.values() for mh in mhs}
+    run_errors: dict[str, str] = {}
+
     def take(h: str, s: dict | None, err: str, fresh: bool) -> None:
         nonlocal done
         done += 1
+        if h in runs_of:  # a run of an ensemble: reported with the ensemble
+            if s is None:
+                run_errors[h] = err
+            if progress:
+                progress(done, total)
+            return
         if s is None:
             rep.failed[h] = err
         elif not fresh:  # another run on this store finished it meanwhile
@@ -191,5 +215,16 @@ def run_scenes(scenes: Sequence[dict], store_root: str | Path, *, jobs: int = 1,
     else:
         for t in tasks:
             take(*_simulate_task(t))
+    for h, (sc, mhs) in ensembles.items():
+        bad = [run_errors[m] for m in mhs if m in run_errors]
+        bad += [f"run {m} did not finish" for m in mhs
+                if m not in run_errors and not store.done(m)]
+        if bad:
+            done += 1
+            rep.failed[h] = "ensemble: " + "; ".join(bad)
+            if progress:
+                progress(done, total)
+        else:
+            take(h, combine(store, sc, mhs), "", True)
     rep.wall_time_s = time.perf_counter() - t0
     return rep

@@ -78,6 +78,10 @@ class Level:
         How its claims held on the check scenes outside the reference set: ``scenes``,
         ``passed``, the largest ``F_peak_max`` / ``x_peak_max`` errors there (fractions)
         and ``fold_disagrees``; empty where not checked.
+    mesh_shifts : tuple of float
+        An ensemble level: its scenes are run once per mesh shift (fractions of an
+        element) and stated by the median (:mod:`afmconfocal.simulate.ensemble`); empty
+        for a single run. ``cost["runs"]`` says how many runs it takes.
     """
 
     name: str
@@ -91,10 +95,27 @@ class Level:
     evidence: str = "not measured"
     note: str = ""
     checked: Mapping[str, float] = field(default_factory=dict)
+    mesh_shifts: tuple[float, ...] = ()
 
-    def settings(self) -> dict[str, float]:
-        """The scene settings (``surface_element`` m, ``rtol``)."""
-        return {"surface_element": self.surface_element_m, "rtol": self.rtol}
+    def settings(self) -> dict:
+        """The scene settings (``surface_element`` m, ``rtol``; an ensemble level's
+        ``mesh_shifts`` in elements)."""
+        out: dict = {"surface_element": self.surface_element_m, "rtol": self.rtol}
+        if self.mesh_shifts:
+            out["mesh_shifts"] = list(self.mesh_shifts)
+        return out
+
+    @property
+    def runs(self) -> int:
+        """Runs per scene (1, or one per mesh shift of an ensemble level)."""
+        return max(1, len(self.mesh_shifts))
+
+    @property
+    def work(self) -> float | None:
+        """Machine-independent cost per scene: DOFs × Newton iterations × runs (None where
+        the cost was not measured)."""
+        d, n = self.cost.get("dofs"), self.cost.get("newton_iterations")
+        return None if d is None or n is None else float(d) * float(n) * self.runs
 
 
 @dataclass(frozen=True)
@@ -113,7 +134,8 @@ def _level(name: str, d: Mapping, source: str) -> Level:
                      guarantee=str(d.get("guarantee", "")), errors=dict(d.get("errors", {})),
                      spread=dict(d.get("spread", {})), cost=dict(d.get("cost", {})),
                      evidence=str(d.get("evidence", "not measured")),
-                     note=str(d.get("note", "")), checked=dict(d.get("checked", {})))
+                     note=str(d.get("note", "")), checked=dict(d.get("checked", {})),
+                     mesh_shifts=tuple(float(x) for x in d.get("mesh_shifts", ())))
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{source}: level {name!r}: {exc!r}") from None
 
@@ -128,11 +150,19 @@ def _load(path: str) -> tuple[dict[str, Level], dict]:
     if d.get("schema") != SCHEMA:
         raise ValueError(f"{p}: schema {d.get('schema')!r}, expected {SCHEMA!r}")
     out = {name: _level(name, v, str(p)) for name, v in d["levels"].items()}
-    return dict(sorted(out.items(), key=lambda kv: -kv[1].surface_element_m)), d
+    return _cheapest_first(out), d
+
+
+def _cheapest_first(table: Mapping[str, Level]) -> dict[str, Level]:
+    """``table`` ordered by cost: by :attr:`Level.work` where every level has it, else by
+    mesh (coarser first; at one mesh, fewer runs first)."""
+    if all(lev.work is not None for lev in table.values()):
+        return dict(sorted(table.items(), key=lambda kv: kv[1].work))
+    return dict(sorted(table.items(), key=lambda kv: (-kv[1].surface_element_m, kv[1].runs)))
 
 
 def levels(path: str | Path | None = None) -> dict[str, Level]:
-    """The levels, cheapest (coarsest) first, from ``levels.json`` (or ``path``)."""
+    """The levels, cheapest first, from ``levels.json`` (or ``path``)."""
     return dict(_load(str(path or LEVELS_FILE))[0])
 
 
@@ -154,10 +184,10 @@ class LevelTable(Mapping):
     """``name → {"surface_element": m, "rtol": ...}`` of every level, read on first use
     (the mapping :data:`afmconfocal.simulate.scenes.LEVELS` is)."""
 
-    def _d(self) -> dict[str, dict[str, float]]:
+    def _d(self) -> dict[str, dict]:
         return {k: v.settings() for k, v in levels().items()}
 
-    def __getitem__(self, key: str) -> dict[str, float]:
+    def __getitem__(self, key: str) -> dict:
         return self._d()[key]
 
     def __iter__(self) -> Iterator[str]:
@@ -238,7 +268,8 @@ def choose_level(tolerance, *, table: Mapping[str, Level] | None = None,
         ``F_peak`` / ``x_peak`` (largest relative error), ``fold_size`` (largest error, m),
         ``fold_outcome`` (true: the level must classify folds).
     table : mapping, optional
-        Levels to choose from (default: :func:`levels`); cheapest = coarsest mesh.
+        Levels to choose from (default: :func:`levels`); cheapest first by measured
+        cost (:attr:`Level.work`), else coarsest mesh.
 
     Raises
     ------
@@ -247,8 +278,7 @@ def choose_level(tolerance, *, table: Mapping[str, Level] | None = None,
         the best any level achieves).
     """
     tol = check_tolerance(tolerance, source=source)
-    lv = dict(sorted((table if table is not None else levels()).items(),
-                     key=lambda kv: -kv[1].surface_element_m))
+    lv = _cheapest_first(table if table is not None else levels())
     rejected = []
     for name, lev in lv.items():
         miss = _misses(lev, tol)
@@ -256,8 +286,11 @@ def choose_level(tolerance, *, table: Mapping[str, Level] | None = None,
             got = ", ".join(f"{k} {_fmt(k, lev.errors[_ERROR_KEY[k]])}" for k in tol
                             if k != "fold_outcome")
             folds = " and classifies folds" if tol.get("fold_outcome") else ""
-            why = (f"level {name!r} ({lev.surface_element_m * 1e6:g} µm elements) is the "
-                   f"cheapest whose measured errors meet the tolerance: {got or 'ok'}{folds}")
+            runs = (f", the median of {lev.runs} runs at mesh shifts "
+                    f"{', '.join(f'{x:g}' for x in lev.mesh_shifts)} of an element"
+                    if lev.mesh_shifts else "")
+            why = (f"level {name!r} ({lev.surface_element_m * 1e6:g} µm elements{runs}) is the"
+                   f" cheapest whose measured errors meet the tolerance: {got or 'ok'}{folds}")
             if rejected:
                 why += "; cheaper levels miss it: " + "; ".join(rejected)
             why += _checked(lev)

@@ -200,6 +200,8 @@ def make_scene(*, d_over_R: float = PAPER["d_over_R"], v: float = PAPER["slide_s
     }
     if choice is not None:
         scene["meta"]["level_choice"] = choice.reason
+    if lv.get("mesh_shifts"):  # an ensemble level: one run per shift, stated by the median
+        scene["meta"]["ensemble_shifts"] = list(lv["mesh_shifts"])
     if effects.prony:
         scene["material"]["prony"] = str(Path(effects.prony).resolve())
     if effects.sigma_max is not None:
@@ -237,6 +239,9 @@ def with_level(scene: dict, level: str) -> dict:
     out.setdefault("solver", {})["rtol"] = lv["rtol"]
     out.setdefault("meta", {})["level"] = level
     out["meta"].pop("level_choice", None)
+    out["meta"].pop("ensemble_shifts", None)
+    if lv.get("mesh_shifts"):
+        out["meta"]["ensemble_shifts"] = list(lv["mesh_shifts"])
     return check_scene(out, source=f"scene {out['meta'].get('name', '')}".strip())
 
 

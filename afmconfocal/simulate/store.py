@@ -45,9 +45,13 @@ def canonical(scene: dict) -> str:
 
 
 def scene_hash(scene: dict) -> str:
-    """16-hex-digit hash of a scene's physics (and the store version); raises
+    """16-hex-digit hash of a scene's physics (and the store version; for an ensemble
+    scene, ``meta.ensemble_shifts``, the mesh shifts its runs are the median of); raises
     :class:`fem.problem.spec.SceneError` for a scene fem would refuse."""
     text = f"{STORE_VERSION}:{canonical(scene)}"
+    shifts = scene.get("meta", {}).get("ensemble_shifts")
+    if shifts:
+        text += ":ensemble:" + ",".join(f"{float(x):.12g}" for x in shifts)
     prony = scene.get("material", {}).get("prony")
     if prony and Path(prony).is_file():  # the fit's content, not its path, counts
         text += hashlib.sha256(Path(prony).read_bytes()).hexdigest()
