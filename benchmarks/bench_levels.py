@@ -568,8 +568,11 @@ def cmd_table(args) -> int:
             "classifies_folds": folds,
             "guarantee": guarantee + ("" if folds else "; does NOT classify folds (measured)"),
             "errors": claim, "spread": {"F_peak": None, "x_peak": None},
-            # one run's cost; ``runs`` of them (on 2 cores side by side)
-            "cost": {**lv["cost"], "runs": n}, "evidence": "measured",
+            # ``runs`` runs of the level's cost (wall time: one after another; on 2 cores
+            # two run side by side)
+            "cost": {**lv["cost"], "runs": n,
+                     "wall_time_s": None if lv["cost"]["wall_time_s"] is None
+                     else n * lv["cost"]["wall_time_s"]}, "evidence": "measured",
             "scenes": [nm for nm in refs if _ensemble(data.get(nm, {}), h) is not None],
             "fold_outcome_agreement": f"{sum(agrees)} of {len(agrees)}" if agrees else "–",
             **held}

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import html
+import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -171,6 +172,7 @@ def level_table(table: Mapping[str, Level] | None = None) -> pd.DataFrame:
 
         rows.append({
             "level": name, "surface element (µm)": lv.surface_element_m * 1e6,
+            "runs per scene": lv.runs,
             "classifies folds": _yes(lv.classifies_folds),
             "F_peak error (%)": pct(e, "F_peak"), "x_peak error (%)": pct(e, "x_peak"),
             "fold size error (µm)": _um(e.get("fold_size_m")),
@@ -225,6 +227,11 @@ def uncertainty_table(simulated: Sequence) -> pd.DataFrame | None:
         L = lv.get(meta.get("level"))
         spread = None if L is None else L.spread.get("F_peak")
         xspread = None if L is None else L.spread.get("x_peak")
+        if sm.get("ensemble"):  # an ensemble scene: the spread of its own runs
+            spread = sm["ensemble"].get("F_peak_spread")
+            xs = [x for x in sm["ensemble"].get("x_peak_m", []) if x is not None]
+            xspread = ((max(xs) - min(xs)) / 2 / statistics.median(xs)
+                       if xs and statistics.median(xs) else None)
         reached = peak_reached(sm, s.x_m)
         fp, xp = sm.get("F_peak_N"), sm.get("x_peak_m")
         rows.append({
