@@ -173,7 +173,7 @@ def _profile_tip(resp: np.ndarray, pts: np.ndarray, mr: float, mc: float, ur: fl
 
 
 def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_from: float,
-              taper: float, cap: float = 0.0) -> float | None:
+              taper: float, cap: float = 0.0, local_level: bool = True) -> float | None:
     """Tip ``L`` of a blurred cusp-ended line fitted to a deficit profile along it.
 
     Model (the line runs up through the mouth at ``s = 0``): ``A · T(s − L)``, with
@@ -192,6 +192,15 @@ def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_f
     chord's share of the band's width: a band narrower than the blur across it darkens
     its centre in proportion to its width), 0 beyond; ``taper`` is not used. ``L`` is
     then the slit's tip, not the dark band's end (``cap`` further).
+
+    ``local_level`` (default): the deficit the PDMS around the slit's end has of its own
+    (the frame is normalised to one plateau per column, several µm away; near the probe
+    the blurred sphere, the surface's axial tail and the attenuation leave the PDMS
+    below it, by 0.05-0.1 of the plateau on the fem-rendered stacks) is measured where the
+    model is flat at zero, from ``3σ`` to ``6σ`` beyond the band's end at the half-maximum
+    guess (``s_guess + cap``; the median, ≥ 3 samples), and taken off the profile before
+    the fit. Fitted as zero, a level ``b`` under a band of amplitude ``A`` moves the fitted
+    end out by a fraction of σ growing with ``b / A`` (0.1-0.3 µm here).
     """
     if sigma <= 0 or s.size < 5 or not np.isfinite(s_guess):
         return None
@@ -213,7 +222,12 @@ def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_f
     use = (s[None, :] >= s_from) & (s[None, :] <= lengths[:, None] + cap + 3 * sigma)
     n_use = use.sum(axis=1)
     mm = np.where(use, m, 0.0)
-    y = np.where(use, prof[None, :], 0.0)
+    level = 0.0
+    if local_level:
+        far = (s >= s_guess + cap + 3 * sigma) & (s <= s_guess + cap + 6 * sigma)
+        if far.sum() >= 3:
+            level = float(np.median(prof[far]))
+    y = np.where(use, prof[None, :] - level, 0.0)
     a = (mm * y).sum(axis=1) / np.maximum((mm * mm).sum(axis=1), 1e-12)
     cost = np.where(use, (y - a[:, None] * mm) ** 2, 0.0).sum(axis=1) / np.maximum(n_use, 1)
     cost = np.where(n_use >= 4, cost, np.inf)
