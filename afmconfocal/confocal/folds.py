@@ -173,7 +173,7 @@ def _profile_tip(resp: np.ndarray, pts: np.ndarray, mr: float, mc: float, ur: fl
 
 
 def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_from: float,
-              taper: float, cap: float = 0.0, local_level: bool = True) -> float | None:
+              taper: float, cap: float = 0.0, local_level: bool = False) -> float | None:
     """Tip ``L`` of a blurred cusp-ended line fitted to a deficit profile along it.
 
     Model (the line runs up through the mouth at ``s = 0``): ``A · T(s − L)``, with
@@ -193,14 +193,15 @@ def _cusp_end(s: np.ndarray, prof: np.ndarray, sigma: float, s_guess: float, s_f
     its centre in proportion to its width), 0 beyond; ``taper`` is not used. ``L`` is
     then the slit's tip, not the dark band's end (``cap`` further).
 
-    ``local_level`` (default): the deficit the PDMS around the slit's end has of its own
-    (the frame is normalised to one plateau per column, several µm away; near the probe
-    the blurred sphere, the surface's axial tail and the attenuation leave the PDMS
-    below it, by 0.05-0.1 of the plateau on the fem-rendered stacks) is measured where the
-    model is flat at zero, from ``3σ`` to ``6σ`` beyond the band's end at the half-maximum
-    guess (``s_guess + cap``; the median, ≥ 3 samples), and taken off the profile before
-    the fit. Fitted as zero, a level ``b`` under a band of amplitude ``A`` moves the fitted
-    end out by a fraction of σ growing with ``b / A`` (0.1-0.3 µm here).
+    ``local_level`` (:func:`detect_fold` sets it with the skin model, ``cap > 0``): the
+    PDMS around the slit's end has a deficit of its own (the frame is normalised to one
+    plateau per column, measured 2-4 µm below the surface; next to the probe the blurred
+    sphere, the surface's axial tail and the attenuation leave the PDMS below it, about
+    0.07 of the plateau along fem's slits). It is measured where the model is flat at
+    zero, ``3σ`` to ``6σ`` beyond the band's end at the half-maximum guess (``s_guess +
+    cap``; the median, ≥ 3 samples), and taken off the profile before the fit. Fitted as
+    zero, that level pulls the fitted end out (0.1-0.2 µm on fem's single slits). The cusp
+    model (``cap = 0``, the synthetic renderer's slits) is fitted without it, as validated.
     """
     if sigma <= 0 or s.size < 5 or not np.isfinite(s_guess):
         return None
@@ -447,8 +448,9 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
         band of its two faces' skins, ``2·skin_m`` wide to the slit's tip and ending in
         the skin around the tip (a half disk of radius ``skin_m``): the tip model is that
         band's end (:func:`_cusp_end`, ``cap``) instead of the cusp, and the size runs
-        to the slit's tip, ``skin_m`` short of the band's end. 0: the cusp
-        (``tip_taper_m``).
+        to the slit's tip, ``skin_m`` short of the band's end, and the fit is made above
+        the PDMS's local deficit level beyond the end (:func:`_cusp_end`,
+        ``local_level``). 0: the cusp (``tip_taper_m``).
     weak_branches : bool, default True
         With ``circle_m``: the other slits of a multi-slit fold whose ridges pass only the
         low hysteresis level (:func:`_weak_branches`: a component of the low-level mask
@@ -570,7 +572,7 @@ def detect_fold(norm: np.ndarray, surface_rows: np.ndarray, dx_m: float, dz_act_
             if t1 is not None:
                 sp, dp = _tip_along(1.0 - iso, mr, mc, ur, uc, 0.25, max_depth_m / dx_m)
                 end = _cusp_end(sp, dp, blur_px(ur, uc), t1[0], tip_from_m / dx_m,
-                                tip_taper_m / dx_m, skin_m / dx_m)
+                                tip_taper_m / dx_m, skin_m / dx_m, local_level=skin_m > 0)
                 tip = (end if end is not None else t1[0], plateau)
         if tip is None:
             # the tip found on the detector's axis, seen from the (moved) mouth
@@ -658,7 +660,8 @@ def _weak_branches(lab: np.ndarray, n_lab: int, used: set[int], resp: np.ndarray
         if t1 is None or t1[0] >= s_max - 1.0:
             continue
         sp, dp = _tip_along(deficit, mr, mc, ur, uc, 0.25, s_max)
-        end = _cusp_end(sp, dp, sigma(ur, uc), t1[0], from_px, taper_px, cap_px)
+        end = _cusp_end(sp, dp, sigma(ur, uc), t1[0], from_px, taper_px, cap_px,
+                        local_level=cap_px > 0)
         L = end if end is not None else t1[0]
         t = np.array([mr + L * ur, mc + L * uc])
         if L < min_px or min(np.hypot(*(t - q)) for q in tips) <= tip_px:
