@@ -287,3 +287,47 @@ def test_weak_branches_add_nothing_to_single_slits():
             f = _size(frame([slit], snr=8, seed=seed), SKIN)
             assert f.detected
             assert f.n_branches == 1, (slit, seed, f.length_m)
+
+
+def _band_profile(L: float, cap: float, sigma: float, level: float, amp: float = 0.5,
+                  step: float = 0.25, n: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """Deficit along a closed slit drawn independently of the fit: the two skins' band
+    (1 to the tip ``L``, the half disk's chord ``sqrt(1 − (u/cap)²)`` over ``cap``, 0
+    beyond), blurred along the line by a Gaussian of ``sigma``, times ``amp``, over a
+    PDMS deficit ``level``; all in px, sampled every ``step`` from the mouth."""
+    fine = np.arange(-20.0, 60.0, 0.01)
+    u = fine - L
+    f = np.where(u <= 0, 1.0, np.sqrt(np.clip(1.0 - (u / cap) ** 2, 0.0, None)))
+    k = np.arange(-5 * sigma, 5 * sigma + 0.01, 0.01)
+    g = np.exp(-0.5 * (k / sigma) ** 2)
+    blurred = np.convolve(f, g / g.sum(), "same")
+    s = np.arange(n) * step
+    return s, level + amp * np.interp(s, fine, blurred)
+
+
+@pytest.mark.parametrize("L_px", [6.0, 9.0, 14.0])
+def test_slit_end_above_the_local_pdms_level(L_px):
+    """The skin model's end fit with the PDMS's own deficit level beyond the slit's end
+    (0.07 of the plateau along fem's slits, docs/notes/confocal-fem.md, session 14):
+    measured 3-6 σ beyond the band and taken off, the end is within 0.1 px of the drawn
+    tip noise-free (0.00 px measured) and within 0.3 px with noise of sd 0.04 of the plateau
+    per sample (median of 20); fitted as zero it lands 0.9-1.6 px (0.18-0.32 µm) beyond
+    the tip noise-free, the bias seen on fem's single slits."""
+    from afmconfocal.confocal.folds import _cusp_end
+
+    cap, sigma = 1.0, 3.85                       # 0.2 µm skin, 0.77 µm blur (fem, 30°)
+    s, prof = _band_profile(L_px, cap, sigma, level=0.07)
+    guess = L_px + 0.5
+    with_level = _cusp_end(s, prof, sigma, guess, 2.5, 1.25, cap, local_level=True)
+    without = _cusp_end(s, prof, sigma, guess, 2.5, 1.25, cap, local_level=False)
+    assert with_level == pytest.approx(L_px, abs=0.1)
+    assert without - L_px > 0.8
+    # zero level: the two fits agree (nothing to take off)
+    s0, prof0 = _band_profile(L_px, cap, sigma, level=0.0)
+    a = _cusp_end(s0, prof0, sigma, guess, 2.5, 1.25, cap, local_level=True)
+    b = _cusp_end(s0, prof0, sigma, guess, 2.5, 1.25, cap, local_level=False)
+    assert a == pytest.approx(L_px, abs=0.1) and b == pytest.approx(L_px, abs=0.1)
+    rng = np.random.default_rng(int(L_px))
+    noisy = [_cusp_end(s, prof + rng.normal(0.0, 0.04, s.size), sigma, guess, 2.5, 1.25, cap,
+                       local_level=True) for _ in range(20)]
+    assert abs(np.median(noisy) - L_px) < 0.3

@@ -138,3 +138,20 @@ def test_wall_slit_side_from_the_fold_evidence():
     tie = [FrameResult(0, wall_slits=(w, w)), FrameResult(1, wall_slits=(w, w))]
     assert all(r.fold.detected for r in apply_wall_slits(tie, -1))
     assert apply_wall_slits(tie, -1)[0].fold is w
+
+
+def test_wall_slit_length_is_not_quantised_by_the_angle_grid():
+    """Band arcs from 1.48 to 2.00 µm in steps of 0.25° (0.037 µm), noise-free: the length
+    follows the arc (the half-height crossings interpolated between the 1° samples, which
+    are 0.15 µm of wall apart): at least 12 distinct lengths of 15 (15 measured), slope
+    within 20 % of 1 against the arc (0.95), residual from the straight line below 0.05 µm
+    (0.035 µm; on the bare 1° grid the lengths took 4 values, residual 0.096 µm)."""
+    a1 = 40.0 + np.arange(15) * 0.25
+    arcs = np.radians(a1 - 30.0) * R
+    got = np.array([detect_wall_slit(frame((30.0, b)), DX, DZ, (XC, ZC, R), 1).length_m
+                    for b in a1])
+    assert np.isfinite(got).all()
+    assert np.unique(np.round(got, 10)).size >= 12
+    slope, icpt = np.polyfit(arcs, got, 1)
+    assert slope == pytest.approx(1.0, rel=0.2)
+    assert np.abs(got - (icpt + slope * arcs)).max() < 0.05e-6
