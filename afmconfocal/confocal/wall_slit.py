@@ -17,8 +17,8 @@ the bottom of the contact and ``min_prominence_m`` above the lowest excess betwe
 and the contact line (the excess at the contact line itself rises monotonically from
 the bottom's level into the air: no bump). Its length is the arc of wall over which
 the excess stays above half the bump's height above the baseline (its ends interpolated
-between the 1° samples), less the blur of the outline along the wall; mouth and tip are
-placed at the outermost samples above half height.
+between the 1° samples), less the blur of the outline along the wall; mouth and tip at those
+crossings.
 """
 
 from __future__ import annotations
@@ -161,10 +161,9 @@ def detect_wall_slit(norm: np.ndarray, dx_m: float, dz_act_m: float,
         j_min = p + int(np.argmin(es[p:n]))
         while hi < j_min and es[hi + 1] >= half:
             hi += 1
-        # the length between the half-height crossings, linearly between the samples either
-        # side (a whole sample step is R·1° = 0.15 µm of wall); an end without a crossing
-        # (the bottom, or the lowest point before the contact line) lies half a step beyond
-        # its sample
+        # the half-height crossings, linearly between the samples either side (a whole
+        # sample step is R·1° = 0.15 µm of wall); an end without a crossing (the bottom,
+        # or the lowest point before the contact line) lies half a step beyond its sample
         step = ang[1] - ang[0]
         a_lo = (ang[lo] - step * (es[lo] - half) / max(es[lo] - es[lo - 1], 1e-12)
                 if lo > 0 else ang[lo] - 0.5 * step)
@@ -176,10 +175,7 @@ def detect_wall_slit(norm: np.ndarray, dx_m: float, dz_act_m: float,
         if length < min_length_m or score <= best.score:
             continue
         r_out = R + float(es[p])
-        # mouth and tip at the outermost samples above half height (the wall extension's
-        # arc runs to the mouth: to the interpolated crossing, it lengthened the synthetic
-        # drag stack's line+wall folds by up to 0.1 µm; tests/confocal/test_confocal_track.py)
-        t_hi, t_lo = np.radians(ang[hi]), np.radians(ang[lo])
+        t_hi, t_lo = np.radians(a_hi), np.radians(a_lo)
         mx, mz = xc + side * r_out * np.sin(t_hi), zc + r_out * np.cos(t_hi)
         tx, tz = xc + side * r_out * np.sin(t_lo), zc + r_out * np.cos(t_lo)
         best = FoldResult(True, length, mx, mz, tx, tz,
