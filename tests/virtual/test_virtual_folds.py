@@ -232,10 +232,11 @@ def sizes8(result):
 
 def test_virtual_fold_size_with_the_stated_skin(sizes8):
     """Size against fem's crease (the sum of the two or three slits along the wall) at
-    SNR 8 with the skin stated: within 0.3 µm in ≥ 40 % of the 39 crease frames (51 %
-    measured), median error of the found frames below 0.4 µm (0.29 µm; signed median
-    −0.04 µm: no bias left). These are wall slits (the bump of the sphere's outline,
-    whose size the skin does not change)."""
+    SNR 8 with the skin stated: within 0.3 µm in ≥ 40 % of the 39 crease frames (56 %
+    measured; 51 % before session 14's wall-slit ends between the 1° samples), median
+    error of the found frames below 0.4 µm (0.24 µm; signed median −0.01 µm: no bias
+    left). These are wall slits (the bump of the sphere's outline, whose size the skin
+    does not change)."""
     err, kinds = sizes8
     assert err.size >= 30
     assert (kinds == "wall").mean() >= 0.9
@@ -246,8 +247,8 @@ def test_virtual_fold_size_with_the_stated_skin(sizes8):
 
 
 @pytest.mark.xfail(strict=True, reason="issue 21's size criterion does not hold on fem's "
-                   "multi-slit wall folds (51 % of frames within 0.3 µm at SNR 8; "
-                   "docs/notes/confocal-fem.md, session 13)")
+                   "multi-slit wall folds (56 % of frames within 0.3 µm at SNR 8; "
+                   "docs/notes/confocal-fem.md, sessions 13-14)")
 def test_virtual_fold_size_acceptance(sizes8):
     """Issue 21's criterion: fold size within 0.3 µm of the truth in ≥ 90 % of fold frames."""
     err, _ = sizes8
