@@ -624,9 +624,11 @@ def cmd_table(args) -> int:
                    "(19:26-19:45 UTC, session 12, compiled kernel) two at a time alone, the "
                    "session-13 runs (20:20-21:30 UTC: the new check scenes, the 0.2 um runs at "
                    "shift 0.5 of the scenes that joined the reference set, ref_fold at 0.25 um "
-                   "shift 0.25; compiled kernel) two to four at a time beside another session: "
-                   "wall times are upper bounds and not comparable between them; DOFs and Newton "
-                   "iterations do not depend on the load",
+                   "shift 0.25; compiled kernel) two to four at a time beside another session; "
+                   "the session-14 runs (22:57-23:35 UTC: shift 0.5 at 0.3 and 0.25 um of every "
+                   "scene, the two test scenes at every size; compiled kernel) two to five at "
+                   "a time: wall times are upper bounds and not comparable between them; DOFs "
+                   "and Newton iterations do not depend on the load",
                    "command": "python benchmarks/bench_levels.py run --store DIR && "
                               "python benchmarks/bench_levels.py table --store DIR "
                               "--json afmconfocal/simulate/levels.json",
@@ -634,9 +636,13 @@ def cmd_table(args) -> int:
                                 f"1.89 kPa, reference {REF_H * 1e6:g} µm elements with "
                                 f"mesh shifts {list(REF_SHIFTS)} of an element",
                    "note": "errors are the worst single run over mesh shifts against the "
-                           "reference median, measured with solver rtol 1e-4 (the paper "
-                           "scenes' setting); the level's own rtol applies otherwise"},
+                           "reference median (an ensemble level: the worst median of its "
+                           "runs), measured with solver rtol 1e-4 (the paper scenes' "
+                           "setting); the level's own rtol applies otherwise; check scenes "
+                           "were outside the claims, test scenes outside the claims and the "
+                           "choice of level = \"auto\""},
                "levels": levels_out, "reference_set": reference, "checks": check_rows,
+               "tests": test_rows,
                "runs": {name: {f"{h:.3g}": {f"{sh:g}": _run_row(r) for sh, r in sorted(
                    v.items())} for h, v in sorted(hs.items())} for name, hs in data.items()},
                "auto_check": auto, "paper_box": PAPER_BOX}

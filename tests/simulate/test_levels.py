@@ -41,8 +41,10 @@ def test_levels_json_schema_and_the_names_scenes_use():
     assert LEVELS["fast"] == {"surface_element": 1e-6, "rtol": 1e-6}
     assert LEVELS["standard"] == {"surface_element": 0.4e-6, "rtol": 1e-8}
     assert LEVELS["converged"] == {"surface_element": 0.2e-6, "rtol": 1e-9}
-    hs = [v.surface_element_m for v in lv.values()]
-    assert hs == sorted(hs, reverse=True)  # cheapest first
+    work = [v.work for v in lv.values()]
+    assert all(w is not None for w in work) and work == sorted(work)  # cheapest first
+    single = [v.surface_element_m for v in lv.values() if not v.mesh_shifts]
+    assert single == sorted(single, reverse=True)  # single runs: coarser is cheaper
     for name, v in d["levels"].items():
         assert isinstance(v["classifies_folds"], bool), name
         assert set(v["errors"]) <= {"F_peak", "x_peak", "fold_size_m"}, name
@@ -72,8 +74,15 @@ def test_measured_errors_follow_from_the_runs_in_the_file():
                 continue
             fine = [r["F_peak_N"] for r in runs[scene][f"{ref['h_m']:.3g}"].values()]
             assert ref["F_peak_N"] == pytest.approx(statistics.median(fine), rel=1e-12)
-            for r in runs[scene][key].values():
-                worst = max(worst, abs(r["F_peak_N"] / ref["F_peak_N"] - 1))
+            at = runs[scene][key]
+            if v.get("mesh_shifts"):  # an ensemble level: the median of its runs
+                if not all(f"{s:g}" in at for s in v["mesh_shifts"]):
+                    continue
+                got = [statistics.median(at[f"{s:g}"]["F_peak_N"] for s in v["mesh_shifts"])]
+            else:
+                got = [r["F_peak_N"] for r in at.values()]
+            for f in got:
+                worst = max(worst, abs(f / ref["F_peak_N"] - 1))
         assert v["errors"]["F_peak"] == pytest.approx(worst, rel=1e-9), name
 
 
