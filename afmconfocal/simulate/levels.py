@@ -11,9 +11,10 @@ Errors are fractions of the reference value (``F_peak``, ``x_peak``) or metres
 reference ensemble over the reference scenes; ``None``: not measured. A level that does not
 classify folds gives no fold outcome: reports show "not resolved at this level".
 
-:func:`choose_level` implements ``level = "auto"``: the cheapest level (coarsest mesh) whose
-measured errors meet a tolerance such as ``{"F_peak": 0.05, "fold_outcome": True}``, on the
-reference set and on the check scenes outside it (``checked``).
+:func:`choose_level` implements ``level = "auto"``: the cheapest level (by measured cost,
+an ensemble level's counted per run) whose measured errors meet a tolerance such as
+``{"F_peak": 0.05, "fold_outcome": True}``, on the reference set and on the check scenes
+outside it (``checked``).
 """
 
 from __future__ import annotations
