@@ -37,8 +37,8 @@ def is_ensemble(scene: dict) -> bool:
 
 
 def members(scene: dict) -> list[dict]:
-    """The runs of an ensemble scene: one copy per shift, with ``mesh.shift`` set (m; not
-    for shift 0) and ``meta.ensemble_member`` (the shift, elements) in place of
+    """The runs of an ensemble scene: one copy per shift, its ``mesh.shift`` moved by
+    shift × surface element (m; not for shift 0) and ``meta.ensemble_member`` (the shift, elements) in place of
     ``meta.ensemble_shifts``."""
     shifts = scene["meta"]["ensemble_shifts"]
     h = float(scene["mesh"]["surface_element"])
@@ -46,7 +46,7 @@ def members(scene: dict) -> list[dict]:
     for s in shifts:
         m = copy.deepcopy(scene)
         if s:  # shift 0 is the plain scene (its hash too: a run already stored is reused)
-            m["mesh"]["shift"] = float(s) * h
+            m["mesh"]["shift"] = float(m["mesh"].get("shift", 0.0)) + float(s) * h
         m["meta"].pop("ensemble_shifts")
         m["meta"]["ensemble_member"] = float(s)
         out.append(m)

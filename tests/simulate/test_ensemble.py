@@ -133,3 +133,25 @@ def test_an_ensemble_level_of_levels_json_makes_ensemble_scenes():
 
     single = with_level(sc, "fast")
     assert not is_ensemble(single) and is_ensemble(with_level(single, ens[0]))
+
+
+def test_a_pipeline_asking_5_percent_runs_ensembles(tmp_path):
+    """``[pipeline] level = "auto"`` with a 5 % F_peak tolerance resolves to the level
+    :func:`choose_level` picks; where that is an ensemble level, the sweep's scenes are
+    ensemble scenes."""
+    from toml_text import toml_text
+
+    from afmconfocal.workflow.pipeline import expand_sweep, load_pipeline
+
+    tol = {"F_peak": 0.05}
+    try:
+        want = L.choose_level(tol)
+    except ValueError:
+        pytest.skip("no level of levels.json meets 5 %")
+    p = tmp_path / "p.toml"
+    p.write_text(toml_text({"pipeline": {"name": "t", "level": "auto", "tolerance": tol}}))
+    pl = load_pipeline(p)
+    assert pl.level == want.level
+    scenes = expand_sweep({"name": "s", "sigma_max": [5e3]}, prony=None, level=pl.level)
+    shifts = L.levels()[want.level].mesh_shifts
+    assert [sc["meta"].get("ensemble_shifts", []) for sc in scenes] == [list(shifts)]
