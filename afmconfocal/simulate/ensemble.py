@@ -38,8 +38,8 @@ def is_ensemble(scene: dict) -> bool:
 
 def members(scene: dict) -> list[dict]:
     """The runs of an ensemble scene: one copy per shift, its ``mesh.shift`` moved by
-    shift × surface element (m; not for shift 0) and ``meta.ensemble_member`` (the shift, elements) in place of
-    ``meta.ensemble_shifts``."""
+    shift × surface element (m; not for shift 0), with ``meta.ensemble_member`` (the
+    shift, elements) in place of ``meta.ensemble_shifts``."""
     shifts = scene["meta"]["ensemble_shifts"]
     h = float(scene["mesh"]["surface_element"])
     out = []
