@@ -7,15 +7,19 @@ missing; an interrupted run resumes):
 
 ``python benchmarks/bench_levels.py run --store DIR [--jobs 2] [--budget S]``
     simulates the reference set (six scenes at the reference element size with mesh
-    shifts, each level with mesh shifts on two of them, unshifted on four) and the check
-    set (four scenes outside it: other d/R, v, σ_max, δ_f; each level unshifted, the
-    reference size with its mesh shifts, so that a check scene's reference outcome is
-    known to be unanimous or not), cheapest first.
+    shifts, each level with mesh shifts on two of them, unshifted on four), the check
+    set (four scenes outside it: other d/R, v, σ_max, δ_f) and the test set (two more,
+    held out from the claims and from the choice of ``level = "auto"``; each level
+    unshifted, the reference size with its mesh shifts, so that a scene's reference
+    outcome is known to be unanimous or not), every scene also at the ensemble shifts
+    (``ENSEMBLE_SHIFTS``) of the sizes ``ENSEMBLE_H``, cheapest first.
 
 ``python benchmarks/bench_levels.py table --store DIR [--json afmconfocal/simulate/levels.json]``
     prints the level table (errors against the reference median, spread over shifts,
     wall time, DOFs, Newton iterations), the pass/fail of every level's claimed errors on
-    the check scenes and of ``level = "auto"``, and writes the levels JSON.
+    the check and test scenes, the ensemble levels (``<level>_ensemble``: the median over
+    the ensemble shifts), ``level = "auto"`` judged on the test scenes, and writes the
+    levels JSON.
 
 Scenes: the virtual lab's kind (``docs/notes/virtual.md``): R = 8.5 µm on an 80 × 30 µm
 elastic substrate (μ = 1.89 kPa), cohesive interface (δ_f = 2 µm unless given), damping
