@@ -208,6 +208,12 @@ def fig_frontier(path: Path, used: Sequence[str] = (),
         ax.annotate(n + (" (this report)" if mine else ""), (t, 100 * err), fontsize=7,
                     xytext=(5, 4), textcoords="offset points")
     ax.set_xscale("log")
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    times = [p[1] for p in pts]
+    ax.set_xlim(min(times) / 1.4, max(times) * 2.6)  # room for the last point's name
     ax.set_ylim(bottom=0)
     ax.set_xlabel("wall time per reference scene (s, shared machine)")
     ax.set_ylabel("worst F_peak error (%)")
