@@ -46,12 +46,13 @@ class SolverOptions:
     iterations in the slow part of a fold snap, but a crease is a subcritical instability
     and Newton's long way into the creased state is how it nucleates (measured: with a
     factor of 10 from iteration 4 the coarse 8 kPa scene, h = 0.5 um, followed the smooth
-    branch to x = 11 um without a fold; without it the fold forms). Late (the paper
-    scenes: factor 10 from iteration 10) it only ends increments that would not have
-    converged anyway, so the run's path is unchanged (docs/notes/speed23.md, session 14:
-    in 1155 logged Newton solves of two folding scenes the longest converged one took 14
-    iterations, and none that converged after iteration 10 was above 1.6 times its first
-    residual there).
+    branch to x = 11 um without a fold; without it the fold forms). Late (factor 10 from
+    iteration 10) it ended only increments that would not have converged in 1155 logged
+    Newton solves of two folding scenes (the longest converged one took 14 iterations,
+    none above 1.6 times its first residual after iteration 10), saving 6.6 % of one
+    scene's iterations; a folding run can still take another path with it, since the
+    next solve's factorisation (Cholesky or block LDL^T) follows the last tangent
+    (docs/notes/speed23.md, session 14).
     An increment is abandoned as *stalled* (``stall_after`` iterations or more; 0 never)
     when its last ``stall_window`` residual norms all exceed ``stall_factor`` times its
     first and each lies within ``stall_band`` of the one before: after the residual

@@ -130,7 +130,7 @@ def test_fem_newton_stall_rules_stop_hopeless_increments_only():
     assert first(CREEPING, off) is None and first(cycle, off) is None
     # diverge_factor (off by default) comes first where set
     assert first(CREEPING, SolverOptions(diverge_factor=10.0)) == (5, "diverging")
-    # late (the paper scenes' setting): from iteration 10 only; the recovering increment,
+    # late (factor 10 from iteration 10 only): the recovering increment,
     # 60-fold above its start at iteration 2 and 23-fold at 17, is still left to converge
     late = SolverOptions(diverge_factor=10.0, diverge_after=10, stall_after=0, cycle_after=0)
     assert first(CREEPING, late) == (11, "diverging")
