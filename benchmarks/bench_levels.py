@@ -371,11 +371,18 @@ def _held(rows: list[dict]) -> dict:
             "fold_disagrees": sum(r["fold_agrees"] is False for r in rows)}
 
 
+def _cell(held: dict) -> str:
+    """"passed of scenes | largest F_peak error (%)" of :func:`_held` ("– | –": none)."""
+    return (f"{held['passed']} of {held['scenes']} | {100 * held['F_peak_max']:.1f}" if held
+            else "– | –")
+
+
 def _work(lv: dict) -> float:
-    """A level's machine-independent cost: DOFs × Newton iterations (medians over the
-    reference scenes) × its runs."""
-    c = lv["cost"]
-    return float(c["dofs"] or 0) * float(c["newton_iterations"] or 0) * c.get("runs", 1)
+    """A level's machine-independent cost (:attr:`Level.work`: DOFs × Newton iterations ×
+    runs) from its entry of the levels file; 0 where not measured."""
+    from afmconfocal.simulate.levels import _level
+
+    return _level("bench", lv, "bench").work or 0.0
 
 
 def _scene_errors(rows: list[dict], level: str, tol: float) -> dict:
@@ -581,14 +588,9 @@ def cmd_table(args) -> int:
             "fold_outcome_agreement": f"{sum(agrees)} of {len(agrees)}" if agrees else "–",
             **held}
         c, t = held.get("checked", {}), held.get("tested", {})
-
-        def cell(d):
-            return (f"{d['passed']} of {d['scenes']} | {100 * d['F_peak_max']:.1f}" if d
-                    else "– | –")
-
         print(f"| {ename} | {n} | {100 * claim['F_peak']:.1f} | {100 * claim['x_peak']:.1f} | "
               f"{ensembles[ename]['fold_outcome_agreement']} | {len(errs['F_peak'])} | "
-              f"{cell(c)} | {cell(t)} | {n * _work(lv) / unit:.2f} | "
+              f"{_cell(c)} | {_cell(t)} | {n * _work(lv) / unit:.2f} | "
               f"{-(-n // 2) * _work(lv) / unit:.2f} |")
     levels_out.update(ensembles)
     # level = "auto": the library's rule (the cheapest level, ensembles included, whose

@@ -8,8 +8,6 @@ other scenes, then stated by their median under its own hash.
 
 from __future__ import annotations
 
-import json
-import shutil
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import as_completed
@@ -17,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from afmconfocal.simulate.ensemble import combine, is_ensemble, members
-from afmconfocal.simulate.store import SceneStore, scene_hash
+from afmconfocal.simulate.store import SceneStore, scene_hash, write_entry
 from afmconfocal.util.procpool import process_pool
 
 __all__ = ["simulate", "run_scenes", "SweepReport", "fem_scene"]
@@ -51,21 +49,10 @@ def simulate(scene: dict, store_root: str | Path, *, snapshot_interval: float | 
 def _simulate(scene: dict, store_root: str | Path, snapshot_interval: float = 1e-6
               ) -> tuple[str, dict, bool]:
     """:func:`simulate`, and whether this call simulated (False: found in the store)."""
-    store = SceneStore(store_root)
     h = scene_hash(scene)
-    if store.done(h):
-        return h, store.summary(h), False
-    with store.lock(h):  # another run simulating h: wait for it, then reuse its result
-        if store.done(h):
-            return h, store.summary(h), False
-        tmp = store.tmpdir(h)
-        try:
-            summary = _simulate_into(tmp, scene, h, snapshot_interval)
-            store.commit(h, tmp)
-        except BaseException:  # an error or a signal: nothing half written is kept
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-    return h, summary, True
+    summary, fresh = SceneStore(store_root).fill(
+        h, lambda tmp: _simulate_into(tmp, scene, h, snapshot_interval))
+    return h, summary, fresh
 
 
 def _simulate_into(tmp: Path, scene: dict, h: str, snapshot_interval: float) -> dict:
@@ -78,14 +65,7 @@ def _simulate_into(tmp: Path, scene: dict, h: str, snapshot_interval: float) -> 
     given = "snapshot_interval" in fs.to_dict().get("output", {})  # the scene's wins
     rec = Recorder(built, None if given else snapshot_interval)
     result = run(built.model, built.path, built.options, on_converged=rec)
-    summary = write_outputs(tmp, built, result, rec)
-    (tmp / "scene.json").write_text(json.dumps(scene, indent=1, sort_keys=True,
-                                               default=str) + "\n")
-    # summary.json marks a finished run: write it last
-    summary["scene_hash"] = h
-    summary["meta"] = scene.get("meta", {})
-    (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    return summary
+    return write_entry(tmp, scene, write_outputs(tmp, built, result, rec), h)
 
 
 def _simulate_task(args: tuple) -> tuple[str, dict | None, str, bool]:

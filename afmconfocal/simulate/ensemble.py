@@ -15,13 +15,12 @@ store entry from theirs (:func:`afmconfocal.simulate.engine.run_scenes` does bot
 from __future__ import annotations
 
 import copy
-import json
 import shutil
 import statistics
 from collections.abc import Sequence
 from pathlib import Path
 
-from afmconfocal.simulate.store import SceneStore, scene_hash
+from afmconfocal.simulate.store import SceneStore, scene_hash, write_entry
 
 __all__ = ["members", "combine", "is_ensemble", "MEDIAN_KEYS", "SUM_KEYS"]
 
@@ -62,6 +61,13 @@ def _representative(summaries: Sequence[dict]) -> int:
     return min(range(len(F)), key=lambda i: (abs(F[i] - med), i))
 
 
+def _spread(values: Sequence[float | None]) -> float | None:
+    """Half the range over the median (None where a value is missing or the median 0)."""
+    if any(v is None for v in values) or not statistics.median(values):
+        return None
+    return (max(values) - min(values)) / 2 / statistics.median(values)
+
+
 def combine(store: SceneStore, scene: dict, member_hashes: Sequence[str]) -> dict:
     """Write the ensemble ``scene``'s store entry from its finished runs; its summary.
 
@@ -70,7 +76,7 @@ def combine(store: SceneStore, scene: dict, member_hashes: Sequence[str]) -> dic
     ``fold_before_peak`` true only where every run folds before its peak (mixed: the
     representative's, with ``ensemble.fold_unanimous`` false), ``success`` only where
     every run succeeded, and ``ensemble``: the shifts, each run's hash, F_peak, x_peak and
-    fold outcome, the spread (half the range of F_peak over the median) and which run's
+    fold outcome, the spreads of F_peak and x_peak (half the range over the median) and which run's
     history and result the entry holds. Written atomically, under the store's lock.
     """
     h = scene_hash(scene)
@@ -87,9 +93,7 @@ def combine(store: SceneStore, scene: dict, member_hashes: Sequence[str]) -> dic
     folds = [bool(r.get("fold_before_peak")) for r in runs]
     if len(set(folds)) == 1:
         out["fold_before_peak"] = folds[0]
-    F = [r.get("F_peak_N") for r in runs]
-    spread = (None if any(f is None for f in F) or not statistics.median(F)
-              else (max(F) - min(F)) / 2 / statistics.median(F))
+    F, X = [r.get("F_peak_N") for r in runs], [r.get("x_peak_m") for r in runs]
     out["success"] = all(r.get("success", True) for r in runs)
     if not out["success"]:
         out["message"] = "; ".join(f"run at shift {s:g}: {r.get('message', '')}"
@@ -98,25 +102,16 @@ def combine(store: SceneStore, scene: dict, member_hashes: Sequence[str]) -> dic
                                    if r.get("success") is False)
     out["ensemble"] = {
         "shifts": list(scene["meta"]["ensemble_shifts"]), "runs": list(member_hashes),
-        "F_peak_N": F, "x_peak_m": [r.get("x_peak_m") for r in runs],
+        "F_peak_N": F, "x_peak_m": X,
         "fold_before_peak": folds, "fold_unanimous": len(set(folds)) == 1,
-        "F_peak_spread": spread, "history_of": member_hashes[i]}
-    out["scene_hash"] = h
-    out["meta"] = scene.get("meta", {})
-    with store.lock(h):
-        if store.done(h):
-            return store.summary(h)
-        tmp = store.tmpdir(h)
-        try:
-            src = store.path(member_hashes[i])
-            for name in ("history.csv", "result.h5"):
-                if (src / name).is_file():
-                    shutil.copy2(src / name, tmp / name)
-            (Path(tmp) / "scene.json").write_text(
-                json.dumps(scene, indent=1, sort_keys=True, default=str) + "\n")
-            (Path(tmp) / "summary.json").write_text(json.dumps(out, indent=1) + "\n")
-            store.commit(h, tmp)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
-    return out
+        "F_peak_spread": _spread(F), "x_peak_spread": _spread(X),
+        "history_of": member_hashes[i]}
+    src = store.path(member_hashes[i])
+
+    def write(tmp: Path) -> dict:
+        for name in ("history.csv", "result.h5"):
+            if (src / name).is_file():
+                shutil.copy2(src / name, tmp / name)
+        return write_entry(tmp, scene, out, h)
+
+    return store.fill(h, write)[0]

@@ -223,8 +223,7 @@ def _misses(lv: Level, tol: Mapping) -> list[str]:
             if want and not lv.classifies_folds:
                 out.append("fold_outcome: does not classify folds")
             continue
-        got = lv.errors.get(_ERROR_KEY[key])
-        seen = lv.checked.get(f"{key}_max") if key in ("F_peak", "x_peak") else None
+        got, seen = lv.errors.get(_ERROR_KEY[key]), _seen(lv, key)
         if got is None:
             out.append(f"{key}: not measured")
         elif got > want:
@@ -234,10 +233,16 @@ def _misses(lv: Level, tol: Mapping) -> list[str]:
     return out
 
 
+def _seen(lev: Level, key: str) -> float | None:
+    """A level's largest error for tolerance ``key`` on the check scenes (None: not
+    checked, or a key the check scenes do not measure)."""
+    return lev.checked.get(f"{key}_max") if key in ("F_peak", "x_peak") else None
+
+
 def _worst(lev: Level, key: str) -> float:
     """A level's largest measured error for tolerance ``key``: its claim, or its error on
     the check scenes where that was larger."""
-    seen = lev.checked.get(f"{key}_max") if key in ("F_peak", "x_peak") else None
+    seen = _seen(lev, key)
     return max(lev.errors[_ERROR_KEY[key]], seen if seen is not None else 0.0)
 
 

@@ -16,7 +16,7 @@ import hashlib
 import json
 import os
 import shutil
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -128,6 +128,36 @@ class SceneStore:
         os.replace(tmp, dest)
         return dest
 
+    def fill(self, h: str, write: Callable[[Path], dict]) -> tuple[dict, bool]:
+        """The summary of ``h``: the stored one, or the one ``write(tmp)`` returns after
+        writing the entry into a fresh temporary folder, which is then moved into place
+        (under the scene's lock: another run writing ``h`` is waited for and reused; on an
+        error or a signal nothing half written is kept). Returns (summary, written now)."""
+        if self.done(h):
+            return self.summary(h), False
+        with self.lock(h):
+            if self.done(h):
+                return self.summary(h), False
+            tmp = self.tmpdir(h)
+            try:
+                summary = write(tmp)
+                self.commit(h, tmp)
+            except BaseException:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise
+        return summary, True
+
     def hashes(self) -> list[str]:
         return sorted(p.name for p in self.root.iterdir() if p.is_dir()
                       and not p.name.startswith(".") and self.done(p.name))
+
+
+def write_entry(tmp: Path, scene: dict, summary: dict, h: str) -> dict:
+    """Write ``scene.json`` and then ``summary.json`` (which marks a finished entry, so it
+    comes last) of scene ``h`` into ``tmp``; ``summary`` gains ``scene_hash`` and ``meta``."""
+    (tmp / "scene.json").write_text(json.dumps(scene, indent=1, sort_keys=True,
+                                               default=str) + "\n")
+    summary["scene_hash"] = h
+    summary["meta"] = scene.get("meta", {})
+    (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    return summary

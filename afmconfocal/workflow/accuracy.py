@@ -16,7 +16,6 @@
 from __future__ import annotations
 
 import html
-import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -235,9 +234,7 @@ def uncertainty_table(simulated: Sequence) -> pd.DataFrame | None:
         xspread = None if L is None else L.spread.get("x_peak")
         if sm.get("ensemble"):  # an ensemble scene: the spread of its own runs
             spread = sm["ensemble"].get("F_peak_spread")
-            xs = [x for x in sm["ensemble"].get("x_peak_m", []) if x is not None]
-            xspread = ((max(xs) - min(xs)) / 2 / statistics.median(xs)
-                       if xs and statistics.median(xs) else None)
+            xspread = sm["ensemble"].get("x_peak_spread")
         reached = peak_reached(sm, s.x_m)
         fp, xp = sm.get("F_peak_N"), sm.get("x_peak_m")
         rows.append({

@@ -57,6 +57,7 @@ def test_combine_states_the_median_and_keeps_the_runs(tmp_path):
     e = s["ensemble"]
     assert e["shifts"] == [0.0, 0.25, 0.5] and e["runs"] == runs
     assert e["F_peak_spread"] == pytest.approx(0.5e-7 / 6.5e-7)
+    assert e["x_peak_spread"] == pytest.approx(1e-6 / 11e-6)
     assert e["fold_unanimous"] is False and e["fold_before_peak"] == [True, True, False]
     assert s["fold_before_peak"] is True  # mixed: the representative run's (b, the median)
     assert e["history_of"] == "b"
